@@ -1,0 +1,1 @@
+//! Shared nothing: the end-to-end tests live in `tests/tests/`.
