@@ -1,1 +1,96 @@
-//! placeholder
+//! SkySense learning (section III of the paper): a self-supervised temporal encoder, a
+//! conditional consistency generative backbone, few-step inference and multi-BS fusion, on
+//! libtorch through `tch`. The crate takes plain tensors: features h [N, d] per base station
+//! and positions [N, 3] in metres (local East-North-Up frame); it knows nothing of files or
+//! scenes.
+//!
+//! # Main types
+//! - [`SkySenseConfig`]: every setting (encoder, SSL, backbone kind and sizes, noise range and
+//!   objective, learning rates, steps, device, seed), serde + `Default`, validated once.
+//! - [`SslModel`]: stage I, encoder E_theta and projector trained by [`ssl_loss`] (equations
+//!   5-7) over [`SslBatch`]es of temporally contiguous segments.
+//! - [`ConsistencyModel`]: stage II, E_theta and F_phi trained by Algorithm 1
+//!   ([`consistency::Objective::Paper`]) or by improved consistency training
+//!   ([`consistency::Objective::ImprovedCt`]); [`ConsistencyModel::predict`] runs the S-step
+//!   sampler with fusion over the participating stations, [`ConsistencyModel::sample_hypotheses`]
+//!   gives n hypotheses and their covariance; [`ConsistencyModel::save`] / [`ConsistencyModel::load`]
+//!   checkpoint everything (weights, Adam state, normalizer, step, noise stream).
+//! - [`schedule::NoiseSchedule`] ([`schedule::Karras`]): noise levels and the sigma <-> t map,
+//!   shared by training and sampling, apart from the network.
+//!
+//! # Example
+//! ```no_run
+//! use skysense_learn::{ConsistencyModel, CoordNormalizer, SkySenseConfig, SslBatch, SslModel};
+//! use tch::{Device, Kind, Tensor};
+//!
+//! # fn main() -> Result<(), skysense_learn::LearnError> {
+//! let mut cfg = SkySenseConfig::default();
+//! cfg.encoder.input_dim = 64; // d = 2 N_rx N_tx L
+//! let opts = (Kind::Float, Device::Cpu);
+//!
+//! // Stage I on unlabeled frames: features, segment id and snapshot index per frame.
+//! let mut ssl = SslModel::new(&cfg)?;
+//! let batches = (0..100).map(|_| SslBatch {
+//!     features: Tensor::randn([256, 64], opts),
+//!     segment: Tensor::arange(256, (Kind::Int64, Device::Cpu)).divide_scalar_mode(64, "floor"),
+//!     time: Tensor::arange(256, (Kind::Int64, Device::Cpu)).remainder(64),
+//! });
+//! ssl.pretrain(batches, 100)?;
+//!
+//! // Stage II on the few labelled frames (positions in metres).
+//! let (h, x0) = (Tensor::randn([512, 64], opts), Tensor::randn([512, 3], opts) * 50.0);
+//! let mut model = ConsistencyModel::new(&cfg, CoordNormalizer::fit(&x0)?)?;
+//! model.load_encoder(&ssl)?;
+//! for _ in 0..1000 {
+//!     model.train_step(&h, &x0)?;
+//! }
+//! model.save(std::path::Path::new("ckpt"))?;
+//!
+//! // Inference: three stations, the second missing; 2 steps; positions [N, 3] in metres.
+//! let mut model = ConsistencyModel::load(std::path::Path::new("ckpt"), Default::default())?;
+//! let views = [Some(h.narrow(0, 0, 10)), None, Some(h.narrow(0, 10, 10))];
+//! let xyz = model.predict(&views, 2)?;
+//! let hyp = model.sample_hypotheses(&views, 100, 2)?; // hyp.covariance: [10, 3, 3] m^2
+//! # let _ = (xyz, hyp);
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! # Mean collapse
+//! Algorithm 1's loss is minimized at every sigma by the posterior mean E[x0 | x_sigma, z]: F is
+//! an MMSE denoiser, not a consistency function. One step from sigma_max therefore returns
+//! (nearly) the mean of the conditional distribution of positions, i.e. the midpoint of two
+//! equally likely positions. Re-perturbation can still separate modes when the sampler visits
+//! noise levels below the mode separation: see `tests/mean_collapse.rs` for the settings that
+//! work and [`consistency::Objective::ImprovedCt`] for training along the probability-flow ODE.
+//!
+//! # Reproducibility
+//! On the CPU, the same config and seed give the same weights and predictions: initialization
+//! runs under [`rng::with_seed`], and all training and sampling noise comes from the model's own
+//! [`rng::NoiseRng`], whose position is checkpointed.
+
+pub mod checkpoint;
+pub mod config;
+pub mod consistency;
+pub mod encoder;
+pub mod error;
+pub mod fusion;
+pub mod inference;
+pub mod model;
+pub mod normalizer;
+mod optim;
+mod progress;
+pub mod rng;
+pub mod schedule;
+pub mod ssl;
+
+pub use checkpoint::CheckpointMeta;
+pub use config::{DeviceChoice, EncoderTraining, SkySenseConfig, TrainConfig};
+pub use consistency::{BackboneConfig, BackboneKind, ConsistencyConfig, ConsistencyNet};
+pub use encoder::{Encoder, EncoderConfig, Projector};
+pub use error::{LearnError, Result};
+pub use fusion::{Fusion, Views};
+pub use inference::{Hypotheses, Sampling};
+pub use model::{ConsistencyModel, ParameterCount};
+pub use normalizer::CoordNormalizer;
+pub use ssl::{ssl_loss, SslBatch, SslConfig, SslModel};

@@ -1,0 +1,195 @@
+//! The public face of stage II: encoder plus consistency function, their optimizer and noise
+//! stream, trained by Algorithm 1 (or iCT) and sampled with multi-BS fusion.
+
+use tch::nn::{self, Module};
+use tch::{Kind, Tensor};
+
+use crate::config::{EncoderTraining, SkySenseConfig};
+use crate::consistency::ConsistencyNet;
+use crate::encoder::Encoder;
+use crate::error::{check_shape, LearnError, Result};
+use crate::fusion::{Fusion, Views};
+use crate::inference::{sample, Hypotheses, Sampling};
+use crate::normalizer::CoordNormalizer;
+use crate::optim::Adam;
+use crate::progress::Progress;
+use crate::rng::{with_seed, NoiseRng};
+use crate::ssl::SslModel;
+
+/// Trainable variables of `vs` whose names start with `prefix`, sorted by name.
+pub(crate) fn named_trainables(vs: &nn::VarStore, prefix: &str) -> Vec<(String, Tensor)> {
+    let mut v: Vec<(String, Tensor)> =
+        vs.variables().into_iter().filter(|(name, t)| name.starts_with(prefix) && t.requires_grad()).collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+/// Numbers of scalar parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ParameterCount {
+    /// Of the encoder E_theta.
+    pub encoder: i64,
+    /// Of the backbone inside F_phi.
+    pub backbone: i64,
+}
+
+/// Encoder E_theta and consistency function F_phi with their Adam state, noise stream,
+/// coordinate normalizer and step counter. Parameters: `encoder.*`, `consistency.net.*`.
+#[derive(Debug)]
+pub struct ConsistencyModel {
+    pub(crate) cfg: SkySenseConfig,
+    pub(crate) vs: nn::VarStore,
+    encoder: Encoder,
+    net: ConsistencyNet,
+    pub(crate) normalizer: CoordNormalizer,
+    pub(crate) opt: Adam,
+    pub(crate) rng: NoiseRng,
+    pub(crate) step: u64,
+}
+
+impl ConsistencyModel {
+    /// A freshly initialized model (seeded by `cfg.seed`) on `cfg.device`, working on positions
+    /// normalized by `normalizer` (fit it on the labelled positions).
+    pub fn new(cfg: &SkySenseConfig, normalizer: CoordNormalizer) -> Result<Self> {
+        cfg.validate()?;
+        let vs = nn::VarStore::new(cfg.device.device());
+        let (encoder, net) = with_seed(cfg.seed, || {
+            let root = vs.root();
+            let encoder = Encoder::new(&(&root / "encoder"), &cfg.encoder);
+            let net = ConsistencyNet::new(&(&root / "consistency"), &cfg.backbone, &cfg.consistency, cfg.encoder.latent_dim);
+            (encoder, net)
+        });
+        let t = &cfg.train;
+        let mut groups = vec![(t.lr, named_trainables(&vs, "consistency."))];
+        match t.encoder {
+            EncoderTraining::FineTune => groups.push((t.lr_encoder, named_trainables(&vs, "encoder."))),
+            EncoderTraining::Scratch => groups.push((t.lr, named_trainables(&vs, "encoder."))),
+            EncoderTraining::Frozen => {}
+        }
+        let opt = Adam::new(groups);
+        Ok(Self { cfg: cfg.clone(), vs, encoder, net, normalizer, opt, rng: NoiseRng::new(cfg.seed), step: 0 })
+    }
+
+    /// Copies the pre-trained encoder of `ssl` (same `encoder` config) into this model.
+    pub fn load_encoder(&mut self, ssl: &SslModel) -> Result<()> {
+        let src = ssl.var_store().variables();
+        tch::no_grad(|| {
+            for (name, mut dst) in self.vs.variables().into_iter().filter(|(n, _)| n.starts_with("encoder.")) {
+                let s = src.get(&name).ok_or(LearnError::Batch("pre-trained model lacks an encoder variable"))?;
+                dst.f_copy_(s)?;
+            }
+            Ok(())
+        })
+    }
+
+    /// The configuration the model was built from.
+    pub fn config(&self) -> &SkySenseConfig {
+        &self.cfg
+    }
+
+    /// The coordinate normalizer.
+    pub fn normalizer(&self) -> &CoordNormalizer {
+        &self.normalizer
+    }
+
+    /// Optimizer steps taken so far (restored by [`ConsistencyModel::load`]).
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+
+    /// The consistency function F_phi (normalized coordinates).
+    pub fn net(&self) -> &ConsistencyNet {
+        &self.net
+    }
+
+    /// Parameter counts of encoder and backbone.
+    pub fn parameter_count(&self) -> ParameterCount {
+        let count = |prefix: &str| self.vs.variables().iter().filter(|(n, _)| n.starts_with(prefix)).map(|(_, t)| t.numel() as i64).sum();
+        ParameterCount { encoder: count("encoder."), backbone: count("consistency.") }
+    }
+
+    fn features(&self, h: &Tensor) -> Result<Tensor> {
+        check_shape("features", h, &[-1, self.cfg.encoder.input_dim])?;
+        Ok(h.to_device(self.vs.device()).to_kind(Kind::Float))
+    }
+
+    /// Conditions z = E(h): `h` [N, d] -> [N, latent_dim], without gradient.
+    pub fn encode(&self, h: &Tensor) -> Result<Tensor> {
+        let h = self.features(h)?;
+        Ok(tch::no_grad(|| self.encoder.forward(&h)))
+    }
+
+    /// One optimizer step of the configured objective on features `h` [B, d] and labelled
+    /// positions `x0` [B, 3] (metres); returns the loss before the step (normalized units^2).
+    pub fn train_step(&mut self, h: &Tensor, x0: &Tensor) -> Result<f64> {
+        let h = self.features(h)?;
+        check_shape("positions", x0, &[h.size()[0], 3])?;
+        let x0 = self.normalizer.normalize(&x0.to_device(self.vs.device()));
+        let z = match self.cfg.train.encoder {
+            EncoderTraining::Frozen => tch::no_grad(|| self.encoder.forward(&h)),
+            EncoderTraining::FineTune | EncoderTraining::Scratch => self.encoder.forward(&h),
+        };
+        let loss = self.cfg.consistency.objective.loss(&self.net, &x0, &z, &mut self.rng, self.step, self.cfg.train.steps);
+        self.opt.zero_grad();
+        loss.backward();
+        self.opt.step();
+        self.step += 1;
+        Ok(loss.double_value(&[]))
+    }
+
+    /// Trains until `train.steps` steps in total have been taken (so a resumed model only runs
+    /// the rest), drawing `(h [B, d], x0 [B, 3] m)` batches from `batches` and printing progress
+    /// every `train.log_every` steps; returns the last loss (NaN if no step ran).
+    pub fn fit<I: IntoIterator<Item = (Tensor, Tensor)>>(&mut self, batches: I) -> Result<f64> {
+        let total = self.cfg.train.steps;
+        let mut progress = Progress::new("consistency", self.cfg.train.log_every, self.step, total);
+        let mut last = f64::NAN;
+        let mut batches = batches.into_iter();
+        while self.step < total {
+            let Some((h, x0)) = batches.next() else { break };
+            last = self.train_step(&h, &x0)?;
+            progress.tick(self.step, last);
+        }
+        Ok(last)
+    }
+
+    /// Position estimates [N, 3] (metres) from S = `steps` steps with mean fusion; `per_bs`
+    /// holds each station's features [N, d], `None` for a station that did not take part.
+    pub fn predict(&mut self, per_bs: &[Option<Tensor>], steps: usize) -> Result<Tensor> {
+        self.predict_with(&Views::new(per_bs)?, Sampling::steps(steps))
+    }
+
+    /// Position estimates [N, 3] (metres) for `views` with the given sampling options.
+    pub fn predict_with(&mut self, views: &Views, sampling: Sampling) -> Result<Tensor> {
+        let zs = views.features.iter().map(|h| self.encode(h)).collect::<Result<Vec<_>>>()?;
+        let present = views.present.to_device(self.vs.device());
+        let weights = match sampling.fusion {
+            Fusion::Mean => present,
+            Fusion::InverseSpread { probes } => {
+                let spreads = (0..views.stations())
+                    .map(|m| {
+                        let h = self.sample_hypotheses_with(&views.station(m), probes.max(2), Sampling::steps(sampling.steps))?;
+                        let var: Tensor = h.covariance.diagonal(0, 1, 2).sum_dim_intlist(1, false, None);
+                        Ok(var)
+                    })
+                    .collect::<Result<Vec<_>>>()?;
+                present * (Tensor::stack(&spreads, 0).to_device(self.vs.device()) + 1e-6).reciprocal()
+            }
+        };
+        let x = tch::no_grad(|| sample(&self.net, &zs, &weights, sampling.steps, &mut self.rng));
+        Ok(self.normalizer.denormalize(&x))
+    }
+
+    /// `n` hypotheses per snapshot (independent noise draws, mean fusion) and their covariance,
+    /// metres.
+    pub fn sample_hypotheses(&mut self, per_bs: &[Option<Tensor>], n: usize, steps: usize) -> Result<Hypotheses> {
+        self.sample_hypotheses_with(&Views::new(per_bs)?, n, Sampling::steps(steps))
+    }
+
+    /// `n` hypotheses per snapshot of `views` with the given sampling options.
+    pub fn sample_hypotheses_with(&mut self, views: &Views, n: usize, sampling: Sampling) -> Result<Hypotheses> {
+        let snapshots = views.snapshots();
+        let x = self.predict_with(&views.repeat(n as i64), sampling)?;
+        Ok(Hypotheses::from_samples(x.view([snapshots, n as i64, 3])))
+    }
+}

@@ -1,0 +1,8 @@
+//! Integration tests of skysense-learn, one binary; helpers in `util`.
+
+mod backbones;
+mod checkpoint;
+mod mean_collapse;
+mod ssl;
+mod toy;
+mod util;
