@@ -1,1 +1,56 @@
-//! placeholder
+//! # skysense-sim: a geometric multipath simulator for multi-static ISAC UAV sensing
+//!
+//! A [`Scene`] (TOML, schema in [`scene`]) describes radio settings, materials, buildings,
+//! ground, one transmitter, M receivers with antenna arrays, the UAV's RCS, noise and the flight
+//! region. A [`Simulator`] built from it holds one parry3d ray-casting world and, per receiver,
+//! the static paths (LoS, ground, specular reflections up to order N by the image method,
+//! optional diffuse scattering) and their noiseless CFR. Per UAV state ([`TargetState`]) it
+//! traces the target paths (bistatic echo and its one-bounce variants) and synthesizes the CFR
+//! `H[tx_port][rx_port][k]` ([`Cfr`]) on subcarriers `f_k = (k - K/2) * spacing`, adding
+//! complex Gaussian noise from seeded generators.
+//!
+//! Units are SI (m, s, Hz, rad); the frame is local ENU (x East, y North, z Up).
+//!
+//! ```no_run
+//! use skysense_sim::{Scene, Simulator, TargetState, Vec3};
+//!
+//! let scene = Scene::from_file("scenes/ilmenau-twin.toml")?;
+//! let sim = Simulator::new(&scene);
+//! let uav = TargetState { position: Vec3::new(-20.0, 60.0, 30.0), velocity: Vec3::new(5.0, 0.0, 0.0) };
+//! for (rx, station) in sim.receivers().iter().enumerate() {
+//!     let cfr = sim.cfr(rx, &uav, 42); // noisy CFR, shape (N_tx, N_rx, K)
+//!     println!("{}: {} samples, {} paths", station.name, cfr.data.len(), sim.paths(rx, &uav).len());
+//! }
+//! // A whole flight in parallel, deterministic for any thread count: index snapshot * M + rx.
+//! let cfrs = sim.flight_cfrs(&[uav; 4], 7);
+//! assert_eq!(cfrs.len(), 4 * sim.receivers().len());
+//! // What `skysense paths` prints:
+//! println!("{}", sim.report(&uav));
+//! # Ok::<(), skysense_sim::SceneError>(())
+//! ```
+//!
+//! Modules by domain: [`scene`] (schema, validation, mesh files), [`material`] (ITU-R P.2040,
+//! Fresnel), [`geometry`] (solids, facets, the ray-casting world), [`antenna`] (arrays and
+//! element patterns), [`paths`] (image method, static, target and diffuse paths, report),
+//! [`ofdm`] (subcarriers, CFR synthesis), [`noise`], and [`simulator`].
+
+pub mod antenna;
+pub mod geometry;
+pub mod material;
+pub mod math;
+pub mod noise;
+pub mod ofdm;
+pub mod paths;
+pub mod scene;
+pub mod simulator;
+
+pub use antenna::{Array, ElementPattern};
+pub use material::Material;
+pub use math::Vec3;
+pub use noise::NoiseModel;
+pub use ofdm::{subcarrier_frequencies, Cfr};
+pub use paths::report::PathReport;
+pub use paths::target::TargetState;
+pub use paths::{Angles, Interaction, InteractionKind, Path, PathKind};
+pub use scene::{FlightRegion, RadioSettings, Scene, SceneError, Station};
+pub use simulator::{snapshot_seed, Simulator};

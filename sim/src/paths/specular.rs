@@ -1,0 +1,73 @@
+//! The image method: specular reflection points for a sequence of facets between two points,
+//! with the product of the reflection coefficients, every leg checked for occlusion.
+
+use num_complex::Complex64;
+
+use super::{Interaction, InteractionKind, Tracer};
+use crate::material::fresnel::reflection_coefficient;
+use crate::math::Vec3;
+
+/// Specular points of a facet sequence and their combined reflection coefficient.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Chain {
+    /// Reflection points in order from `src` to `dst`, as interactions.
+    pub interactions: Vec<Interaction>,
+    /// Product of the reflection coefficients (dimensionless, complex).
+    pub coefficient: Complex64,
+    /// Length of the chain from `src` to `dst` (m).
+    pub length_m: f64,
+}
+
+/// The specular chain from `src` via `facets` (indices into the world's facets, no index twice
+/// in a row) to `dst`: images of `src` are built facet by facet, then the reflection points are
+/// found back from `dst`. `None` when a point falls outside its facet, a point's neighbours are
+/// not on the same side of its plane, or any leg is occluded.
+pub fn trace(tracer: &Tracer, facets: &[usize], src: Vec3, dst: Vec3) -> Option<Chain> {
+    let all = tracer.world.facets();
+    let mut images = Vec::with_capacity(facets.len());
+    let mut image = src;
+    for &f in facets {
+        image = all[f].mirror(image);
+        images.push(image);
+    }
+    let mut points = vec![dst; facets.len()];
+    let mut next = dst;
+    for (i, &f) in facets.iter().enumerate().rev() {
+        let p = all[f].crossing(images[i], next)?;
+        if !all[f].contains(p) {
+            return None;
+        }
+        points[i] = p;
+        next = p;
+    }
+    let mut coefficient = Complex64::new(1.0, 0.0);
+    let mut length_m = 0.0;
+    let mut prev = src;
+    for (i, &f) in facets.iter().enumerate() {
+        let facet = &all[f];
+        let (p, after) = (points[i], points.get(i + 1).copied().unwrap_or(dst));
+        let (before_side, after_side) = (facet.signed_distance(prev), facet.signed_distance(after));
+        if before_side * after_side <= 0.0 || !tracer.world.visible(prev, p) {
+            return None;
+        }
+        let incoming = (p - prev).normalize();
+        coefficient *= reflection_coefficient(
+            incoming,
+            facet.normal,
+            tracer.facet_permittivity[f],
+            tracer.polarization,
+        );
+        length_m += (p - prev).length();
+        prev = p;
+    }
+    if !tracer.world.visible(prev, dst) {
+        return None;
+    }
+    length_m += (dst - prev).length();
+    let interactions = facets
+        .iter()
+        .zip(points)
+        .map(|(&f, point)| Interaction { kind: InteractionKind::reflection(all[f].surface), point })
+        .collect();
+    Some(Chain { interactions, coefficient, length_m })
+}

@@ -1,0 +1,189 @@
+//! Scene errors: every one names the file, and where it can the field and line.
+
+use std::path::PathBuf;
+
+use toml::de::{DeTable, DeValue};
+
+/// Why a scene could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    /// The scene file could not be read.
+    #[error("{}: cannot read scene file: {source}", file.display())]
+    Io {
+        /// The scene file.
+        file: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// TOML syntax or schema error (unknown field, missing value, wrong type).
+    #[error("{}:{line}:{column}: {message}", file.display())]
+    Parse {
+        /// The scene file.
+        file: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// The parser's message.
+        message: String,
+    },
+    /// A value that parsed but does not make a valid scene.
+    #[error("{}:{}: `{field}`: {problem}", file.display(), line.map_or("?".to_string(), |l| l.to_string()))]
+    Invalid {
+        /// The scene file.
+        file: PathBuf,
+        /// 1-based line of the field, when it could be located.
+        line: Option<usize>,
+        /// Dotted path of the field (`receivers[1].position`).
+        field: String,
+        /// What is wrong.
+        problem: Problem,
+    },
+    /// A mesh file referenced by a building is missing or malformed.
+    #[error("{}: building `{building}`: {problem}", file.display())]
+    Mesh {
+        /// The scene file.
+        file: PathBuf,
+        /// The building that references the mesh.
+        building: String,
+        /// What is wrong with the mesh file.
+        problem: MeshError,
+    },
+}
+
+/// A semantic problem with one field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Problem {
+    /// NaN or infinite.
+    #[error("value {value} is not finite")]
+    NotFinite {
+        /// The offending value.
+        value: f64,
+    },
+    /// Zero or negative where a positive value is required.
+    #[error("value {value} must be positive")]
+    NotPositive {
+        /// The offending value.
+        value: f64,
+    },
+    /// Outside an allowed range.
+    #[error("value {value} is outside [{min}, {max}]")]
+    OutOfRange {
+        /// The offending value.
+        value: f64,
+        /// Smallest allowed value.
+        min: f64,
+        /// Largest allowed value.
+        max: f64,
+    },
+    /// A material name that is neither defined nor an ITU-R P.2040 entry.
+    #[error("unknown material `{name}`")]
+    UnknownMaterial {
+        /// The name used.
+        name: String,
+    },
+    /// A material entry that gives neither or both of the two forms.
+    #[error("give either `itu` or both `relative_permittivity` and `conductivity_s_per_m`")]
+    AmbiguousMaterial,
+    /// A field required by another setting is absent.
+    #[error("missing: {what}")]
+    Missing {
+        /// What is required and why.
+        what: String,
+    },
+    /// A station sits inside solid geometry or below the ground.
+    #[error("`{station}` at ({x}, {y}, {z}) is inside `{solid}`")]
+    InsideSolid {
+        /// Station name.
+        station: String,
+        /// Position (m).
+        x: f64,
+        /// Position (m).
+        y: f64,
+        /// Position (m).
+        z: f64,
+        /// The building name, or `ground`.
+        solid: String,
+    },
+    /// The flight region has no free point: all of it is inside buildings or below ground.
+    #[error("the flight region lies entirely inside solid geometry")]
+    FlightRegionInsideSolid,
+    /// A polygon or box that cannot be built.
+    #[error("degenerate geometry: {what}")]
+    Degenerate {
+        /// What is degenerate.
+        what: String,
+    },
+    /// Two entries share a name.
+    #[error("duplicate name `{name}`")]
+    Duplicate {
+        /// The repeated name.
+        name: String,
+    },
+}
+
+/// A missing or malformed mesh file.
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    /// The file could not be read.
+    #[error("{}: cannot read mesh: {source}", file.display())]
+    Io {
+        /// The mesh file.
+        file: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The file's contents do not parse.
+    #[error("{}:{line}: {message}", file.display())]
+    Malformed {
+        /// The mesh file.
+        file: PathBuf,
+        /// 1-based line of the problem.
+        line: usize,
+        /// What was expected and found.
+        message: String,
+    },
+    /// The extension is neither `.ply` nor `.obj`.
+    #[error("{}: unsupported mesh format (expected .ply or .obj)", file.display())]
+    Format {
+        /// The mesh file.
+        file: PathBuf,
+    },
+}
+
+/// 1-based (line, column) of a byte offset in `source`.
+pub(crate) fn line_column(source: &str, offset: usize) -> (usize, usize) {
+    let before = &source[..offset.min(source.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+    (line, column)
+}
+
+/// The 1-based line of the dotted `field` (`receivers[1].position`) in `source`, if present.
+pub(crate) fn locate(source: &str, field: &str) -> Option<usize> {
+    let root = DeTable::parse(source).ok()?;
+    let mut span = root.span();
+    let mut table: Option<&DeTable> = Some(root.get_ref());
+    let mut value: Option<&DeValue> = None;
+    for part in field.split('.') {
+        let (key, index) = match part.split_once('[') {
+            Some((k, rest)) => (k, rest.trim_end_matches(']').parse::<usize>().ok()),
+            None => (part, None),
+        };
+        let current = match value {
+            Some(DeValue::Table(t)) => t,
+            Some(_) => return None,
+            None => table.take()?,
+        };
+        let entry = current.get(key)?;
+        span = entry.span();
+        value = Some(entry.get_ref());
+        if let Some(i) = index {
+            let DeValue::Array(items) = entry.get_ref() else { return None };
+            let item = items.get(i)?;
+            span = item.span();
+            value = Some(item.get_ref());
+        }
+    }
+    Some(line_column(source, span.start).0)
+}

@@ -1,0 +1,288 @@
+//! Scenes: the TOML schema, its validation, and the validated [`Scene`].
+//!
+//! # Schema
+//!
+//! A scene file is TOML. Every table rejects unknown keys; numbers are SI unless the key's
+//! suffix says otherwise (`_deg`, `_db`, `_dbm`). Errors name the file, the field (as a dotted
+//! path such as `receivers[1].position`) and its line.
+//!
+//! ```toml
+//! name = "example"                  # shown in reports
+//! description = "free text"         # optional
+//!
+//! [radio]
+//! carrier_hz = 3.75e9
+//! subcarrier_spacing_hz = 62.5e3
+//! num_subcarriers = 1280            # K; offsets f_k = (k - K/2) * spacing
+//! snapshot_interval_s = 320e-6
+//! polarization = "vertical"         # or "horizontal" (default vertical)
+//! reflection_order = 2              # highest specular order of static paths (default 2)
+//!
+//! [materials.wet_soil]              # custom: eps_r >= 1 and sigma >= 0 (S/m)
+//! relative_permittivity = 20.0
+//! conductivity_s_per_m = 0.5
+//! [materials.facade]                # an alias for an ITU-R P.2040 entry
+//! itu = "glass"
+//! # ITU names (concrete, brick, plasterboard, wood, glass, ceiling_board, chipboard, plywood,
+//! # marble, floorboard, metal, very_dry_ground, medium_dry_ground, wet_ground) can be used
+//! # directly without an entry.
+//!
+//! [ground]                          # optional: the plane z = height_m
+//! height_m = 0.0
+//! material = "medium_dry_ground"
+//! half_extent_m = 5000.0            # square patch around the origin (default 5000)
+//!
+//! [[buildings]]
+//! shape = "box"                     # axis-aligned, corners in m
+//! name = "hall"
+//! material = "concrete"
+//! min = [0.0, 0.0, 0.0]
+//! max = [20.0, 10.0, 15.0]
+//!
+//! [[buildings]]
+//! shape = "extruded"                # simple polygon footprint (x, y), either winding
+//! name = "tower"
+//! material = "brick"
+//! footprint = [[30.0, 0.0], [40.0, 0.0], [40.0, 8.0], [30.0, 8.0]]
+//! base_m = 0.0                      # optional
+//! height_m = 25.0
+//!
+//! [[buildings]]
+//! shape = "mesh"                    # closed ASCII PLY or OBJ, path relative to this file
+//! name = "church"
+//! material = "concrete"
+//! file = "meshes/church.obj"
+//! offset = [50.0, 0.0, 0.0]         # optional, m
+//! scale = 1.0                       # optional
+//!
+//! [transmitter]
+//! name = "Tx"
+//! position = [0.0, -5.0, 16.0]
+//! power_dbm = 30.0                  # needed by thermal noise
+//! array = { layout = "single", pattern = "tr38901", azimuth_deg = 90.0, elevation_deg = 10.0 }
+//!
+//! [[receivers]]                     # one entry per receiver, M >= 1, unique names
+//! name = "RX0"
+//! position = [10.0, -5.0, 16.0]
+//! array = { layout = "ula", elements = 4, spacing_wavelengths = 0.5 }
+//! # layouts: "single"; "ula" with `elements`; "upa" with `rows` and `columns`.
+//! # pattern: "isotropic" (default) or "tr38901"; boresight azimuth_deg / elevation_deg.
+//!
+//! [target]
+//! rcs_m2 = 0.1
+//! bounces = true                    # trace Tx->wall->UAV->Rx and Tx->UAV->wall->Rx (default)
+//!
+//! [noise]
+//! model = "thermal"                 # k T F * spacing against power_dbm / K
+//! noise_figure_db = 7.0
+//! temperature_k = 290.0             # optional
+//! # or: model = "snr", snr_db = 20.0 (mean |H|^2 of the noiseless CFR over noise variance)
+//! # or: model = "none"
+//!
+//! [flight]                          # the box UAVs fly in
+//! min = [-50.0, -50.0, 5.0]
+//! max = [50.0, 50.0, 40.0]
+//! altitudes_m = [15.0, 30.0]        # optional nominal altitudes, within [min z, max z]
+//! max_speeds_mps = [5.0, 11.0]      # optional nominal maximum speeds
+//!
+//! [diffuse]                         # optional diffuse scattering from facet points
+//! scattering_coefficient = 0.2      # S in [0, 1]
+//! density_per_m2 = 0.05             # points per m^2 of facet
+//! seed = 1                          # point sampler seed
+//! ```
+//!
+//! Validation rejects NaN or infinite numbers, non-positive sizes, unknown materials, duplicate
+//! names, a transmitter or receiver inside a building or below the ground, a flight region
+//! with no free point, and missing or malformed mesh files (with the mesh file's line).
+
+pub mod error;
+pub mod mesh_file;
+pub mod schema;
+mod validate;
+
+use std::path::Path;
+
+pub use error::{MeshError, Problem, SceneError};
+
+use crate::antenna::Array;
+use crate::geometry::{Solid, World};
+use crate::material::fresnel::Polarization;
+use crate::material::Material;
+use crate::math::{Vec3, SPEED_OF_LIGHT};
+use crate::noise::NoiseModel;
+
+/// OFDM numerology and propagation settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RadioSettings {
+    /// Carrier frequency (Hz).
+    pub carrier_hz: f64,
+    /// Subcarrier spacing (Hz).
+    pub subcarrier_spacing_hz: f64,
+    /// Number of used subcarriers K.
+    pub num_subcarriers: usize,
+    /// Time between snapshots (s).
+    pub snapshot_interval_s: f64,
+    /// Antenna polarization used for reflection coefficients.
+    pub polarization: Polarization,
+    /// Highest specular reflection order of static paths.
+    pub reflection_order: usize,
+}
+
+impl RadioSettings {
+    /// Carrier wavelength (m).
+    pub fn wavelength_m(&self) -> f64 {
+        SPEED_OF_LIGHT / self.carrier_hz
+    }
+
+    /// Occupied bandwidth K * spacing (Hz).
+    pub fn bandwidth_hz(&self) -> f64 {
+        self.num_subcarriers as f64 * self.subcarrier_spacing_hz
+    }
+}
+
+/// The ground plane.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ground {
+    /// Height of the plane (m).
+    pub height_m: f64,
+    /// Index into [`Scene::materials`].
+    pub material: usize,
+    /// Half side of the square ground patch around the origin (m).
+    pub half_extent_m: f64,
+}
+
+/// A building: a closed solid of one material.
+#[derive(Clone, Debug)]
+pub struct Building {
+    /// Unique name.
+    pub name: String,
+    /// Index into [`Scene::materials`].
+    pub material: usize,
+    /// Geometry (m).
+    pub solid: Solid,
+}
+
+/// The transmitter or one receiver.
+#[derive(Clone, Debug)]
+pub struct Station {
+    /// Name (`"VGH0"`).
+    pub name: String,
+    /// Array phase centre (m).
+    pub position: Vec3,
+    /// Transmit power (W), when given.
+    pub power_w: Option<f64>,
+    /// Antenna array.
+    pub array: Array,
+}
+
+/// The UAV as a radar target.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TargetSettings {
+    /// Radar cross section sigma (m^2).
+    pub rcs_m2: f64,
+    /// Whether the one-bounce target paths are traced.
+    pub bounces: bool,
+}
+
+/// The box UAVs fly in.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FlightRegion {
+    /// Lower corner (m).
+    pub min: Vec3,
+    /// Upper corner (m).
+    pub max: Vec3,
+    /// Nominal flight altitudes (m).
+    pub altitudes_m: Vec<f64>,
+    /// Nominal maximum speeds (m/s).
+    pub max_speeds_mps: Vec<f64>,
+}
+
+impl FlightRegion {
+    /// Whether `p` lies inside the box (boundary included).
+    pub fn contains(&self, p: Vec3) -> bool {
+        p.cmpge(self.min).all() && p.cmple(self.max).all()
+    }
+
+    /// The `n^3` points of a regular grid spanning the box, corners included (`n >= 2`).
+    pub fn sample_grid(&self, n: usize) -> impl Iterator<Item = Vec3> + '_ {
+        let n = n.max(2);
+        let t = move |i: usize| i as f64 / (n - 1) as f64;
+        (0..n * n * n).map(move |i| {
+            let f = Vec3::new(t(i % n), t(i / n % n), t(i / (n * n)));
+            self.min + (self.max - self.min) * f
+        })
+    }
+}
+
+/// Diffuse scattering settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DiffuseSettings {
+    /// Scattering coefficient S in [0, 1].
+    pub scattering_coefficient: f64,
+    /// Scattering points per m^2 of facet.
+    pub density_per_m2: f64,
+    /// Seed of the point sampler.
+    pub seed: u64,
+}
+
+/// A validated scene with its geometry built.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// Scene name.
+    pub name: String,
+    /// Free text.
+    pub description: String,
+    /// Radio settings.
+    pub radio: RadioSettings,
+    /// Materials by name; buildings and ground refer to them by index.
+    pub materials: Vec<(String, Material)>,
+    /// The ground plane, if any.
+    pub ground: Option<Ground>,
+    /// Buildings in file order.
+    pub buildings: Vec<Building>,
+    /// The transmitter.
+    pub transmitter: Station,
+    /// The M receivers in file order.
+    pub receivers: Vec<Station>,
+    /// Target settings.
+    pub target: TargetSettings,
+    /// Noise model.
+    pub noise: NoiseModel,
+    /// Flight region.
+    pub flight: FlightRegion,
+    /// Diffuse scattering, if enabled.
+    pub diffuse: Option<DiffuseSettings>,
+    /// Geometry for ray casting, built from the buildings and ground.
+    pub world: World,
+}
+
+impl Scene {
+    /// Reads and validates a scene file; mesh paths are relative to its folder.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| SceneError::Io { file: path.to_path_buf(), source })?;
+        Scene::from_toml_str(&text, path)
+    }
+
+    /// Parses and validates scene `text`; `file` names it in errors and anchors mesh paths.
+    pub fn from_toml_str(text: &str, file: impl AsRef<Path>) -> Result<Scene, SceneError> {
+        let file = file.as_ref();
+        let raw: schema::SceneFile = toml::from_str(text).map_err(|e| {
+            let (line, column) =
+                e.span().map_or((1, 1), |s| error::line_column(text, s.start));
+            SceneError::Parse {
+                file: file.to_path_buf(),
+                line,
+                column,
+                message: e.message().to_string(),
+            }
+        })?;
+        validate::validate(raw, text, file)
+    }
+
+    /// The material of a facet or building by index.
+    pub fn material(&self, index: usize) -> &Material {
+        &self.materials[index].1
+    }
+}

@@ -1,0 +1,344 @@
+//! Turns a parsed [`SceneFile`] into a validated [`Scene`], checking every value once.
+
+use std::path::Path;
+
+use super::error::{locate, Problem, SceneError};
+use super::mesh_file::read_mesh;
+use super::schema::{ArrayFile, BuildingFile, NoiseFile, SceneFile, StationFile};
+use super::{
+    Building, DiffuseSettings, FlightRegion, Ground, RadioSettings, Scene, Station, TargetSettings,
+};
+use crate::antenna::{Array, ArrayLayout};
+use crate::geometry::{Solid, World};
+use crate::material::{ItuMaterial, Material};
+use crate::math::{db_to_linear, Vec3};
+use crate::noise::NoiseModel;
+
+/// Carries the file and its text so that errors can name both the field and its line.
+struct Checker<'a> {
+    file: &'a Path,
+    source: &'a str,
+}
+
+type Checked<T> = Result<T, SceneError>;
+
+impl Checker<'_> {
+    fn invalid(&self, field: &str, problem: Problem) -> SceneError {
+        SceneError::Invalid {
+            file: self.file.to_path_buf(),
+            line: locate(self.source, field),
+            field: field.to_string(),
+            problem,
+        }
+    }
+
+    fn finite(&self, field: &str, value: f64) -> Checked<f64> {
+        if value.is_finite() {
+            Ok(value)
+        } else {
+            Err(self.invalid(field, Problem::NotFinite { value }))
+        }
+    }
+
+    fn positive(&self, field: &str, value: f64) -> Checked<f64> {
+        if self.finite(field, value)? > 0.0 {
+            Ok(value)
+        } else {
+            Err(self.invalid(field, Problem::NotPositive { value }))
+        }
+    }
+
+    fn count(&self, field: &str, value: usize) -> Checked<usize> {
+        if value > 0 {
+            Ok(value)
+        } else {
+            Err(self.invalid(field, Problem::NotPositive { value: 0.0 }))
+        }
+    }
+
+    fn in_range(&self, field: &str, value: f64, min: f64, max: f64) -> Checked<f64> {
+        if (min..=max).contains(&self.finite(field, value)?) {
+            Ok(value)
+        } else {
+            Err(self.invalid(field, Problem::OutOfRange { value, min, max }))
+        }
+    }
+
+    fn point(&self, field: &str, v: [f64; 3]) -> Checked<Vec3> {
+        for x in v {
+            self.finite(field, x)?;
+        }
+        Ok(Vec3::new(v[0], v[1], v[2]))
+    }
+
+    /// `min` and `max` corners with `max - min` positive on every axis.
+    fn corners(&self, field: &str, min: [f64; 3], max: [f64; 3]) -> Checked<(Vec3, Vec3)> {
+        let lo = self.point(&format!("{field}.min"), min)?;
+        let hi = self.point(&format!("{field}.max"), max)?;
+        for extent in (hi - lo).to_array() {
+            self.positive(&format!("{field}.max"), extent)?;
+        }
+        Ok((lo, hi))
+    }
+}
+
+fn material_index(
+    c: &Checker,
+    field: &str,
+    name: &str,
+    materials: &mut Vec<(String, Material)>,
+) -> Checked<usize> {
+    if let Some(i) = materials.iter().position(|(n, _)| n == name) {
+        return Ok(i);
+    }
+    let itu = ItuMaterial::from_name(name)
+        .ok_or_else(|| c.invalid(field, Problem::UnknownMaterial { name: name.to_string() }))?;
+    materials.push((name.to_string(), Material::Itu(itu)));
+    Ok(materials.len() - 1)
+}
+
+fn array(c: &Checker, field: &str, a: &ArrayFile, wavelength: f64) -> Checked<Array> {
+    let need = |key: &str, v: Option<usize>| {
+        let f = format!("{field}.{key}");
+        let v = v.ok_or_else(|| {
+            c.invalid(field, Problem::Missing { what: format!("`{key}` for this layout") })
+        })?;
+        c.count(&f, v)
+    };
+    let (rows, columns) = match a.layout {
+        ArrayLayout::Single => (1, 1),
+        ArrayLayout::Ula => (1, need("elements", a.elements)?),
+        ArrayLayout::Upa => (need("rows", a.rows)?, need("columns", a.columns)?),
+    };
+    let spacing = c.positive(&format!("{field}.spacing_wavelengths"), a.spacing_wavelengths)?;
+    let az = c.finite(&format!("{field}.azimuth_deg"), a.azimuth_deg)?;
+    let el = c.in_range(&format!("{field}.elevation_deg"), a.elevation_deg, -90.0, 90.0)?;
+    Ok(Array::new(rows, columns, spacing * wavelength, a.pattern, az.to_radians(), el.to_radians()))
+}
+
+fn station(c: &Checker, field: &str, s: &StationFile, wavelength: f64) -> Checked<Station> {
+    let power_w = match s.power_dbm {
+        Some(dbm) => Some(db_to_linear(c.finite(&format!("{field}.power_dbm"), dbm)? - 30.0)),
+        None => None,
+    };
+    Ok(Station {
+        name: s.name.clone(),
+        position: c.point(&format!("{field}.position"), s.position)?,
+        power_w,
+        array: array(c, &format!("{field}.array"), &s.array, wavelength)?,
+    })
+}
+
+fn building(
+    c: &Checker,
+    index: usize,
+    b: &BuildingFile,
+    materials: &mut Vec<(String, Material)>,
+) -> Checked<Building> {
+    let field = format!("buildings[{index}]");
+    let sub = |key: &str| format!("{field}.{key}");
+    let (name, material, solid) = match b {
+        BuildingFile::Box { name, material, min, max } => {
+            let (lo, hi) = c.corners(&field, *min, *max)?;
+            (name, material, Solid::cuboid(lo, hi))
+        }
+        BuildingFile::Extruded { name, material, footprint, base_m, height_m } => {
+            for p in footprint {
+                c.finite(&sub("footprint"), p[0])?;
+                c.finite(&sub("footprint"), p[1])?;
+            }
+            let base = c.finite(&sub("base_m"), *base_m)?;
+            let height = c.positive(&sub("height_m"), *height_m)?;
+            let solid = Solid::extruded(footprint, base, height)
+                .map_err(|what| c.invalid(&sub("footprint"), Problem::Degenerate { what }))?;
+            (name, material, solid)
+        }
+        BuildingFile::Mesh { name, material, file, offset, scale } => {
+            let path = c.file.parent().unwrap_or(Path::new(".")).join(file);
+            let mesh = read_mesh(&path).map_err(|problem| SceneError::Mesh {
+                file: c.file.to_path_buf(),
+                building: name.clone(),
+                problem,
+            })?;
+            let offset = c.point(&sub("offset"), *offset)?;
+            let scale = c.positive(&sub("scale"), *scale)?;
+            (name, material, Solid::from_mesh(&mesh, scale, offset))
+        }
+    };
+    Ok(Building {
+        name: name.clone(),
+        material: material_index(c, &sub("material"), material, materials)?,
+        solid,
+    })
+}
+
+/// Validates `raw`, read from `file` whose text is `source`.
+pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Scene> {
+    let c = Checker { file, source };
+    let r = &raw.radio;
+    let radio = RadioSettings {
+        carrier_hz: c.positive("radio.carrier_hz", r.carrier_hz)?,
+        subcarrier_spacing_hz: c.positive("radio.subcarrier_spacing_hz", r.subcarrier_spacing_hz)?,
+        num_subcarriers: c.count("radio.num_subcarriers", r.num_subcarriers)?,
+        snapshot_interval_s: c.positive("radio.snapshot_interval_s", r.snapshot_interval_s)?,
+        polarization: r.polarization,
+        reflection_order: r.reflection_order,
+    };
+    let wavelength = radio.wavelength_m();
+
+    let mut materials = Vec::new();
+    for (name, m) in &raw.materials {
+        let field = format!("materials.{name}");
+        let material = match (&m.itu, m.relative_permittivity, m.conductivity_s_per_m) {
+            (Some(itu), None, None) => Material::Itu(ItuMaterial::from_name(itu).ok_or_else(|| {
+                c.invalid(&format!("{field}.itu"), Problem::UnknownMaterial { name: itu.clone() })
+            })?),
+            (None, Some(eps), Some(sigma)) => Material::Custom {
+                relative_permittivity: c.in_range(
+                    &format!("{field}.relative_permittivity"),
+                    eps,
+                    1.0,
+                    f64::MAX,
+                )?,
+                conductivity_s_per_m: c.in_range(
+                    &format!("{field}.conductivity_s_per_m"),
+                    sigma,
+                    0.0,
+                    f64::MAX,
+                )?,
+            },
+            _ => return Err(c.invalid(&field, Problem::AmbiguousMaterial)),
+        };
+        materials.push((name.clone(), material));
+    }
+
+    let ground = match &raw.ground {
+        Some(g) => Some(Ground {
+            height_m: c.finite("ground.height_m", g.height_m)?,
+            material: material_index(&c, "ground.material", &g.material, &mut materials)?,
+            half_extent_m: c.positive("ground.half_extent_m", g.half_extent_m)?,
+        }),
+        None => None,
+    };
+    let buildings = raw
+        .buildings
+        .iter()
+        .enumerate()
+        .map(|(i, b)| building(&c, i, b, &mut materials))
+        .collect::<Checked<Vec<_>>>()?;
+    for (i, b) in buildings.iter().enumerate() {
+        if buildings[..i].iter().any(|o| o.name == b.name) {
+            let field = format!("buildings[{i}].name");
+            return Err(c.invalid(&field, Problem::Duplicate { name: b.name.clone() }));
+        }
+    }
+    let world = World::new(&buildings, ground.as_ref());
+
+    let transmitter = station(&c, "transmitter", &raw.transmitter, wavelength)?;
+    if raw.receivers.is_empty() {
+        return Err(c.invalid("receivers", Problem::Missing { what: "at least one receiver".into() }));
+    }
+    let receivers = raw
+        .receivers
+        .iter()
+        .enumerate()
+        .map(|(i, s)| station(&c, &format!("receivers[{i}]"), s, wavelength))
+        .collect::<Checked<Vec<_>>>()?;
+    for (i, s) in receivers.iter().enumerate() {
+        if receivers[..i].iter().any(|o| o.name == s.name) {
+            let field = format!("receivers[{i}].name");
+            return Err(c.invalid(&field, Problem::Duplicate { name: s.name.clone() }));
+        }
+    }
+    let fields = std::iter::once("transmitter".to_string())
+        .chain((0..receivers.len()).map(|i| format!("receivers[{i}]")));
+    for (field, s) in fields.zip(std::iter::once(&transmitter).chain(&receivers)) {
+        if let Some(solid) = world.solid_containing(s.position) {
+            let p = s.position;
+            return Err(c.invalid(
+                &format!("{field}.position"),
+                Problem::InsideSolid {
+                    station: s.name.clone(),
+                    x: p.x,
+                    y: p.y,
+                    z: p.z,
+                    solid: solid.to_string(),
+                },
+            ));
+        }
+    }
+
+    let target = TargetSettings {
+        rcs_m2: c.positive("target.rcs_m2", raw.target.rcs_m2)?,
+        bounces: raw.target.bounces,
+    };
+    let noise = match raw.noise {
+        NoiseFile::None => NoiseModel::None,
+        NoiseFile::Thermal { noise_figure_db, temperature_k } => NoiseModel::Thermal {
+            noise_figure: db_to_linear(c.in_range(
+                "noise.noise_figure_db",
+                noise_figure_db,
+                0.0,
+                100.0,
+            )?),
+            temperature_k: c.positive("noise.temperature_k", temperature_k)?,
+            tx_power_w: transmitter.power_w.ok_or_else(|| {
+                c.invalid(
+                    "transmitter",
+                    Problem::Missing { what: "`power_dbm` (thermal noise needs it)".into() },
+                )
+            })?,
+        },
+        NoiseFile::Snr { snr_db } => {
+            NoiseModel::Snr { snr: db_to_linear(c.finite("noise.snr_db", snr_db)?) }
+        }
+    };
+
+    let f = &raw.flight;
+    let (min, max) = c.corners("flight", f.min, f.max)?;
+    for (i, &h) in f.altitudes_m.iter().enumerate() {
+        c.in_range(&format!("flight.altitudes_m[{i}]"), h, min.z, max.z)?;
+    }
+    for (i, &v) in f.max_speeds_mps.iter().enumerate() {
+        c.positive(&format!("flight.max_speeds_mps[{i}]"), v)?;
+    }
+    let flight = FlightRegion {
+        min,
+        max,
+        altitudes_m: f.altitudes_m.clone(),
+        max_speeds_mps: f.max_speeds_mps.clone(),
+    };
+    if flight.sample_grid(5).all(|p| world.solid_containing(p).is_some()) {
+        return Err(c.invalid("flight", Problem::FlightRegionInsideSolid));
+    }
+
+    let diffuse = match &raw.diffuse {
+        Some(d) => Some(DiffuseSettings {
+            scattering_coefficient: c.in_range(
+                "diffuse.scattering_coefficient",
+                d.scattering_coefficient,
+                0.0,
+                1.0,
+            )?,
+            density_per_m2: c.positive("diffuse.density_per_m2", d.density_per_m2)?,
+            seed: d.seed,
+        }),
+        None => None,
+    };
+
+    Ok(Scene {
+        name: raw.name,
+        description: raw.description,
+        radio,
+        materials,
+        ground,
+        buildings,
+        transmitter,
+        receivers,
+        target,
+        noise,
+        flight,
+        diffuse,
+        world,
+    })
+}

@@ -1,0 +1,11 @@
+//! Integration tests of skysense-sim, one binary; helpers live in `util`.
+
+mod bad_scenes;
+mod cfr;
+mod determinism;
+mod fresnel;
+mod reflection;
+mod scenes;
+mod target;
+mod two_ray;
+mod util;
