@@ -1,1 +1,23 @@
-//! placeholder
+//! SkySense pipeline: the ISAC UAV HDF5 layout (read and write), the CSI front end shared by
+//! synthetic and real CFRs, the features file, and the `skysense` command line.
+//!
+//! Data flows one way: scene -> `skysense-sim` (paths -> CFR) -> [`dataset`] (HDF5) ->
+//! [`frontend`] (IFFT, L taps, amplitude/phase) -> [`features`] (one HDF5 file per corpus) ->
+//! `skysense-learn` (tensors).
+//!
+//! ```no_run
+//! use skysense_pipeline::{dataset, frontend};
+//! let channel = dataset::ChannelFile::open("1to2_H15_V11_VGH0_channel.h5".as_ref())?;
+//! let shape = channel.shape();
+//! let fe = frontend::FrontEnd::new(Default::default(), shape.tx_ports * shape.rx_ports, shape.subcarriers)?;
+//! let features = fe.features(&channel.read_cfr(0..shape.snapshots.min(1024))?);
+//! assert_eq!(features.len() % fe.feature_len(), 0);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub mod atomic;
+pub mod cli;
+pub mod dataset;
+pub mod features;
+pub mod frontend;
+pub mod split;

@@ -1,0 +1,54 @@
+//! `skysense features`: the front end over a corpus directory, into one features file.
+
+use std::path::PathBuf;
+
+use crate::features::write_features;
+use crate::frontend::{ClutterKind, FrontEndConfig, PhaseForm};
+
+/// Arguments of `skysense features`.
+#[derive(Debug, clap::Args)]
+pub struct FeaturesArgs {
+    /// Corpus directory of `<scenario>_<RX>_channel.h5` / `_target.h5` pairs.
+    #[arg(long = "in")]
+    pub input: PathBuf,
+    /// Output features file (HDF5).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Delay taps L kept after the IFFT.
+    #[arg(long, default_value_t = FrontEndConfig::default().taps)]
+    pub taps: usize,
+    /// Static-clutter suppression along slow time.
+    #[arg(long, value_enum, default_value_t = ClutterKind::None)]
+    pub clutter: ClutterKind,
+    /// Window of the `mean` clutter filter, snapshots.
+    #[arg(long, default_value_t = FrontEndConfig::default().window)]
+    pub window: usize,
+    /// Phase as raw angle or as cos/sin.
+    #[arg(long, value_enum, default_value_t = PhaseForm::Raw)]
+    pub phase: PhaseForm,
+    /// Replace an existing output file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+impl FeaturesArgs {
+    /// The front-end settings these flags ask for.
+    pub fn front_end(&self) -> FrontEndConfig {
+        FrontEndConfig { taps: self.taps, clutter: self.clutter, window: self.window, phase: self.phase }
+    }
+}
+
+/// Runs `skysense features`.
+pub fn run(args: &FeaturesArgs) -> anyhow::Result<()> {
+    let summary = write_features(&args.input, &args.out, &args.front_end(), args.force)?;
+    println!(
+        "wrote {}: {} receivers ({}), {} flights, {} snapshots, d = {}",
+        summary.path.display(),
+        summary.receivers.len(),
+        summary.receivers.join(", "),
+        summary.flights.len(),
+        summary.snapshots,
+        summary.feature_len
+    );
+    Ok(())
+}
