@@ -81,7 +81,8 @@ pub fn ssl_loss(zp: &Tensor, segment: &Tensor, time: &Tensor, tau: f64, rho_t: f
     let w = ((d2 - d2_min) / (-2.0 * rho_t * rho_t)).exp().to_kind(Kind::Float);
     let w_sum = w.sum_dim_intlist(1, true, None);
     let valid = w_sum.squeeze_dim(1).gt(0.0);
-    let p = &w / w_sum.clamp_min(f64::MIN_POSITIVE);
+    // Rows without a partner get P = 0 (not 0/0, whose NaN would poison the gradient).
+    let p = &w / w_sum.clamp_min(1e-30);
     let row = -(p * log_q).sum_dim_intlist(1, false, None);
     row.masked_select(&valid).mean(None)
 }

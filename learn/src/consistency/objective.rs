@@ -26,8 +26,11 @@ pub struct IctConfig {
 
 impl Default for IctConfig {
     fn default() -> Self {
-        // c = 0.00054 sqrt(d) of the paper, with d = 3 coordinates.
-        Self { s0: 10, s1: 1280, p_mean: -1.1, p_std: 2.0, huber_c: 0.00054 * 3f64.sqrt() }
+        // The paper's s1 = 1280 and c = 0.00054 sqrt(d) are tuned for images; on 3-D positions
+        // (examples/mean_collapse_study.rs) 40 levels and c = 0.03 resolve two modes within a few
+        // thousand CPU steps, where 1280 levels and c = 0.00094 leave a third of the samples
+        // between the modes.
+        Self { s0: 10, s1: 40, p_mean: -1.1, p_std: 2.0, huber_c: 0.03 }
     }
 }
 
@@ -151,9 +154,11 @@ mod tests {
 
     #[test]
     fn ict_curriculum_doubles_from_s0_to_s1() {
-        let c = IctConfig::default(); // 10 .. 1280: 8 stages, K' = total / 8
+        let c = IctConfig { s0: 10, s1: 1280, ..IctConfig::default() }; // 8 stages, K' = total / 8
         assert_eq!(c.levels(0, 800), 11);
         assert_eq!(c.levels(100, 800), 21);
         assert_eq!(c.levels(799, 800), 1281);
+        let d = IctConfig::default(); // 10 .. 40: 3 stages, K' = 300 / 3 = 100
+        assert_eq!((d.levels(99, 300), d.levels(100, 300), d.levels(299, 300)), (11, 21, 41));
     }
 }

@@ -1,7 +1,8 @@
 //! The three backbones at their default sizes: parameter count and the boundary condition.
 
+use skysense_learn::rng::NoiseRng;
 use skysense_learn::{BackboneKind, ConsistencyModel, CoordNormalizer, SkySenseConfig};
-use tch::Tensor;
+use tch::{Device, Tensor};
 
 use crate::util::{max_abs_diff, CPU};
 
@@ -28,12 +29,12 @@ fn default_backbones_have_about_1_9_m_parameters() {
 
 #[test]
 fn boundary_condition_holds_for_every_backbone() {
-    tch::manual_seed(3);
+    let mut rng = NoiseRng::new(3);
     for kind in BackboneKind::ALL {
         let model = default_model(kind);
         let cfg = &model.config().consistency;
-        let x = Tensor::randn([64, 3], CPU) * 5.0;
-        let z = Tensor::randn([64, model.config().encoder.latent_dim], CPU);
+        let x = rng.normal(&[64, 3], Device::Cpu) * 5.0;
+        let z = rng.normal(&[64, model.config().encoder.latent_dim], Device::Cpu);
         let at_min = Tensor::full([64, 1], cfg.sigma_min, CPU);
         let out = tch::no_grad(|| model.net().forward(&x, &at_min, &z));
         assert!(max_abs_diff(&out, &x) <= 1e-6, "{kind:?}: F(x, sigma_min) != x");

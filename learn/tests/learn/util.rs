@@ -23,10 +23,5 @@ pub fn max_abs_diff(a: &Tensor, b: &Tensor) -> f64 {
     (a - b).abs().max().double_value(&[])
 }
 
-/// Values of a float tensor as f64.
-pub fn to_vec(t: &Tensor) -> Vec<f64> {
-    Vec::<f64>::try_from(t.to_kind(Kind::Double).flatten(0, -1)).unwrap()
-}
-
 /// CPU float options.
 pub const CPU: (Kind, Device) = (Kind::Float, Device::Cpu);
