@@ -34,6 +34,8 @@
 //! element patterns), [`paths`] (image method, static, target and diffuse paths, report),
 //! [`ofdm`] (subcarriers, CFR synthesis), [`noise`], and [`simulator`].
 
+#![warn(missing_docs)]
+
 pub mod antenna;
 pub mod geometry;
 pub mod material;

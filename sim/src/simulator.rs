@@ -139,7 +139,13 @@ impl Simulator {
     /// Noiseless CFR of receiver `rx` with the UAV at `state`: the cached static CFR plus the
     /// target paths. Shape (N_tx, N_rx, K).
     pub fn clean_cfr(&self, rx: usize, state: &TargetState) -> Cfr {
-        self.synthesize(rx, &self.target_paths(rx, state), self.static_cfrs[rx].clone())
+        self.cfr_with_target_paths(rx, &self.target_paths(rx, state))
+    }
+
+    /// Noiseless CFR of receiver `rx`: the cached static CFR plus `target_paths` (as returned
+    /// by [`Simulator::target_paths`]).
+    pub fn cfr_with_target_paths(&self, rx: usize, target_paths: &[Path]) -> Cfr {
+        self.synthesize(rx, target_paths, self.static_cfrs[rx].clone())
     }
 
     /// Noiseless CFR of receiver `rx` from explicit `paths` (nothing cached is added).

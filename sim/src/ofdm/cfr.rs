@@ -50,9 +50,13 @@ pub fn add_phase_ramp(cfr: &mut Cfr, coefficients: &[Complex64], delay_s: f64, s
             let n = (end - k).min(LANES);
             for (pair, c) in coefs.iter().enumerate() {
                 let out = &mut cfr.data[pair * k_total + k..pair * k_total + k + n];
-                for (j, h) in out.iter_mut().enumerate() {
-                    h.re += c.re * re[j] - c.im * im[j];
-                    h.im += c.re * im[j] + c.im * re[j];
+                if let Ok(block) = <&mut [Complex32; LANES]>::try_from(&mut *out) {
+                    accumulate(block, *c, &re, &im);
+                } else {
+                    for (j, h) in out.iter_mut().enumerate() {
+                        h.re += c.re * re[j] - c.im * im[j];
+                        h.im += c.re * im[j] + c.im * re[j];
+                    }
                 }
             }
             for j in 0..LANES {
@@ -64,6 +68,15 @@ pub fn add_phase_ramp(cfr: &mut Cfr, coefficients: &[Complex64], delay_s: f64, s
         }
         master *= step_anchor;
         k0 = end;
+    }
+}
+
+/// `block[j] += c * (re[j] + j im[j])` on a full block, in a shape the compiler vectorizes.
+#[inline(always)]
+fn accumulate(block: &mut [Complex32; LANES], c: Complex32, re: &[f32; LANES], im: &[f32; LANES]) {
+    for j in 0..LANES {
+        block[j].re += c.re * re[j] - c.im * im[j];
+        block[j].im += c.re * im[j] + c.im * re[j];
     }
 }
 

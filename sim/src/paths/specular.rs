@@ -7,6 +7,9 @@ use super::{Interaction, InteractionKind, Tracer};
 use crate::material::fresnel::reflection_coefficient;
 use crate::math::Vec3;
 
+/// The highest reflection order [`trace`] supports.
+pub const MAX_ORDER: usize = 8;
+
 /// Specular points of a facet sequence and their combined reflection coefficient.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Chain {
@@ -22,15 +25,19 @@ pub struct Chain {
 /// in a row) to `dst`: images of `src` are built facet by facet, then the reflection points are
 /// found back from `dst`. `None` when a point falls outside its facet, a point's neighbours are
 /// not on the same side of its plane, or any leg is occluded.
+///
+/// # Panics
+/// When `facets` is longer than [`MAX_ORDER`] (scene validation bounds the order).
 pub fn trace(tracer: &Tracer, facets: &[usize], src: Vec3, dst: Vec3) -> Option<Chain> {
     let all = tracer.world.facets();
-    let mut images = Vec::with_capacity(facets.len());
+    let mut images = [Vec3::ZERO; MAX_ORDER];
     let mut image = src;
-    for &f in facets {
+    for (slot, &f) in images.iter_mut().zip(facets) {
         image = all[f].mirror(image);
-        images.push(image);
+        *slot = image;
     }
-    let mut points = vec![dst; facets.len()];
+    let mut points = [dst; MAX_ORDER];
+    let points = &mut points[..facets.len()];
     let mut next = dst;
     for (i, &f) in facets.iter().enumerate().rev() {
         let p = all[f].crossing(images[i], next)?;
@@ -66,7 +73,7 @@ pub fn trace(tracer: &Tracer, facets: &[usize], src: Vec3, dst: Vec3) -> Option<
     length_m += (dst - prev).length();
     let interactions = facets
         .iter()
-        .zip(points)
+        .zip(points.iter().copied())
         .map(|(&f, point)| Interaction { kind: InteractionKind::reflection(all[f].surface), point })
         .collect();
     Some(Chain { interactions, coefficient, length_m })

@@ -92,16 +92,10 @@ pub enum Problem {
         what: String,
     },
     /// A station sits inside solid geometry or below the ground.
-    #[error("`{station}` at ({x}, {y}, {z}) is inside `{solid}`")]
+    #[error("`{station}` is inside `{solid}`")]
     InsideSolid {
         /// Station name.
         station: String,
-        /// Position (m).
-        x: f64,
-        /// Position (m).
-        y: f64,
-        /// Position (m).
-        z: f64,
         /// The building name, or `ground`.
         solid: String,
     },

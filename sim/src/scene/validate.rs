@@ -13,6 +13,7 @@ use crate::geometry::{Solid, World};
 use crate::material::{ItuMaterial, Material};
 use crate::math::{db_to_linear, Vec3};
 use crate::noise::NoiseModel;
+use crate::paths::specular::MAX_ORDER;
 
 /// Carries the file and its text so that errors can name both the field and its line.
 struct Checker<'a> {
@@ -182,7 +183,12 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
         num_subcarriers: c.count("radio.num_subcarriers", r.num_subcarriers)?,
         snapshot_interval_s: c.positive("radio.snapshot_interval_s", r.snapshot_interval_s)?,
         polarization: r.polarization,
-        reflection_order: r.reflection_order,
+        reflection_order: c.in_range(
+            "radio.reflection_order",
+            r.reflection_order as f64,
+            0.0,
+            MAX_ORDER as f64,
+        )? as usize,
     };
     let wavelength = radio.wavelength_m();
 
@@ -254,16 +260,9 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
         .chain((0..receivers.len()).map(|i| format!("receivers[{i}]")));
     for (field, s) in fields.zip(std::iter::once(&transmitter).chain(&receivers)) {
         if let Some(solid) = world.solid_containing(s.position) {
-            let p = s.position;
             return Err(c.invalid(
                 &format!("{field}.position"),
-                Problem::InsideSolid {
-                    station: s.name.clone(),
-                    x: p.x,
-                    y: p.y,
-                    z: p.z,
-                    solid: solid.to_string(),
-                },
+                Problem::InsideSolid { station: s.name.clone(), solid: solid.to_string() },
             ));
         }
     }

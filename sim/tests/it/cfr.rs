@@ -49,6 +49,9 @@ fn single_path_cfr_is_a_phase_ramp_peaking_at_its_tap() {
         let tau = tap / (k as f64 * spacing);
         let cfr = sim.cfr_of_paths(0, &[path(tau, a, Vec3::X, Vec3::X)]);
         assert_eq!(cfr.data.len(), k);
+        // f_k = 0 at k = K/2: the sample there is the path gain itself.
+        let centre = cfr.data[k / 2];
+        assert!((Complex64::new(centre.re as f64, centre.im as f64) - a).norm() < 1e-6 * a.norm());
         let step = Complex64::from_polar(1.0, -2.0 * PI * spacing * tau);
         for w in cfr.data.windows(2) {
             let (h0, h1) = (Complex64::new(w[0].re as f64, w[0].im as f64), Complex64::new(w[1].re as f64, w[1].im as f64));
