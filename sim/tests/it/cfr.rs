@@ -128,3 +128,19 @@ fn noise_has_the_configured_variance() {
     let snr_db = 10.0 * (signal / variance).log10();
     assert!((snr_db - 30.0).abs() < 0.2, "measured SNR {snr_db} dB");
 }
+
+#[test]
+fn cached_static_cfr_plus_target_paths_equals_synthesis_of_all_paths() {
+    // street-canyon: 4-element ULA at the Tx, 2 x 2 UPA at RX0, diffuse scattering on.
+    let sim = Simulator::new(&shipped("street-canyon"));
+    let state = skysense_sim::TargetState { position: Vec3::new(-10.0, 2.0, 20.0), velocity: Vec3::new(5.0, 1.0, 0.0) };
+    for rx in 0..sim.receivers().len() {
+        let all = sim.cfr_of_paths(rx, &sim.paths(rx, &state));
+        let cached = sim.clean_cfr(rx, &state);
+        assert_eq!((cached.num_tx, cached.num_rx), (4, if rx == 0 { 4 } else { 1 }));
+        let scale: f32 = all.data.iter().map(|h| h.norm()).fold(0.0, f32::max);
+        for (a, b) in all.data.iter().zip(&cached.data) {
+            assert!((a - b).norm() <= 1e-5 * scale);
+        }
+    }
+}
