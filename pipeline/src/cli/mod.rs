@@ -7,6 +7,8 @@ mod inspect;
 
 use clap::{Parser, Subcommand};
 
+pub use inspect::describe;
+
 /// SkySense: simulation-in-the-loop UAV localization for multi-static ISAC networks.
 #[derive(Debug, Parser)]
 #[command(name = "skysense", version, about)]

@@ -1,0 +1,8 @@
+//! End-to-end tests across the crates, compiled into one test binary.
+
+mod util;
+
+mod dataset_bad_files;
+mod dataset_h5py;
+mod features_file;
+mod frontend_numpy;

@@ -1,0 +1,45 @@
+//! Helpers shared by the end-to-end tests: the project's Python environment (h5py, numpy), raw
+//! binary exchange with it, and temporary folders.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The project's Python: `SKYSENSE_PYTHON` (set by `scripts/run`) or `<workspace>/.venv/bin/python`.
+pub fn python() -> PathBuf {
+    std::env::var_os("SKYSENSE_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../.venv/bin/python"))
+}
+
+/// Runs `script` with the project's Python, `args` as `sys.argv[1:]`; panics with its stderr on
+/// failure and returns its stdout.
+pub fn run_python(script: &str, args: &[&str]) -> String {
+    let out = Command::new(python())
+        .arg("-c")
+        .arg(script)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot start {}: {e}", python().display()));
+    assert!(
+        out.status.success(),
+        "python failed:\n{}\n--- stdout\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
+    String::from_utf8(out.stdout).expect("utf-8 output")
+}
+
+/// Reads a file of little-endian f32 values.
+pub fn read_f32(path: &Path) -> Vec<f32> {
+    std::fs::read(path).unwrap().chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect()
+}
+
+/// Reads a file of little-endian f64 values.
+pub fn read_f64(path: &Path) -> Vec<f64> {
+    std::fs::read(path).unwrap().chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().unwrap())).collect()
+}
+
+/// A fresh temporary folder, removed when dropped.
+pub fn tempdir() -> tempfile::TempDir {
+    tempfile::tempdir().expect("temporary folder")
+}
