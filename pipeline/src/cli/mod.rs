@@ -4,6 +4,7 @@
 mod demo;
 mod features;
 mod inspect;
+mod paths;
 
 use clap::{Parser, Subcommand};
 
@@ -25,6 +26,8 @@ pub enum Command {
     Inspect(inspect::InspectArgs),
     /// Run the front end over a corpus directory and write one features file.
     Features(features::FeaturesArgs),
+    /// Print every path the simulator finds for a UAV at one point, per receiver.
+    Paths(paths::PathsArgs),
     /// The main job: make a small corpus, inspect it and compute its features.
     Demo(demo::DemoArgs),
 }
@@ -34,6 +37,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Inspect(args) => inspect::run(&args),
         Command::Features(args) => features::run(&args),
+        Command::Paths(args) => paths::run(&args),
         Command::Demo(args) => demo::run(&args),
     }
 }

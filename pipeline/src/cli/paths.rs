@@ -1,0 +1,51 @@
+//! `skysense paths`: every path the simulator finds, per receiver, for a UAV at one point; how
+//! users debug scenes and compare the simulator with other ray tracers.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+use skysense_sim::{Scene, Simulator, TargetState, Vec3};
+
+/// Arguments of `skysense paths`.
+#[derive(Debug, clap::Args)]
+pub struct PathsArgs {
+    /// Scene file (TOML).
+    #[arg(long)]
+    pub scene: PathBuf,
+    /// UAV position X,Y,Z in metres (ENU).
+    #[arg(long, allow_hyphen_values = true)]
+    pub target: String,
+    /// UAV velocity VX,VY,VZ in m/s.
+    #[arg(long, allow_hyphen_values = true, default_value = "0,0,0")]
+    pub velocity: String,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parses `X,Y,Z` into a vector, naming the flag on error.
+pub fn parse_xyz(flag: &str, text: &str) -> anyhow::Result<Vec3> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let [x, y, z] = parts.as_slice() else { bail!("--{flag} {text:?}: expected three comma-separated numbers X,Y,Z") };
+    let number = |s: &str| -> anyhow::Result<f64> {
+        let v: f64 = s.parse().with_context(|| format!("--{flag} {text:?}: {s:?} is not a number"))?;
+        if !v.is_finite() {
+            bail!("--{flag} {text:?}: {s:?} is not finite");
+        }
+        Ok(v)
+    };
+    Ok(Vec3::new(number(x)?, number(y)?, number(z)?))
+}
+
+/// Runs `skysense paths`.
+pub fn run(args: &PathsArgs) -> anyhow::Result<()> {
+    let state = TargetState { position: parse_xyz("target", &args.target)?, velocity: parse_xyz("velocity", &args.velocity)? };
+    let scene = Scene::from_file(&args.scene)?;
+    let report = Simulator::new(&scene).report(&state);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{report}");
+    }
+    Ok(())
+}
