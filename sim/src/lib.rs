@@ -29,6 +29,22 @@
 //! # Ok::<(), skysense_sim::SceneError>(())
 //! ```
 //!
+//! The calls a pipeline needs:
+//!
+//! - [`Scene::from_file`]`(path) -> Result<Scene, SceneError>` (or [`Scene::from_toml_str`]);
+//! - [`Simulator::new`]`(&scene)`: world, static paths and static CFRs, once;
+//! - [`Simulator::receivers`] (name, `position` in m, array), [`Simulator::transmitter`],
+//!   [`Simulator::radio`] (`carrier_hz`, `subcarrier_spacing_hz`, `num_subcarriers`,
+//!   `snapshot_interval_s`), [`Simulator::flight_region`] (`min`, `max`, `altitudes_m`,
+//!   `max_speeds_mps`);
+//! - [`Simulator::paths`]`(rx, &state) -> Vec<Path>` (static then target paths), or
+//!   [`Simulator::static_paths`] / [`Simulator::target_paths`] apart;
+//! - [`Simulator::cfr`]`(rx, &state, seed) -> Cfr`, [`Simulator::cfr_with_rng`],
+//!   [`Simulator::clean_cfr`] (noiseless), [`Simulator::flight_cfrs`]`(&states, seed)` (rayon,
+//!   index `snapshot * M + rx`, seeds from [`snapshot_seed`]);
+//! - [`Simulator::report`]`(&state) -> PathReport`: `Display` is the `skysense paths` text, and
+//!   it implements `serde::Serialize` for `--json`.
+//!
 //! Modules by domain: [`scene`] (schema, validation, mesh files), [`material`] (ITU-R P.2040,
 //! Fresnel), [`geometry`] (solids, facets, the ray-casting world), [`antenna`] (arrays and
 //! element patterns), [`paths`] (image method, static, target and diffuse paths, report),

@@ -137,3 +137,49 @@ fn ear_clip(ring: &[[f64; 2]]) -> Option<Vec<[usize; 3]>> {
     out.push([left[0], left[1], left[2]]);
     Some(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn area(tris: &[[Vec3; 3]]) -> f64 {
+        tris.iter().map(|&[a, b, c]| 0.5 * (b - a).cross(c - a).length()).sum()
+    }
+
+    #[test]
+    fn concave_footprint_extrudes_to_a_closed_solid_of_the_right_size() {
+        // An L of area 10*4 + 4*6 = 64 m^2, given clockwise.
+        let l = [[0.0, 0.0], [0.0, 10.0], [4.0, 10.0], [4.0, 4.0], [10.0, 4.0], [10.0, 0.0]];
+        let solid = Solid::extruded(&l, 1.0, 5.0).unwrap();
+        assert_eq!(solid.faces.len(), 6 + 2);
+        assert!((area(&solid.faces[0]) - 64.0).abs() < 1e-9);
+        assert!((area(&solid.faces[1]) - 64.0).abs() < 1e-9);
+        let walls: f64 = solid.faces[2..].iter().map(|f| area(f)).sum();
+        assert!((walls - 40.0 * 5.0).abs() < 1e-9);
+        // Every roof triangle faces up, every floor triangle down.
+        for [a, b, c] in solid.faces[0].iter().copied() {
+            assert!((b - a).cross(c - a).z > 0.0 && a.z == 6.0);
+        }
+        for [a, b, c] in solid.faces[1].iter().copied() {
+            assert!((b - a).cross(c - a).z < 0.0 && a.z == 1.0);
+        }
+    }
+
+    #[test]
+    fn degenerate_footprints_are_errors() {
+        assert!(Solid::extruded(&[[0.0, 0.0], [1.0, 1.0]], 0.0, 1.0).is_err());
+        assert!(Solid::extruded(&[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]], 0.0, 1.0).is_err());
+    }
+
+    #[test]
+    fn mesh_faces_group_coplanar_triangles() {
+        let cube = Solid::cuboid(Vec3::ZERO, Vec3::ONE);
+        let mesh = MeshData {
+            vertices: cube.triangles().flatten().collect(),
+            triangles: (0..12).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect(),
+        };
+        let solid = Solid::from_mesh(&mesh, 2.0, Vec3::new(1.0, 0.0, 0.0));
+        assert_eq!(solid.faces.len(), 6);
+        assert!(solid.faces.iter().all(|f| f.len() == 2 && (area(f) - 4.0).abs() < 1e-12));
+    }
+}

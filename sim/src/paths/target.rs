@@ -14,6 +14,7 @@ use num_complex::Complex64;
 
 use super::specular::{self, Chain};
 use super::{Interaction, InteractionKind, Path, PathKind, Tracer};
+use crate::geometry::world::SURFACE_EPSILON;
 use crate::math::Vec3;
 
 /// Position (m) and velocity (m/s) of the UAV at one snapshot.
@@ -26,7 +27,8 @@ pub struct TargetState {
 }
 
 /// Appends every unoccluded target path for `state` to `out`. `rcs_m2` is sigma (m^2);
-/// `bounces` enables the one-bounce variants.
+/// `bounces` enables the one-bounce variants. A UAV within [`SURFACE_EPSILON`] of the Tx or
+/// the Rx has no target path (the radar equation is singular there).
 pub fn target_paths(
     tracer: &Tracer,
     state: &TargetState,
@@ -41,9 +43,12 @@ pub fn target_paths(
         let u = (p - before).normalize() + (p - after).normalize();
         -state.velocity.dot(u) / tracer.wavelength_m
     };
+    let (r1, r2) = ((p - tx).length(), (rx - p).length());
+    if r1.min(r2) <= SURFACE_EPSILON {
+        return;
+    }
     let tx_leg = tracer.world.visible(tx, p);
     let rx_leg = tracer.world.visible(p, rx);
-    let (r1, r2) = ((p - tx).length(), (rx - p).length());
     if tx_leg && rx_leg {
         let amplitude = Complex64::new(radar / (r1 * r2), 0.0);
         out.push(tracer.assemble(PathKind::Target, vec![uav], amplitude, doppler(tx, rx)));

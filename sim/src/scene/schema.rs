@@ -1,6 +1,6 @@
 //! The raw scene file as serde reads it: every table rejects unknown fields. Values here are
-//! unchecked; [`super::validate`] turns them into a [`super::Scene`]. Angles and levels are in the
-//! units their names say (deg, dB, dBm); everything else is SI.
+//! unchecked; [`super::Scene::from_toml_str`] validates them into a [`super::Scene`]. Angles
+//! and levels are in the units their names say (deg, dB, dBm); everything else is SI.
 
 use std::collections::BTreeMap;
 

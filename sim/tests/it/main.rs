@@ -1,5 +1,6 @@
 //! Integration tests of skysense-sim, one binary; helpers live in `util`.
 
+mod antenna;
 mod bad_scenes;
 mod cfr;
 mod determinism;
