@@ -240,8 +240,8 @@ fn yes() -> bool {
 #[derive(Debug, Deserialize)]
 #[serde(tag = "model", rename_all = "snake_case", deny_unknown_fields)]
 pub enum NoiseFile {
-    /// No noise.
-    None,
+    /// No noise (a struct variant, so that stray keys are rejected).
+    None {},
     /// Thermal noise k T F per subcarrier bandwidth, against the transmitter's power per
     /// subcarrier.
     Thermal {

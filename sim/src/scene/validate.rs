@@ -272,7 +272,7 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
         bounces: raw.target.bounces,
     };
     let noise = match raw.noise {
-        NoiseFile::None => NoiseModel::None,
+        NoiseFile::None {} => NoiseModel::None,
         NoiseFile::Thermal { noise_figure_db, temperature_k } => NoiseModel::Thermal {
             noise_figure: db_to_linear(c.in_range(
                 "noise.noise_figure_db",

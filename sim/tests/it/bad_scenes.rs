@@ -144,3 +144,23 @@ fn malformed_meshes_name_file_and_line() {
         }
     }
 }
+
+#[test]
+fn unknown_fields_in_tagged_tables_and_bad_tags_are_rejected() {
+    let building = "[[buildings]]\nshape = \"box\"\nname = \"b\"\nmaterial = \"brick\"\nmin = [60.0, 0.0, 0.0]\nmax = [70.0, 5.0, 10.0]\nheight_m = 3.0";
+    let text = minimal(building);
+    match parse(&text) {
+        Err(SceneError::Parse { line, message, .. }) => {
+            assert!(message.contains("unknown field `height_m`"), "{message}");
+            assert!(line >= line_of(&text, "[[buildings]]"), "{line}");
+        }
+        other => panic!("{other:?}"),
+    }
+    let text = minimal(&building.replace("\"box\"", "\"sphere\"").replace("\nheight_m = 3.0", ""));
+    match parse(&text) {
+        Err(SceneError::Parse { message, .. }) => assert!(message.contains("sphere"), "{message}"),
+        other => panic!("{other:?}"),
+    }
+    let text = minimal("").replace("model = \"none\"", "model = \"none\"\nsnr_db = 3.0");
+    assert!(matches!(parse(&text), Err(SceneError::Parse { .. })));
+}
