@@ -58,12 +58,15 @@
 //!
 //! # Mean collapse
 //! Algorithm 1's loss is minimized at every sigma by the posterior mean E[x0 | x_sigma, z]: F is
-//! an MMSE denoiser, not a consistency function. One step from sigma_max therefore returns
-//! (nearly) the mean of the conditional distribution of positions, i.e. the midpoint of two
-//! equally likely positions. Re-perturbation can still separate modes when the sampler visits
-//! noise levels below the mode separation: see `tests/mean_collapse.rs` for the settings that
-//! work and [`consistency::Objective::ImprovedCt`] for training along the probability-flow ODE.
-//!
+//! an MMSE denoiser, not a consistency function. On the two-mode toy (one condition, positions
+//! 20 m apart, `examples/mean_collapse_study.rs`, 2,000-5,000 CPU steps) one step from
+//! sigma_max returns the midpoint, and re-perturbation with S <= 4 Karras steps did not separate
+//! the modes for sigma_max = 80, 2 or 1 (normalized units, modes at +-1): at most about half of
+//! the hypotheses came within 2 m of a mode, most sat between them. Improved consistency training
+//! along the probability-flow ODE ([`consistency::Objective::ImprovedCt`], Song & Dhariwal 2023,
+//! 40 Karras levels, pseudo-Huber c = 0.03) puts about half of the hypotheses on each mode and
+//! more than 90% within 2 m of one (asserted in `tests/learn/mean_collapse.rs`).
+
 //! # Reproducibility
 //! On the CPU, the same config and seed give the same weights and predictions: initialization
 //! runs under [`rng::with_seed`], and all training and sampling noise comes from the model's own
