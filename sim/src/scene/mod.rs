@@ -4,91 +4,11 @@
 //!
 //! A scene file is TOML. Every table rejects unknown keys; numbers are SI unless the key's
 //! suffix says otherwise (`_deg`, `_db`, `_dbm`). Errors name the file, the field (as a dotted
-//! path such as `receivers[1].position`) and its line.
+//! path such as `receivers[1].position`) and its line. The reference below is
+//! `scenes/example.toml`, which the tests load.
 //!
 //! ```toml
-//! name = "example"                  # shown in reports
-//! description = "free text"         # optional
-//!
-//! [radio]
-//! carrier_hz = 3.75e9
-//! subcarrier_spacing_hz = 62.5e3
-//! num_subcarriers = 1280            # K; offsets f_k = (k - K/2) * spacing
-//! snapshot_interval_s = 320e-6
-//! polarization = "vertical"         # or "horizontal" (default vertical)
-//! reflection_order = 2              # highest specular order of static paths (default 2)
-//!
-//! [materials.wet_soil]              # custom: eps_r >= 1 and sigma >= 0 (S/m)
-//! relative_permittivity = 20.0
-//! conductivity_s_per_m = 0.5
-//! [materials.facade]                # an alias for an ITU-R P.2040 entry
-//! itu = "glass"
-//! # ITU names (concrete, brick, plasterboard, wood, glass, ceiling_board, chipboard, plywood,
-//! # marble, floorboard, metal, very_dry_ground, medium_dry_ground, wet_ground) can be used
-//! # directly without an entry.
-//!
-//! [ground]                          # optional: the plane z = height_m
-//! height_m = 0.0
-//! material = "medium_dry_ground"
-//! half_extent_m = 5000.0            # square patch around the origin (default 5000)
-//!
-//! [[buildings]]
-//! shape = "box"                     # axis-aligned, corners in m
-//! name = "hall"
-//! material = "concrete"
-//! min = [0.0, 0.0, 0.0]
-//! max = [20.0, 10.0, 15.0]
-//!
-//! [[buildings]]
-//! shape = "extruded"                # simple polygon footprint (x, y), either winding
-//! name = "tower"
-//! material = "brick"
-//! footprint = [[30.0, 0.0], [40.0, 0.0], [40.0, 8.0], [30.0, 8.0]]
-//! base_m = 0.0                      # optional
-//! height_m = 25.0
-//!
-//! [[buildings]]
-//! shape = "mesh"                    # closed ASCII PLY or OBJ, path relative to this file
-//! name = "church"
-//! material = "concrete"
-//! file = "meshes/church.obj"
-//! offset = [50.0, 0.0, 0.0]         # optional, m
-//! scale = 1.0                       # optional
-//!
-//! [transmitter]
-//! name = "Tx"
-//! position = [0.0, -5.0, 16.0]
-//! power_dbm = 30.0                  # needed by thermal noise
-//! array = { layout = "single", pattern = "tr38901", azimuth_deg = 90.0, elevation_deg = 10.0 }
-//!
-//! [[receivers]]                     # one entry per receiver, M >= 1, unique names
-//! name = "RX0"
-//! position = [10.0, -5.0, 16.0]
-//! array = { layout = "ula", elements = 4, spacing_wavelengths = 0.5 }
-//! # layouts: "single"; "ula" with `elements`; "upa" with `rows` and `columns`.
-//! # pattern: "isotropic" (default) or "tr38901"; boresight azimuth_deg / elevation_deg.
-//!
-//! [target]
-//! rcs_m2 = 0.1
-//! bounces = true                    # trace Tx->wall->UAV->Rx and Tx->UAV->wall->Rx (default)
-//!
-//! [noise]
-//! model = "thermal"                 # k T F * spacing against power_dbm / K
-//! noise_figure_db = 7.0
-//! temperature_k = 290.0             # optional
-//! # or: model = "snr", snr_db = 20.0 (mean |H|^2 of the noiseless CFR over noise variance)
-//! # or: model = "none"
-//!
-//! [flight]                          # the box UAVs fly in
-//! min = [-50.0, -50.0, 5.0]
-//! max = [50.0, 50.0, 40.0]
-//! altitudes_m = [15.0, 30.0]        # optional nominal altitudes, within [min z, max z]
-//! max_speeds_mps = [5.0, 11.0]      # optional nominal maximum speeds
-//!
-//! [diffuse]                         # optional diffuse scattering from facet points
-//! scattering_coefficient = 0.2      # S in [0, 1]
-//! density_per_m2 = 0.05             # points per m^2 of facet
-//! seed = 1                          # point sampler seed
+#![doc = include_str!("../../../scenes/example.toml")]
 //! ```
 //!
 //! Validation rejects NaN or infinite numbers, non-positive sizes, unknown materials, duplicate
