@@ -49,13 +49,14 @@ fn main() {
     let cfrs = (snapshots * m) as f64;
     let static_paths: usize = (0..m).map(|rx| sim.static_paths(rx).len()).sum();
 
-    // Throughput on all rayon threads (warm-up first).
-    black_box(sim.flight_cfrs(&states[..snapshots.min(500)], 1));
+    // Throughput on all rayon threads (warm-up first), in chunks to bound memory.
+    const CHUNK: usize = 1000;
+    black_box(sim.flight_cfrs(&states[..snapshots.min(CHUNK)], 0));
     let t = Instant::now();
-    let out = sim.flight_cfrs(&states, 1);
+    for (i, chunk) in states.chunks(CHUNK).enumerate() {
+        black_box(sim.flight_cfrs(chunk, 1 + i as u64));
+    }
     let parallel_s = t.elapsed().as_secs_f64();
-    black_box(&out);
-    drop(out);
 
     // Single thread, stage by stage.
     let (mut find_s, mut synth_s, mut noise_s) = (0.0, 0.0, 0.0);
