@@ -1,0 +1,230 @@
+//! The run file: one TOML describing a sim-to-real run (corpora, receivers, front end, label
+//! fraction, model, steps, seeds, device). Paths are relative to the run file's folder. Unknown
+//! keys and impossible values fail before any data is read or any model is built.
+//!
+//! ```toml
+//! source = ["corpora/sim"]          # simulated corpora: SSL frames and all their labels
+//! target = ["corpora/real"]         # real (or real-layout) corpora: SSL frames, few labels
+//! receivers = ["VGH0", "VGH1", "VGH2"]  # optional; default: the target's receivers
+//! label_fraction = 0.01             # share of the target's training snapshots with labels
+//! seed = 7
+//!
+//! [frontend]                        # skysense features flags
+//! taps = 64
+//! clutter = "mean"
+//! window = 64
+//! phase = "raw"
+//!
+//! [pretrain]                        # stage I
+//! steps = 500
+//! segments = 8
+//! segment_len = 32
+//!
+//! [train]                           # stage II
+//! source_steps = 500                # on the simulated corpora, all labels
+//! target_steps = 500                # fine-tuning on the target's labels
+//! batch_size = 256
+//!
+//! [eval]
+//! steps = [1, 2]                    # inference steps; the first is the headline
+//! hypotheses = 32                   # noise draws per test point for the uncertainty
+//!
+//! [model]                           # skysense_learn::SkySenseConfig (backbone, sizes, device, ...)
+//! backbone.kind = "mlp"
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use skysense_learn::SkySenseConfig;
+
+use crate::frontend::FrontEndConfig;
+
+/// What is wrong with a run file.
+#[derive(Debug, thiserror::Error)]
+pub enum RunConfigError {
+    /// The file cannot be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The run file.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The TOML does not parse or has unknown keys.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The run file.
+        path: PathBuf,
+        /// The parser's message (line and key).
+        message: String,
+    },
+    /// A value is out of its range.
+    #[error("{path}: `{field}` = {value}: {expected}")]
+    Value {
+        /// The run file.
+        path: PathBuf,
+        /// The key.
+        field: &'static str,
+        /// The value given.
+        value: String,
+        /// What is allowed.
+        expected: &'static str,
+    },
+    /// A corpus folder does not exist.
+    #[error("{path}: corpus `{corpus}` ({resolved}) does not exist")]
+    MissingCorpus {
+        /// The run file.
+        path: PathBuf,
+        /// The corpus as written.
+        corpus: String,
+        /// The resolved folder.
+        resolved: PathBuf,
+    },
+}
+
+/// Stage I settings of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PretrainConfig {
+    /// SSL optimizer steps (0 skips stage I: the encoder starts from random weights).
+    pub steps: u64,
+    /// Temporally contiguous segments per batch (from several flights and receivers).
+    pub segments: usize,
+    /// Frames per segment.
+    pub segment_len: usize,
+}
+
+impl Default for PretrainConfig {
+    fn default() -> Self {
+        Self { steps: 500, segments: 8, segment_len: 32 }
+    }
+}
+
+/// Stage II settings of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StageTwoConfig {
+    /// Steps on the simulated corpora with all their labels (skipped with `--no-sim`).
+    pub source_steps: u64,
+    /// Fine-tuning steps on the target's labelled snapshots.
+    pub target_steps: u64,
+    /// Mini-batch size.
+    pub batch_size: usize,
+}
+
+impl Default for StageTwoConfig {
+    fn default() -> Self {
+        Self { source_steps: 500, target_steps: 500, batch_size: 256 }
+    }
+}
+
+/// Evaluation settings of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvalConfig {
+    /// Inference step counts S to evaluate; the first is the headline result.
+    pub steps: Vec<usize>,
+    /// Noise draws per test point for the uncertainty (0: no calibration).
+    pub hypotheses: usize,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        Self { steps: vec![1, 2], hypotheses: 32 }
+    }
+}
+
+/// A whole run, as written in the run file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Simulated corpora (folders of the ISAC UAV layout).
+    #[serde(default)]
+    pub source: Vec<PathBuf>,
+    /// Target corpora.
+    pub target: Vec<PathBuf>,
+    /// Receivers to use, in order; empty: the target's, in its order.
+    #[serde(default)]
+    pub receivers: Vec<String>,
+    /// Share of the target's training snapshots that keep their labels, in (0, 1].
+    #[serde(default = "default_label_fraction")]
+    pub label_fraction: f64,
+    /// Seed of label selection and batch sampling (the model has its own in `model.seed`).
+    #[serde(default)]
+    pub seed: u64,
+    /// Front-end settings.
+    #[serde(default)]
+    pub frontend: FrontEndConfig,
+    /// Stage I.
+    #[serde(default)]
+    pub pretrain: PretrainConfig,
+    /// Stage II.
+    #[serde(default)]
+    pub train: StageTwoConfig,
+    /// Evaluation.
+    #[serde(default)]
+    pub eval: EvalConfig,
+    /// The learner (encoder, backbone, noise range, rates, device).
+    #[serde(default)]
+    pub model: SkySenseConfig,
+}
+
+fn default_label_fraction() -> f64 {
+    0.01
+}
+
+impl RunConfig {
+    /// Reads and checks the run file; corpus paths come back resolved against its folder.
+    pub fn from_file(path: &Path) -> Result<Self, RunConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| RunConfigError::Io { path: path.into(), source })?;
+        Self::from_toml(&text, path)
+    }
+
+    /// Parses and checks run-file text; `path` names the file in errors and anchors relative paths.
+    pub fn from_toml(text: &str, path: &Path) -> Result<Self, RunConfigError> {
+        let mut config: RunConfig =
+            toml::from_str(text).map_err(|e| RunConfigError::Parse { path: path.into(), message: e.to_string() })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        for corpus in config.source.iter_mut().chain(config.target.iter_mut()) {
+            let resolved = base.join(&*corpus);
+            if !resolved.is_dir() {
+                return Err(RunConfigError::MissingCorpus {
+                    path: path.into(),
+                    corpus: corpus.display().to_string(),
+                    resolved,
+                });
+            }
+            *corpus = resolved;
+        }
+        config.validate(path)?;
+        Ok(config)
+    }
+
+    fn validate(&self, path: &Path) -> Result<(), RunConfigError> {
+        let value = |field, value: String, expected| Err(RunConfigError::Value { path: path.into(), field, value, expected });
+        if self.target.is_empty() {
+            return value("target", "[]".into(), "at least one target corpus");
+        }
+        if !(self.label_fraction > 0.0 && self.label_fraction <= 1.0) {
+            return value("label_fraction", self.label_fraction.to_string(), "must lie in (0, 1]");
+        }
+        if self.frontend.taps == 0 {
+            return value("frontend.taps", "0".into(), "must be at least 1");
+        }
+        if self.pretrain.steps > 0 && (self.pretrain.segments == 0 || self.pretrain.segment_len < 2) {
+            return value("pretrain.segment_len", self.pretrain.segment_len.to_string(), "segments >= 1 of at least 2 frames");
+        }
+        if self.train.batch_size == 0 {
+            return value("train.batch_size", "0".into(), "must be at least 1");
+        }
+        if self.eval.steps.is_empty() || self.eval.steps.contains(&0) {
+            return value("eval.steps", format!("{:?}", self.eval.steps), "a non-empty list of step counts >= 1");
+        }
+        if let Err(e) = self.model.validate() {
+            return Err(RunConfigError::Parse { path: path.into(), message: format!("[model]: {e}") });
+        }
+        Ok(())
+    }
+}

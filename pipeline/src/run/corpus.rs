@@ -1,0 +1,128 @@
+//! Corpora of a run, through the front end into normalized per-receiver tensors: each corpus'
+//! features are normalized with its own training-split statistics (per receiver), which also
+//! absorbs the gain difference between simulated and measured CFRs.
+
+use std::path::{Path, PathBuf};
+
+use tch::{Kind, Tensor};
+
+use crate::features::{write_features, Features, FeaturesError};
+use crate::frontend::FrontEndConfig;
+
+/// One corpus, ready for learning.
+#[derive(Debug)]
+pub struct Corpus {
+    /// The corpus folder.
+    pub dir: PathBuf,
+    /// Receiver names, in the run's order.
+    pub receivers: Vec<String>,
+    /// Normalized features per receiver, each [N, d] float32.
+    pub features: Vec<Tensor>,
+    /// UAV positions, [N, 3] float32, metres.
+    pub positions: Tensor,
+    /// Flight index per snapshot.
+    pub flights: Vec<i32>,
+    /// Snapshot index within its flight.
+    pub frame: Vec<i64>,
+    /// Training-split mask (the middle 80% of each flight).
+    pub train: Vec<bool>,
+    /// Positions as f64, for metrics.
+    pub positions_m: Vec<[f64; 3]>,
+}
+
+/// Problems of a run's corpora.
+#[derive(Debug, thiserror::Error)]
+pub enum CorpusError {
+    /// Reading a corpus or computing its features failed.
+    #[error(transparent)]
+    Features(#[from] FeaturesError),
+    /// A requested receiver is absent from a corpus.
+    #[error("{corpus}: has receivers {found:?}, the run needs {wanted:?}")]
+    Receivers {
+        /// The corpus folder.
+        corpus: PathBuf,
+        /// Its receivers.
+        found: Vec<String>,
+        /// The run's receivers.
+        wanted: Vec<String>,
+    },
+    /// Corpora disagree on the feature length (e.g. different port counts).
+    #[error("{corpus}: feature length {found} differs from {expected} of the first corpus")]
+    FeatureLength {
+        /// The corpus folder.
+        corpus: PathBuf,
+        /// Its feature length.
+        found: usize,
+        /// The first corpus' feature length.
+        expected: usize,
+    },
+}
+
+impl Corpus {
+    /// Computes the features of `dir` into `features_file` (replaced if present), keeps the
+    /// `receivers` (all, in the corpus' order, if empty) and normalizes them.
+    pub fn load(dir: &Path, features_file: &Path, frontend: &FrontEndConfig, receivers: &[String]) -> Result<Self, CorpusError> {
+        write_features(dir, features_file, frontend, true)?;
+        let f = Features::read(features_file)?;
+        let wanted: Vec<String> = if receivers.is_empty() { f.receivers.clone() } else { receivers.to_vec() };
+        let (n, d) = (f.snapshots(), f.feature_len);
+        let mut features = Vec::with_capacity(wanted.len());
+        for name in &wanted {
+            let Some(m) = f.receivers.iter().position(|r| r == name) else {
+                return Err(CorpusError::Receivers { corpus: dir.into(), found: f.receivers.clone(), wanted });
+            };
+            let raw = Tensor::from_slice(&f.data[m * n * d..(m + 1) * n * d]).view([n as i64, d as i64]);
+            let mean = Tensor::from_slice(&f.mean[m * d..(m + 1) * d]);
+            let std = Tensor::from_slice(&f.std[m * d..(m + 1) * d]);
+            features.push(((raw - mean) / std).to_kind(Kind::Float));
+        }
+        let flat: Vec<f32> = f.positions.iter().flatten().map(|&v| v as f32).collect();
+        let mut frame = Vec::with_capacity(n);
+        for (i, flight) in f.flights.iter().enumerate() {
+            frame.push(if i > 0 && f.flights[i - 1] == *flight { frame[i - 1] + 1 } else { 0 });
+        }
+        Ok(Self {
+            dir: dir.into(),
+            receivers: wanted,
+            features,
+            positions: Tensor::from_slice(&flat).view([n as i64, 3]),
+            flights: f.flights,
+            frame,
+            train: f.train,
+            positions_m: f.positions,
+        })
+    }
+
+    /// Number of snapshots N.
+    pub fn snapshots(&self) -> usize {
+        self.flights.len()
+    }
+
+    /// Feature length d.
+    pub fn feature_len(&self) -> usize {
+        self.features[0].size()[1] as usize
+    }
+
+    /// Indices of the test snapshots (first and last 10% of each flight).
+    pub fn test_indices(&self) -> Vec<usize> {
+        (0..self.snapshots()).filter(|&i| !self.train[i]).collect()
+    }
+}
+
+/// Checks that all corpora share the receivers' feature length (receivers themselves were
+/// matched by name when loading).
+pub fn check_compatible(corpora: &[&Corpus]) -> Result<(), CorpusError> {
+    let expected = corpora[0].feature_len();
+    for c in corpora {
+        if c.feature_len() != expected {
+            return Err(CorpusError::FeatureLength { corpus: c.dir.clone(), found: c.feature_len(), expected });
+        }
+    }
+    Ok(())
+}
+
+/// Rows `indices` of `t` (along axis 0).
+pub fn rows(t: &Tensor, indices: &[usize]) -> Tensor {
+    let idx: Vec<i64> = indices.iter().map(|&i| i as i64).collect();
+    t.index_select(0, &Tensor::from_slice(&idx))
+}
