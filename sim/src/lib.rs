@@ -49,20 +49,34 @@
 //! Fresnel), [`geometry`] (solids, facets, the ray-casting world), [`antenna`] (arrays and
 //! element patterns), [`paths`] (image method, static, target and diffuse paths, report),
 //! [`ofdm`] (subcarriers, CFR synthesis), [`noise`], and [`simulator`].
+//!
+//! Synthetic corpora add: [`flight`] (waypoint, random-waypoint, hover and figure-eight
+//! trajectories with exact derivatives, checks against region and geometry, the corpus
+//! planner, RTK-like label noise), [`impairments`] (per-receiver hardware impairments),
+//! [`clutter`] (moving point scatterers), [`realism`] (the `ideal` / `measured-like` presets),
+//! [`seeds`] (one seed per random stream) and [`synthesis`] ([`FlightSynthesis`]: a flight's
+//! impaired noisy CFRs, UAV paths, SNR and echo truth per snapshot and receiver).
 
 #![warn(missing_docs)]
 
 pub mod antenna;
+pub mod clutter;
+pub mod flight;
 pub mod geometry;
+pub mod impairments;
 pub mod material;
 pub mod math;
 pub mod noise;
 pub mod ofdm;
 pub mod paths;
+pub mod realism;
 pub mod scene;
+pub mod seeds;
 pub mod simulator;
+pub mod synthesis;
 
 pub use antenna::{Array, ElementPattern};
+pub use flight::{Flight, FlightError, FlightPlan, Kinematics, PlannedFlight, Sampling};
 pub use material::Material;
 pub use math::Vec3;
 pub use noise::NoiseModel;
@@ -70,5 +84,7 @@ pub use ofdm::{subcarrier_frequencies, Cfr};
 pub use paths::report::PathReport;
 pub use paths::target::TargetState;
 pub use paths::{Angles, Interaction, InteractionKind, Path, PathKind};
+pub use realism::Realism;
 pub use scene::{FlightRegion, RadioSettings, Scene, SceneError, Station};
 pub use simulator::{snapshot_seed, Simulator};
+pub use synthesis::{bistatic_echo, FlightSynthesis, SnapshotOutput};

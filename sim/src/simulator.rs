@@ -101,10 +101,16 @@ impl Simulator {
 
     /// Target paths of receiver `rx` for the UAV `state`.
     pub fn target_paths(&self, rx: usize, state: &TargetState) -> Vec<Path> {
+        let target = &self.scene.target;
+        self.scatterer_paths(rx, state, target.rcs_m2, target.bounces)
+    }
+
+    /// Paths of receiver `rx` through any point scatterer of RCS `rcs_m2` (m^2) at `state`
+    /// (moving clutter as well as the UAV); `bounces` adds the one-bounce variants.
+    pub fn scatterer_paths(&self, rx: usize, state: &TargetState, rcs_m2: f64, bounces: bool) -> Vec<Path> {
         let mut out = Vec::new();
         let tracer = Tracer::new(&self.scene, &self.facet_permittivity, rx);
-        let target = &self.scene.target;
-        target_paths(&tracer, state, target.rcs_m2, target.bounces, &mut out);
+        target_paths(&tracer, state, rcs_m2, bounces, &mut out);
         out
     }
 
