@@ -18,6 +18,7 @@
 pub mod atomic;
 pub mod cli;
 pub mod dataset;
+pub mod eval;
 pub mod features;
 pub mod frontend;
 pub mod split;
