@@ -21,4 +21,5 @@ pub mod dataset;
 pub mod eval;
 pub mod features;
 pub mod frontend;
+pub mod run;
 pub mod split;

@@ -6,3 +6,4 @@ mod dataset_bad_files;
 mod dataset_h5py;
 mod features_file;
 mod frontend_numpy;
+mod run_config;

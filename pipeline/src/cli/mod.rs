@@ -5,6 +5,7 @@ mod demo;
 mod features;
 mod inspect;
 mod paths;
+mod run;
 
 use clap::{Parser, Subcommand};
 
@@ -28,6 +29,15 @@ pub enum Command {
     Features(features::FeaturesArgs),
     /// Print every path the simulator finds for a UAV at one point, per receiver.
     Paths(paths::PathsArgs),
+    /// Stage I of a run: self-supervised pre-training on unlabelled frames.
+    Pretrain(run::RunArgs),
+    /// Stage II of a run: consistency training with labels (after `pretrain`, if it ran).
+    Train(run::RunArgs),
+    /// Evaluate a run's model on the target's test split and write the report.
+    Eval(run::RunArgs),
+    /// The whole sim-to-real protocol: pretrain, train on simulated corpora, fine-tune on the
+    /// target's few labels, evaluate.
+    Sim2real(run::RunArgs),
     /// The main job: make a small corpus, inspect it and compute its features.
     Demo(demo::DemoArgs),
 }
@@ -38,6 +48,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Inspect(args) => inspect::run(&args),
         Command::Features(args) => features::run(&args),
         Command::Paths(args) => paths::run(&args),
+        Command::Pretrain(args) => run::run(&args, run::Stage::Pretrain),
+        Command::Train(args) => run::run(&args, run::Stage::Train),
+        Command::Eval(args) => run::run(&args, run::Stage::Eval),
+        Command::Sim2real(args) => run::run(&args, run::Stage::Sim2Real),
         Command::Demo(args) => demo::run(&args),
     }
 }

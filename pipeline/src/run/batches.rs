@@ -8,12 +8,25 @@ use tch::{Kind, Tensor};
 
 use super::corpus::{rows, Corpus};
 
-/// A training run of contiguous snapshots of one flight: corpus, first snapshot, length.
-#[derive(Debug, Clone, Copy)]
+/// Contiguous snapshots of one flight: corpus index, first snapshot, length.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Run {
     corpus: usize,
     start: usize,
     len: usize,
+}
+
+/// One SSL segment: which corpus and receiver, and the snapshots `start..start + len`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Segment {
+    /// Index into the sampler's corpora.
+    pub corpus: usize,
+    /// Receiver index.
+    pub receiver: usize,
+    /// First snapshot (index into the corpus).
+    pub start: usize,
+    /// Number of snapshots.
+    pub len: usize,
 }
 
 /// Draws SSL batches: `segments` segments of `segment_len` consecutive training frames, each
@@ -48,19 +61,29 @@ impl<'a> SslSampler<'a> {
         (!runs.is_empty()).then(|| Self { corpora, runs, segments, segment_len, rng: ChaCha8Rng::seed_from_u64(seed) })
     }
 
+    /// The segments of the next batch.
+    pub fn segments(&mut self) -> Vec<Segment> {
+        (0..self.segments)
+            .map(|_| {
+                let run = self.runs[self.rng.random_range(0..self.runs.len())];
+                let receiver = self.rng.random_range(0..self.corpora[run.corpus].features.len());
+                let start = run.start + self.rng.random_range(0..=run.len - self.segment_len);
+                Segment { corpus: run.corpus, receiver, start, len: self.segment_len }
+            })
+            .collect()
+    }
+
     /// The next batch.
     pub fn batch(&mut self) -> SslBatch {
-        let mut features = Vec::with_capacity(self.segments);
-        let mut segment = Vec::with_capacity(self.segments * self.segment_len);
-        let mut time = Vec::with_capacity(self.segments * self.segment_len);
-        for s in 0..self.segments {
-            let run = self.runs[self.rng.random_range(0..self.runs.len())];
-            let corpus = self.corpora[run.corpus];
-            let receiver = self.rng.random_range(0..corpus.features.len());
-            let start = run.start + self.rng.random_range(0..=run.len - self.segment_len);
-            features.push(corpus.features[receiver].narrow(0, start as i64, self.segment_len as i64));
-            segment.extend(std::iter::repeat_n(s as i64, self.segment_len));
-            time.extend(corpus.frame[start..start + self.segment_len].iter().copied());
+        let segments = self.segments();
+        let mut features = Vec::with_capacity(segments.len());
+        let mut segment = Vec::with_capacity(segments.len() * self.segment_len);
+        let mut time = Vec::with_capacity(segments.len() * self.segment_len);
+        for (s, seg) in segments.iter().enumerate() {
+            let corpus = self.corpora[seg.corpus];
+            features.push(corpus.features[seg.receiver].narrow(0, seg.start as i64, seg.len as i64));
+            segment.extend(std::iter::repeat_n(s as i64, seg.len));
+            time.extend(corpus.frame[seg.start..seg.start + seg.len].iter().copied());
         }
         SslBatch { features: Tensor::cat(&features, 0), segment: Tensor::from_slice(&segment), time: Tensor::from_slice(&time) }
     }

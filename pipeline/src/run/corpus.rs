@@ -28,6 +28,10 @@ pub struct Corpus {
     pub train: Vec<bool>,
     /// Positions as f64, for metrics.
     pub positions_m: Vec<[f64; 3]>,
+    /// Transmitter position, metres (from the first scenario's channel files).
+    pub tx_position: [f64; 3],
+    /// Receiver positions, metres, in the order of `receivers`.
+    pub rx_positions: Vec<[f64; 3]>,
 }
 
 /// Problems of a run's corpora.
@@ -76,6 +80,15 @@ impl Corpus {
             let std = Tensor::from_slice(&f.std[m * d..(m + 1) * d]);
             features.push(((raw - mean) / std).to_kind(Kind::Float));
         }
+        let scenario = &crate::dataset::scan_scenarios(dir).map_err(FeaturesError::from)?[0];
+        let mut rx_positions = Vec::with_capacity(wanted.len());
+        let mut tx_position = [0.0; 3];
+        for name in &wanted {
+            let files = scenario.receivers.iter().find(|r| &r.receiver == name).expect("receivers were matched above");
+            let channel = crate::dataset::ChannelFile::open(&files.channel).map_err(FeaturesError::from)?;
+            tx_position = channel.tx_position().map_err(FeaturesError::from)?;
+            rx_positions.push(channel.rx_position().map_err(FeaturesError::from)?);
+        }
         let flat: Vec<f32> = f.positions.iter().flatten().map(|&v| v as f32).collect();
         let mut frame = Vec::with_capacity(n);
         for (i, flight) in f.flights.iter().enumerate() {
@@ -90,6 +103,8 @@ impl Corpus {
             frame,
             train: f.train,
             positions_m: f.positions,
+            tx_position,
+            rx_positions,
         })
     }
 

@@ -11,7 +11,9 @@ pub mod batches;
 pub mod config;
 pub mod corpus;
 pub mod labels;
+mod plots;
 pub mod predict;
+pub mod report;
 pub mod stages;
 
 use std::path::{Path, PathBuf};
@@ -43,6 +45,12 @@ pub enum RunError {
         /// The loss value.
         loss: f64,
     },
+    /// Metrics could not be computed (e.g. no test snapshots).
+    #[error("metrics: {0}")]
+    Metrics(#[from] crate::eval::MetricsError),
+    /// The report table could not be built.
+    #[error("report table: {0}")]
+    Table(#[from] crate::eval::TableError),
     /// Writing the run folder failed.
     #[error("{path}: {message}")]
     Output {
@@ -99,4 +107,59 @@ impl RunData {
         let labels = labels::select_labels(&target.flights, &target.train, config.label_fraction, config.seed);
         Ok(Self { sources, target, labels })
     }
+}
+
+/// Where a run keeps its checkpoints: `checkpoints/ssl.safetensors` (stage I weights) and the
+/// folder `checkpoints/skysense` (the whole stage II model).
+pub fn checkpoint_path(out: &Path, name: &str) -> PathBuf {
+    out.join("checkpoints").join(name)
+}
+
+/// Writes the resolved config and the versions into the run folder.
+pub fn write_run_header(config: &RunConfig, out: &Path, use_sources: bool) -> Result<(), RunError> {
+    let fail = |message: String| RunError::Output { path: out.into(), message };
+    std::fs::create_dir_all(out).map_err(|e| fail(e.to_string()))?;
+    let mut resolved = config.clone();
+    if !use_sources {
+        resolved.source.clear();
+    }
+    write_text(&out.join("run.toml"), &toml::to_string(&resolved).map_err(|e| fail(e.to_string()))?)?;
+    let versions = serde_json::json!({
+        "skysense": env!("CARGO_PKG_VERSION"),
+        "torch_threads": tch::get_num_threads(),
+        "seed": config.seed,
+        "model_seed": config.model.seed,
+        "sim_pretraining": use_sources,
+    });
+    write_text(&out.join("versions.json"), &serde_json::to_string_pretty(&versions).expect("json"))
+}
+
+/// Stage I of a run on its loaded data; the SSL checkpoint goes to `checkpoints/ssl`.
+pub fn run_pretrain(config: &RunConfig, data: &RunData, out: &Path) -> Result<Option<skysense_learn::SslModel>, RunError> {
+    let cfg = stages::model_config(config, data.target.feature_len(), !data.sources.is_empty(), config.pretrain.steps > 0);
+    let corpora: Vec<&Corpus> = data.sources.iter().chain(std::iter::once(&data.target)).collect();
+    let path = checkpoint_path(out, "ssl.safetensors");
+    std::fs::create_dir_all(out.join("checkpoints")).map_err(|e| RunError::Output { path: path.clone(), message: e.to_string() })?;
+    stages::pretrain(config, &cfg, corpora, &path)
+}
+
+/// Stage II of a run; uses `ssl` (or the run folder's SSL checkpoint, if there is one) and
+/// writes `checkpoints/skysense` and `labels.json` into `out`.
+pub fn run_train(
+    config: &RunConfig,
+    data: &RunData,
+    ssl: Option<&skysense_learn::SslModel>,
+    out: &Path,
+) -> Result<skysense_learn::ConsistencyModel, RunError> {
+    let ssl_path = checkpoint_path(out, "ssl.safetensors");
+    let with_ssl = ssl.is_some() || ssl_path.exists();
+    let cfg = stages::model_config(config, data.target.feature_len(), !data.sources.is_empty(), with_ssl);
+    let loaded = match ssl {
+        None if with_ssl => Some(skysense_learn::SslModel::load(&ssl_path, &cfg)?),
+        _ => None,
+    };
+    let ssl = ssl.or(loaded.as_ref());
+    let labels = serde_json::json!({ "fraction": config.label_fraction, "count": data.labels.len(), "indices": data.labels });
+    write_text(&out.join("labels.json"), &labels.to_string())?;
+    stages::train(config, &cfg, ssl, &data.sources, &data.target, &data.labels, &checkpoint_path(out, "skysense"))
 }

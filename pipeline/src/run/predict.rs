@@ -5,6 +5,7 @@ use skysense_learn::ConsistencyModel;
 use tch::{Kind, Tensor};
 
 use super::corpus::{rows, Corpus};
+use crate::eval::FUSION_VIEW;
 use super::RunError;
 
 /// The estimates of one view (a receiver or the fusion) at one step count.
@@ -53,7 +54,7 @@ pub fn predict_views(
         })
         .collect();
     if m > 1 {
-        views.push(("fusion".into(), per_receiver.iter().map(|h| Some(h.shallow_clone())).collect()));
+        views.push((FUSION_VIEW.into(), per_receiver.iter().map(|h| Some(h.shallow_clone())).collect()));
     }
     let mut out = Vec::new();
     for (name, inputs) in &views {

@@ -24,9 +24,9 @@ pub fn model_config(run: &RunConfig, feature_len: usize, with_source: bool, with
     cfg
 }
 
-/// Stage I over the training frames of `corpora`; saves the model to `dir`. `None` when the run
+/// Stage I over the training frames of `corpora`; saves the weights to `path`. `None` when the run
 /// asks for no pre-training or no flight is long enough for one segment.
-pub fn pretrain(run: &RunConfig, cfg: &SkySenseConfig, corpora: Vec<&Corpus>, dir: &Path) -> Result<Option<SslModel>, RunError> {
+pub fn pretrain(run: &RunConfig, cfg: &SkySenseConfig, corpora: Vec<&Corpus>, path: &Path) -> Result<Option<SslModel>, RunError> {
     if run.pretrain.steps == 0 {
         return Ok(None);
     }
@@ -37,7 +37,7 @@ pub fn pretrain(run: &RunConfig, cfg: &SkySenseConfig, corpora: Vec<&Corpus>, di
     let mut ssl = SslModel::new(cfg)?;
     let loss = ssl.pretrain(sampler, run.pretrain.steps)?;
     eprintln!("[run] stage I: {} steps, final SSL loss {loss:.4}", ssl.step());
-    ssl.save(dir)?;
+    ssl.save(path)?;
     Ok(Some(ssl))
 }
 

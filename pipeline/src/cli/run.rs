@@ -1,0 +1,93 @@
+//! `skysense pretrain`, `train`, `eval` and `sim2real`: the stages of a run described by a run
+//! file (see [`crate::run::config`]), into one run folder.
+
+use std::path::PathBuf;
+
+use crate::run::{self, labels::select_labels, report, RunConfig, RunData};
+
+/// Arguments shared by the run commands.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// The run file (TOML).
+    #[arg(long)]
+    pub config: PathBuf,
+    /// The run folder (created; earlier outputs of the same names are replaced).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Leave the simulated corpora out: the target-only result, to measure sim pre-training's gain.
+    #[arg(long)]
+    pub no_sim: bool,
+    /// sim2real only: also train and evaluate at these label fractions (stage I is shared, since
+    /// it uses no labels) and plot mean error against label fraction.
+    #[arg(long, value_delimiter = ',')]
+    pub label_curve: Vec<f64>,
+}
+
+/// Which part of a run to do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Stage I only.
+    Pretrain,
+    /// Stage II (using the folder's stage I checkpoint if present).
+    Train,
+    /// Evaluation of the folder's stage II checkpoint.
+    Eval,
+    /// Everything.
+    Sim2Real,
+}
+
+/// Runs `stage` of the run in `args`; returns the evaluation where one ran.
+pub fn run_stage(args: &RunArgs, stage: Stage) -> anyhow::Result<Option<report::Evaluation>> {
+    let config = RunConfig::from_file(&args.config)?;
+    if let Some(bad) = args.label_curve.iter().find(|f| !(**f > 0.0 && **f <= 1.0)) {
+        anyhow::bail!("--label-curve {bad}: label fractions must lie in (0, 1]");
+    }
+    let use_sources = !args.no_sim;
+    run::write_run_header(&config, &args.out, use_sources)?;
+    let mut data = RunData::load(&config, &args.out, use_sources)?;
+    eprintln!(
+        "[run] target: {} snapshots, {} receivers ({}), {} labelled; {} source corpora",
+        data.target.snapshots(),
+        data.target.receivers.len(),
+        data.target.receivers.join(", "),
+        data.labels.len(),
+        data.sources.len()
+    );
+    let ssl = match stage {
+        Stage::Pretrain | Stage::Sim2Real => run::run_pretrain(&config, &data, &args.out)?,
+        Stage::Train | Stage::Eval => None,
+    };
+    let mut model = match stage {
+        Stage::Pretrain => return Ok(None),
+        Stage::Train => {
+            run::run_train(&config, &data, ssl.as_ref(), &args.out)?;
+            return Ok(None);
+        }
+        Stage::Sim2Real => run::run_train(&config, &data, ssl.as_ref(), &args.out)?,
+        Stage::Eval => skysense_learn::ConsistencyModel::load(&run::checkpoint_path(&args.out, "skysense"), config.model.device)?,
+    };
+    let evaluation = report::evaluate(&config, &data, &mut model, &args.out)?;
+    if stage == Stage::Sim2Real && !args.label_curve.is_empty() {
+        let mut points = vec![(config.label_fraction, evaluation.headline_mean_cm())];
+        for &fraction in args.label_curve.iter().filter(|f| **f != config.label_fraction) {
+            let sub = args.out.join(format!("labels-{fraction}"));
+            let swept = RunConfig { label_fraction: fraction, ..config.clone() };
+            data.labels = select_labels(&data.target.flights, &data.target.train, fraction, config.seed);
+            eprintln!("[run] label curve: {fraction} ({} labels) into {}", data.labels.len(), sub.display());
+            let mut model = run::run_train(&swept, &data, ssl.as_ref(), &sub)?;
+            points.push((fraction, report::evaluate(&swept, &data, &mut model, &sub)?.headline_mean_cm()));
+        }
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        report::write_label_curve(&args.out, "SkySense", &points)?;
+    }
+    Ok(Some(evaluation))
+}
+
+/// Runs `skysense pretrain|train|eval|sim2real`, printing the evaluation's summary.
+pub fn run(args: &RunArgs, stage: Stage) -> anyhow::Result<()> {
+    if let Some(evaluation) = run_stage(args, stage)? {
+        println!("{}", evaluation.summary);
+    }
+    println!("run folder: {}", args.out.display());
+    Ok(())
+}

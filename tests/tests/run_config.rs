@@ -1,0 +1,76 @@
+//! Run files and run data: bad run files fail before any training with a message naming the
+//! problem; the split keeps every test snapshot out of every training stage.
+
+use std::path::Path;
+
+use skysense_pipeline::run::batches::SslSampler;
+use skysense_pipeline::run::{RunConfig, RunData};
+
+use crate::util::{run_python, tempdir};
+
+const FIXTURE_WRITER: &str = include_str!("../fixtures/write_isac_fixtures.py");
+
+fn corpus(dir: &Path, receivers: &[&str]) {
+    std::fs::create_dir_all(dir).unwrap();
+    let mut args = vec![dir.to_str().unwrap(), "canonical", "300", "64"];
+    args.extend_from_slice(receivers);
+    run_python(FIXTURE_WRITER, &args);
+}
+
+fn config_error(dir: &Path, text: &str) -> String {
+    let path = dir.join("run.toml");
+    std::fs::write(&path, text).unwrap();
+    RunConfig::from_file(&path).unwrap_err().to_string()
+}
+
+#[test]
+fn bad_run_files_name_their_problem() {
+    let dir = tempdir();
+    corpus(&dir.path().join("real"), &["VGH0", "VGH1"]);
+    let err = config_error(dir.path(), "target = [\"real\"]\nlabel_fractoin = 0.01\n");
+    assert!(err.contains("run.toml") && err.contains("label_fractoin"), "{err}");
+    let err = config_error(dir.path(), "target = [\"real\"]\n[model.encoder]\nwidht = 3\n");
+    assert!(err.contains("widht"), "{err}");
+    let err = config_error(dir.path(), "target = [\"nowhere\"]\n");
+    assert!(err.contains("corpus `nowhere`") && err.contains("does not exist"), "{err}");
+    for bad in ["0", "1.5", "-0.1"] {
+        let err = config_error(dir.path(), &format!("target = [\"real\"]\nlabel_fraction = {bad}\n"));
+        assert!(err.contains("label_fraction") && err.contains("(0, 1]"), "{bad}: {err}");
+    }
+    let err = config_error(dir.path(), "target = [\"real\"]\n[eval]\nsteps = []\n");
+    assert!(err.contains("eval.steps"), "{err}");
+}
+
+#[test]
+fn receivers_that_disagree_across_corpora_fail_before_training() {
+    let dir = tempdir();
+    corpus(&dir.path().join("sim"), &["VGH0", "VGH2"]);
+    corpus(&dir.path().join("real"), &["VGH0", "VGH1"]);
+    let path = dir.path().join("run.toml");
+    std::fs::write(&path, "source = [\"sim\"]\ntarget = [\"real\"]\n[frontend]\ntaps = 8\n").unwrap();
+    let config = RunConfig::from_file(&path).unwrap();
+    let err = RunData::load(&config, &dir.path().join("out"), true).unwrap_err().to_string();
+    assert!(err.contains("sim") && err.contains("VGH1") && err.contains("the run needs"), "{err}");
+    assert!(!dir.path().join("out/checkpoints").exists(), "nothing was trained");
+}
+
+#[test]
+fn no_test_snapshot_reaches_a_training_stage() {
+    let dir = tempdir();
+    corpus(&dir.path().join("real"), &["VGH0", "VGH1"]);
+    let path = dir.path().join("run.toml");
+    std::fs::write(&path, "target = [\"real\"]\nlabel_fraction = 0.05\nseed = 3\n[frontend]\ntaps = 8\n").unwrap();
+    let config = RunConfig::from_file(&path).unwrap();
+    let data = RunData::load(&config, &dir.path().join("out"), true).unwrap();
+    let target = &data.target;
+    // 300 snapshots in one flight: snapshots 30..270 train; 5% of 240 = 12 labels.
+    assert_eq!(target.test_indices(), (0..30).chain(270..300).collect::<Vec<_>>());
+    assert_eq!(data.labels.len(), 12);
+    assert!(data.labels.iter().all(|&i| (30..270).contains(&i)), "{:?}", data.labels);
+    let mut sampler = SslSampler::new(vec![target], 4, 16, 9).unwrap();
+    for _ in 0..200 {
+        for seg in sampler.segments() {
+            assert!(seg.start >= 30 && seg.start + seg.len <= 270, "{seg:?} reaches test frames");
+        }
+    }
+}
