@@ -388,22 +388,28 @@ fn render(
     }
     let out = AtomicPath::new(path, overwrite)?;
     let mut rgb = vec![0u8; 3 * width_px as usize * height_px as usize];
-    let drawn: DrawResult<()> = (|| {
-        let root = BitMapBackend::with_buffer(&mut rgb, (width_px, height_px)).into_drawing_area();
-        root.fill(&WHITE)?;
-        figure(&root)?;
-        root.present()?;
-        Ok(())
-    })();
-    drawn.map_err(|e| PlotError::Draw { path: path.to_path_buf(), message: e.to_string() })?;
-    let encoded = (|| -> DrawResult<()> {
-        let mut file = BufWriter::new(File::create(out.temp_path())?);
-        image::codecs::png::PngEncoder::new(&mut file).write_image(&rgb, width_px, height_px, image::ColorType::Rgb8)?;
-        file.flush()?;
-        Ok(())
-    })();
-    encoded.map_err(|e| PlotError::Encode { path: path.to_path_buf(), message: e.to_string() })?;
+    draw_rgb(&mut rgb, (width_px, height_px), figure)
+        .map_err(|e| PlotError::Draw { path: path.to_path_buf(), message: e.to_string() })?;
+    write_png(out.temp_path(), &rgb, (width_px, height_px))
+        .map_err(|e| PlotError::Encode { path: path.to_path_buf(), message: e.to_string() })?;
     Ok(out.commit()?)
+}
+
+/// Draws `figure` on `rgb` (`3 w h` bytes, row-major RGB), filled white first.
+fn draw_rgb(rgb: &mut [u8], size: (u32, u32), figure: impl FnOnce(&Area<'_>) -> DrawResult<()>) -> DrawResult<()> {
+    let root = BitMapBackend::with_buffer(rgb, size).into_drawing_area();
+    root.fill(&WHITE)?;
+    figure(&root)?;
+    root.present()?;
+    Ok(())
+}
+
+/// Encodes `rgb` (`3 w h` bytes) as an 8-bit RGB PNG into a new file at `path`.
+fn write_png(path: &Path, rgb: &[u8], (w, h): (u32, u32)) -> DrawResult<()> {
+    let mut file = BufWriter::new(File::create(path)?);
+    image::codecs::png::PngEncoder::new(&mut file).write_image(rgb, w, h, image::ColorType::Rgb8)?;
+    file.flush()?;
+    Ok(())
 }
 
 #[cfg(test)]
