@@ -44,7 +44,7 @@ pub enum EncoderTraining {
 
 /// Stage II optimization settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields, default)]
 pub struct TrainConfig {
     /// Adam learning rate eta of the backbone phi.
     pub lr: f64,
@@ -69,7 +69,7 @@ impl Default for TrainConfig {
 /// Everything a [`crate::ConsistencyModel`] and an [`crate::SslModel`] are built from; stored
 /// in checkpoints.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields, default)]
 pub struct SkySenseConfig {
     /// Encoder and projector sizes.
     pub encoder: EncoderConfig,
@@ -100,5 +100,50 @@ impl SkySenseConfig {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::consistency::{IctConfig, Objective};
+    use crate::fusion::Fusion;
+
+    fn parse(json: &str) -> std::result::Result<SkySenseConfig, serde_json::Error> {
+        serde_json::from_str(json)
+    }
+
+    #[test]
+    fn unknown_keys_are_rejected_at_every_level() {
+        for bad in [
+            r#"{"sede": 3}"#,
+            r#"{"encoder": {"latent_dims": 8}}"#,
+            r#"{"ssl": {"temperature": 0.1}}"#,
+            r#"{"backbone": {"mlp": {"widht": 8}}}"#,
+            r#"{"backbone": {"cnn": {"chanels": 8}}}"#,
+            r#"{"backbone": {"unet": {"level": 2}}}"#,
+            r#"{"consistency": {"sigma_maximum": 2.0}}"#,
+            r#"{"consistency": {"objective": {"kind": "improved_ct", "s_0": 10}}}"#,
+            r#"{"train": {"learning_rate": 0.1}}"#,
+        ] {
+            let err = parse(bad).expect_err(bad).to_string();
+            assert!(err.contains("unknown field"), "{bad}: {err}");
+        }
+        assert!(serde_json::from_str::<Fusion>(r#"{"inverse_spread": {"probes": 4, "x": 1}}"#).is_err());
+    }
+
+    #[test]
+    fn tagged_and_defaulted_tables_still_parse() {
+        let cfg = parse(r#"{"seed": 5, "consistency": {"objective": {"kind": "improved_ct", "s0": 20}}, "train": {"encoder": "frozen"}}"#).unwrap();
+        assert_eq!(cfg.seed, 5);
+        assert_eq!(cfg.train.encoder, EncoderTraining::Frozen);
+        assert_eq!(cfg.consistency.objective, Objective::ImprovedCt(IctConfig { s0: 20, ..IctConfig::default() }));
+        let paper = parse(r#"{"consistency": {"objective": {"kind": "paper"}}}"#).unwrap();
+        assert_eq!(paper.consistency.objective, Objective::Paper);
+        let fusion: Fusion = serde_json::from_str(r#"{"inverse_spread": {"probes": 4}}"#).unwrap();
+        assert_eq!(fusion, Fusion::InverseSpread { probes: 4 });
+        // A default config survives its own round trip.
+        let text = serde_json::to_string(&SkySenseConfig::default()).unwrap();
+        assert_eq!(parse(&text).unwrap(), SkySenseConfig::default());
     }
 }

@@ -5,11 +5,12 @@ use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
 use tch::Tensor;
 
+use crate::config::EncoderTraining;
 use crate::error::{LearnError, Result};
 
 /// Sizes of the encoder and its projector.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields, default)]
 pub struct EncoderConfig {
     /// Feature dimension d of h (d = 2 N_rx N_tx L for the CIR front end).
     pub input_dim: i64,
@@ -88,6 +89,29 @@ impl Encoder {
         let out = nn::linear(path / "out", cfg.width, cfg.latent_dim, Default::default());
         Self { layers, out }
     }
+}
+
+impl Encoder {
+    /// z = E(h) as stage II trains it: without gradient when the encoder is `Frozen`.
+    pub(crate) fn condition(&self, h: &Tensor, mode: EncoderTraining) -> Tensor {
+        match mode {
+            EncoderTraining::Frozen => tch::no_grad(|| self.forward(h)),
+            EncoderTraining::FineTune | EncoderTraining::Scratch => self.forward(h),
+        }
+    }
+}
+
+/// Copies every `encoder.*` variable of `src` into the same-named variable of `dst` (both built
+/// from the same encoder config).
+pub(crate) fn copy_encoder(src: &nn::VarStore, dst: &nn::VarStore) -> Result<()> {
+    let src = src.variables();
+    tch::no_grad(|| {
+        for (name, mut d) in dst.variables().into_iter().filter(|(n, _)| n.starts_with("encoder.")) {
+            let s = src.get(&name).ok_or(LearnError::Batch("pre-trained model lacks an encoder variable"))?;
+            d.f_copy_(s)?;
+        }
+        Ok(())
+    })
 }
 
 impl Module for Encoder {

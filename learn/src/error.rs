@@ -37,6 +37,9 @@ pub enum LearnError {
     /// A batch cannot give a loss (e.g. no frame has a partner in its own segment).
     #[error("batch: {0}")]
     Batch(&'static str),
+    /// A method was asked to predict before the fit it needs (e.g. FC-AE-GPR before its GP).
+    #[error("{0} is not fitted yet")]
+    NotFitted(&'static str),
     /// Reading or writing a checkpoint file failed.
     #[error("checkpoint {path}: {source}")]
     Io {

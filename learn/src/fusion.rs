@@ -8,7 +8,7 @@ use crate::error::{check_shape, LearnError, Result};
 
 /// How the proposals of the participating base stations are combined at each step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum Fusion {
     /// The paper's rule: the plain mean over participating stations.
     #[default]

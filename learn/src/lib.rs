@@ -15,8 +15,9 @@
 //!   sampler with fusion over the participating stations, [`ConsistencyModel::sample_hypotheses`]
 //!   gives n hypotheses and their covariance; [`ConsistencyModel::save`] / [`ConsistencyModel::load`]
 //!   checkpoint everything (weights, Adam state, normalizer, step, noise stream).
-//! - [`schedule::NoiseSchedule`] ([`schedule::Karras`]): noise levels and the sigma <-> t map,
-//!   shared by training and sampling, apart from the network.
+//! - [`schedule::NoiseSchedule`] ([`schedule::Karras`], and [`schedule::DdpmSchedule`] for the
+//!   DDPM baseline): noise levels and the sigma <-> t map, shared by training and sampling,
+//!   apart from the network.
 //!
 //! # Example
 //! ```no_run
@@ -56,6 +57,42 @@
 //! # }
 //! ```
 //!
+//! # Baselines
+//! [`baselines`] holds the paper's comparison methods (section IV) behind one trait,
+//! [`baselines::Localizer`], which [`ConsistencyModel`] implements too:
+//! `train_step(h [B, d], x0 [B, 3] m) -> loss`, `finish_training(h, x0)` (FC-AE-GPR's GP fit),
+//! `predict(per_bs, steps) -> [N, 3] m` (one station's estimate or the method's fusion),
+//! `save(dir)` and `name()`. [`baselines::Discriminative`] (encoder + MLP/CNN/U-Net head, MSE;
+//! SSL encoder via `load_encoder`), [`baselines::Ddpm`] (epsilon prediction, T = 1000,
+//! [`schedule::DdpmSchedule`], ancestral or DDIM sampling, per-step fusion of noise predictions),
+//! [`baselines::FcAeGpr`] (autoencoder on labelled CSI + exact GP per coordinate; our reading of
+//! a paper we could not obtain) and [`baselines::Sslul`] (reconstruction pretraining via
+//! `pretrain`, then regression with a fine-tuned encoder) reuse the encoder, backbones,
+//! normalizer, optimizer and checkpoint layout of SkySense.
+//!
+//! ```no_run
+//! use skysense_learn::baselines::{Ddpm, DdpmConfig, Discriminative, Localizer};
+//! use skysense_learn::{ConsistencyModel, CoordNormalizer, SkySenseConfig};
+//! use tch::{Device, Kind, Tensor};
+//! # fn main() -> Result<(), skysense_learn::LearnError> {
+//! let cfg = SkySenseConfig::default();
+//! let (h, x0) = (Tensor::randn([256, 64], (Kind::Float, Device::Cpu)), Tensor::randn([256, 3], (Kind::Float, Device::Cpu)));
+//! let norm = CoordNormalizer::fit(&x0)?;
+//! let mut methods: Vec<Box<dyn Localizer>> = vec![
+//!     Box::new(ConsistencyModel::new(&cfg, norm)?),
+//!     Box::new(Discriminative::new(&cfg, norm)?),
+//!     Box::new(Ddpm::new(&cfg, &DdpmConfig::default(), norm)?),
+//! ];
+//! for m in methods.iter_mut() {
+//!     m.train_step(&h, &x0)?;
+//!     m.finish_training(&h, &x0)?;
+//!     let xyz = m.predict(&[Some(h.shallow_clone()), None], 2)?; // [256, 3] m
+//! #   let _ = xyz;
+//! }
+//! # Ok(())
+//! # }
+//! ```
+//!
 //! # Mean collapse
 //! Algorithm 1's loss is minimized at every sigma by the posterior mean E[x0 | x_sigma, z]: F is
 //! an MMSE denoiser, not a consistency function. On the two-mode toy (one condition, positions
@@ -72,6 +109,7 @@
 //! runs under [`rng::with_seed`], and all training and sampling noise comes from the model's own
 //! [`rng::NoiseRng`], whose position is checkpointed.
 
+pub mod baselines;
 pub mod checkpoint;
 pub mod config;
 pub mod consistency;

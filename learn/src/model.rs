@@ -4,10 +4,10 @@
 use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 
-use crate::config::{EncoderTraining, SkySenseConfig};
+use crate::config::SkySenseConfig;
 use crate::consistency::ConsistencyNet;
-use crate::encoder::Encoder;
-use crate::error::{check_shape, LearnError, Result};
+use crate::encoder::{copy_encoder, Encoder};
+use crate::error::{check_shape, Result};
 use crate::fusion::{Fusion, Views};
 use crate::inference::{sample, Hypotheses, Sampling};
 use crate::normalizer::CoordNormalizer;
@@ -59,27 +59,13 @@ impl ConsistencyModel {
             let net = ConsistencyNet::new(&(&root / "consistency"), &cfg.backbone, &cfg.consistency, cfg.encoder.latent_dim);
             (encoder, net)
         });
-        let t = &cfg.train;
-        let mut groups = vec![(t.lr, named_trainables(&vs, "consistency."))];
-        match t.encoder {
-            EncoderTraining::FineTune => groups.push((t.lr_encoder, named_trainables(&vs, "encoder."))),
-            EncoderTraining::Scratch => groups.push((t.lr, named_trainables(&vs, "encoder."))),
-            EncoderTraining::Frozen => {}
-        }
-        let opt = Adam::new(groups);
+        let opt = Adam::stage_two(&vs, "consistency.", &cfg.train);
         Ok(Self { cfg: cfg.clone(), vs, encoder, net, normalizer, opt, rng: NoiseRng::new(cfg.seed), step: 0 })
     }
 
     /// Copies the pre-trained encoder of `ssl` (same `encoder` config) into this model.
     pub fn load_encoder(&mut self, ssl: &SslModel) -> Result<()> {
-        let src = ssl.var_store().variables();
-        tch::no_grad(|| {
-            for (name, mut dst) in self.vs.variables().into_iter().filter(|(n, _)| n.starts_with("encoder.")) {
-                let s = src.get(&name).ok_or(LearnError::Batch("pre-trained model lacks an encoder variable"))?;
-                dst.f_copy_(s)?;
-            }
-            Ok(())
-        })
+        copy_encoder(ssl.var_store(), &self.vs)
     }
 
     /// The configuration the model was built from.
@@ -125,10 +111,7 @@ impl ConsistencyModel {
         let h = self.features(h)?;
         check_shape("positions", x0, &[h.size()[0], 3])?;
         let x0 = self.normalizer.normalize(&x0.to_device(self.vs.device()));
-        let z = match self.cfg.train.encoder {
-            EncoderTraining::Frozen => tch::no_grad(|| self.encoder.forward(&h)),
-            EncoderTraining::FineTune | EncoderTraining::Scratch => self.encoder.forward(&h),
-        };
+        let z = self.encoder.condition(&h, self.cfg.train.encoder);
         let loss = self.cfg.consistency.objective.loss(&self.net, &x0, &z, &mut self.rng, self.step, self.cfg.train.steps);
         self.opt.zero_grad();
         loss.backward();

@@ -8,6 +8,7 @@ use crate::error::{check_shape, Result};
 
 /// Mean and standard deviation of each axis (x East, y North, z Up), metres.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CoordNormalizer {
     /// Per-axis mean, m.
     pub mean: [f64; 3],

@@ -1,7 +1,10 @@
 //! Adam with parameter groups and a state that checkpoints can store, so that a resumed run
 //! continues exactly where the uninterrupted run would be (tch's optimizer hides its moments).
 
-use tch::{Kind, Tensor};
+use tch::{nn, Kind, Tensor};
+
+use crate::config::{EncoderTraining, TrainConfig};
+use crate::model::named_trainables;
 
 /// Adam hyper-parameters shared by every group.
 const BETA1: f64 = 0.9;
@@ -41,6 +44,19 @@ impl Adam {
             }
         }
         Self { slots, lrs, step: 0 }
+    }
+
+    /// The optimizer of a stage II model in `vs`: the variables under `head_prefix` at `train.lr`,
+    /// and those under `encoder.` at `train.lr_encoder` (fine-tuning), at `train.lr` (scratch) or
+    /// not at all (frozen).
+    pub fn stage_two(vs: &nn::VarStore, head_prefix: &str, train: &TrainConfig) -> Self {
+        let mut groups = vec![(train.lr, named_trainables(vs, head_prefix))];
+        match train.encoder {
+            EncoderTraining::FineTune => groups.push((train.lr_encoder, named_trainables(vs, "encoder."))),
+            EncoderTraining::Scratch => groups.push((train.lr, named_trainables(vs, "encoder."))),
+            EncoderTraining::Frozen => {}
+        }
+        Self::new(groups)
     }
 
     /// Clears the gradients of every parameter.

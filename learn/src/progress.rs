@@ -6,7 +6,7 @@ use std::time::Instant;
 /// measured over the steps since the previous line.
 #[derive(Debug)]
 pub(crate) struct Progress {
-    label: &'static str,
+    label: String,
     every: u64,
     total: u64,
     since: Instant,
@@ -14,8 +14,8 @@ pub(crate) struct Progress {
 }
 
 impl Progress {
-    pub fn new(label: &'static str, every: u64, start_step: u64, total: u64) -> Self {
-        Self { label, every, total, since: Instant::now(), since_step: start_step }
+    pub fn new(label: impl Into<String>, every: u64, start_step: u64, total: u64) -> Self {
+        Self { label: label.into(), every, total, since: Instant::now(), since_step: start_step }
     }
 
     /// Records that step `step` (1-based, global) finished with `loss`.

@@ -28,6 +28,7 @@ pub fn with_seed<T>(seed: u64, f: impl FnOnce() -> T) -> T {
 /// Serializable state of a [`NoiseRng`]: its seed and its position in the ChaCha8 stream
 /// (in 32-bit words).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct NoiseRngState {
     /// The seed the generator was created with.
     pub seed: u64,

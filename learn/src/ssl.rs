@@ -14,7 +14,7 @@ use crate::rng::with_seed;
 
 /// Temperature, temporal width and learning rate of stage I.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields, default)]
 pub struct SslConfig {
     /// Softmax temperature tau of Q (dimensionless).
     pub tau: f64,

@@ -10,7 +10,7 @@ use super::blocks::{Head, Lift, ResConv};
 
 /// Sizes of the CNN backbone; the default has about 1.9 M parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields, default)]
 pub struct CnnConfig {
     /// Channels of the 1-D signal.
     pub channels: i64,

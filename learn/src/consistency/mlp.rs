@@ -7,7 +7,7 @@ use tch::Tensor;
 
 /// Sizes of the MLP backbone; the default has about 1.9 M parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields, default)]
 pub struct MlpConfig {
     /// Width of the residual stream.
     pub width: i64,

@@ -45,11 +45,20 @@ pub enum BackboneKind {
 impl BackboneKind {
     /// The three kinds, in the order of the paper's table.
     pub const ALL: [BackboneKind; 3] = [BackboneKind::Mlp, BackboneKind::Cnn, BackboneKind::Unet];
+
+    /// The lowercase name used in configs and method names (`mlp`, `cnn`, `unet`).
+    pub fn name(self) -> &'static str {
+        match self {
+            BackboneKind::Mlp => "mlp",
+            BackboneKind::Cnn => "cnn",
+            BackboneKind::Unet => "unet",
+        }
+    }
 }
 
 /// The backbone's kind and the sizes of every kind (only `kind`'s are used).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields, default)]
 pub struct BackboneConfig {
     /// The backbone used.
     pub kind: BackboneKind,
@@ -118,7 +127,7 @@ impl BackboneConfig {
 
 /// Noise range, data scale and training objective of the consistency function.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields, default)]
 pub struct ConsistencyConfig {
     /// Smallest noise level, in normalized coordinate units (std 1 per axis).
     pub sigma_min: f64,
@@ -166,11 +175,46 @@ impl ConsistencyConfig {
     }
 }
 
+/// One of the three backbones, [B, in_dim] -> [B, 3]; shared by the consistency function and
+/// the baselines (discriminative head, DDPM noise predictor).
 #[derive(Debug)]
-enum Backbone {
+pub(crate) enum Backbone {
     Mlp(Mlp),
     Cnn(Cnn),
     Unet(Unet),
+}
+
+impl Backbone {
+    /// Builds `cfg.kind` under `p` for inputs of `in_dim` features (`cfg` assumed validated).
+    pub(crate) fn new(p: &nn::Path, cfg: &BackboneConfig, in_dim: i64) -> Self {
+        match cfg.kind {
+            BackboneKind::Mlp => Backbone::Mlp(Mlp::new(p, in_dim, &cfg.mlp)),
+            BackboneKind::Cnn => Backbone::Cnn(Cnn::new(p, in_dim, &cfg.cnn)),
+            BackboneKind::Unet => Backbone::Unet(Unet::new(p, in_dim, &cfg.unet)),
+        }
+    }
+}
+
+/// Sinusoidal embedding of a normalized time t in [0, 1]: [B, 1] -> [B, dim], angular
+/// frequencies 1000 * 10000^(-k/half), k < half = dim / 2, sines then cosines.
+#[derive(Debug)]
+pub(crate) struct TimeEmbedding {
+    /// Angular frequencies, [dim / 2].
+    freqs: Tensor,
+}
+
+impl TimeEmbedding {
+    /// An embedding of `dim` (even) features on `device`.
+    pub(crate) fn new(dim: i64, device: tch::Device) -> Self {
+        let half = dim / 2;
+        Self { freqs: (Tensor::arange(half, (Kind::Float, device)) * (-(10_000f64.ln()) / half as f64)).exp() }
+    }
+
+    /// `t` [B, 1] in [0, 1] -> [B, dim].
+    pub(crate) fn embed(&self, t: &Tensor) -> Tensor {
+        let arg = (t * 1000.0) * self.freqs.unsqueeze(0);
+        Tensor::cat(&[arg.sin(), arg.cos()], 1)
+    }
 }
 
 impl Module for Backbone {
@@ -188,8 +232,7 @@ impl Module for Backbone {
 #[derive(Debug)]
 pub struct ConsistencyNet {
     net: Backbone,
-    /// Angular frequencies of the t-embedding, [time_embedding_dim / 2].
-    freqs: Tensor,
+    time: TimeEmbedding,
     schedule: Karras,
     sigma_data: f64,
 }
@@ -199,15 +242,9 @@ impl ConsistencyNet {
     /// validated).
     pub fn new(path: &nn::Path, backbone: &BackboneConfig, cfg: &ConsistencyConfig, latent_dim: i64) -> Self {
         let in_dim = 3 + backbone.time_embedding_dim + latent_dim;
-        let p = path / "net";
-        let net = match backbone.kind {
-            BackboneKind::Mlp => Backbone::Mlp(Mlp::new(&p, in_dim, &backbone.mlp)),
-            BackboneKind::Cnn => Backbone::Cnn(Cnn::new(&p, in_dim, &backbone.cnn)),
-            BackboneKind::Unet => Backbone::Unet(Unet::new(&p, in_dim, &backbone.unet)),
-        };
-        let half = backbone.time_embedding_dim / 2;
-        let freqs = (Tensor::arange(half, (Kind::Float, path.device())) * (-(10_000f64.ln()) / half as f64)).exp();
-        Self { net, freqs, schedule: cfg.schedule(), sigma_data: cfg.sigma_data }
+        let net = Backbone::new(&(path / "net"), backbone, in_dim);
+        let time = TimeEmbedding::new(backbone.time_embedding_dim, path.device());
+        Self { net, time, schedule: cfg.schedule(), sigma_data: cfg.sigma_data }
     }
 
     /// The noise schedule F was built for.
@@ -215,13 +252,11 @@ impl ConsistencyNet {
         &self.schedule
     }
 
-    /// Sinusoidal embedding of t = t(sigma): [B, 1] -> [B, time_embedding_dim], frequencies
-    /// 1000 * 10000^(-k/half) applied to t in [0, 1].
+    /// Embedding of t = t(sigma) = ln(sigma/sigma_max) / ln(sigma_min/sigma_max): [B, 1] ->
+    /// [B, time_embedding_dim].
     fn embed_time(&self, sigma: &Tensor) -> Tensor {
         let log_ratio = (self.schedule.sigma_min / self.schedule.sigma_max).ln();
-        let t = (sigma / self.schedule.sigma_max).log() / log_ratio;
-        let arg = (t * 1000.0) * self.freqs.unsqueeze(0);
-        Tensor::cat(&[arg.sin(), arg.cos()], 1)
+        self.time.embed(&((sigma / self.schedule.sigma_max).log() / log_ratio))
     }
 
     /// F(x, sigma, z): `x` [B, 3] noisy normalized positions, `sigma` [B, 1] their noise levels

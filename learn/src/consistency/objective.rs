@@ -10,7 +10,7 @@ use crate::schedule::NoiseSchedule;
 
 /// Hyper-parameters of improved consistency training (iCT, Song & Dhariwal 2023, section 3-4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields, default)]
 pub struct IctConfig {
     /// Initial number of discretization intervals s0 of the curriculum.
     pub s0: usize,
@@ -45,9 +45,10 @@ impl IctConfig {
     }
 }
 
-/// How F_phi is trained.
+/// How F_phi is trained. Unknown keys inside `improved_ct` are rejected; serde ignores stray
+/// keys beside `kind = "paper"` (a unit variant of an internally tagged enum accepts any map).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Objective {
     /// Algorithm 1 of the paper: sigma1, sigma2 ~ U[sigma_min, sigma_max], the same x0 noised
     /// twice, loss |F1 - F2|^2 + |F1 - x0|^2 + |F2 - x0|^2. Its optimum at each sigma is the

@@ -12,7 +12,7 @@ use super::blocks::{conv3, Head, Lift, ResConv};
 
 /// Sizes of the U-Net backbone; the default has about 1.9 M parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields, default)]
 pub struct UnetConfig {
     /// Channels at the top level (doubled at each level down).
     pub channels: i64,

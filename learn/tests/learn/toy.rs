@@ -2,34 +2,9 @@
 
 use skysense_learn::rng::NoiseRng;
 use skysense_learn::{BackboneKind, ConsistencyModel, CoordNormalizer, EncoderTraining};
-use tch::{Device, Kind, Tensor};
+use tch::{Device, Tensor};
 
-use crate::util::toy_config;
-
-/// Positions (m) of a smooth 2-parameter surface: u, v in [-1, 1] ->
-/// (40 u, 30 sin(2 v), 10 + 5 u v).
-fn surface(uv: &Tensor) -> Tensor {
-    let (u, v) = (uv.select(1, 0), uv.select(1, 1));
-    Tensor::stack(&[&u * 40.0, (&v * 2.0).sin() * 30.0, &u * &v * 5.0 + 10.0], 1)
-}
-
-/// Features of a view of (u, v): a fixed random linear map of (u, v, u^2, v^2) plus
-/// i.i.d. N(0, noise^2) per feature.
-fn features(uv: &Tensor, noise: f64, rng: &mut NoiseRng) -> Tensor {
-    let basis = Tensor::cat(&[uv.shallow_clone(), uv.square()], 1);
-    let mix = NoiseRng::new(77).normal(&[4, 8], Device::Cpu);
-    basis.mm(&mix) + rng.normal(&[uv.size()[0], 8], Device::Cpu) * noise
-}
-
-fn spread(x: &Tensor) -> f64 {
-    // RMS distance of the positions from their mean, m.
-    let c = x - x.mean_dim(0, true, Kind::Float);
-    c.square().sum_dim_intlist(1, false, None).mean(Kind::Float).sqrt().double_value(&[])
-}
-
-fn rmse(a: &Tensor, b: &Tensor) -> f64 {
-    (a - b).square().sum_dim_intlist(1, false, None).mean(Kind::Float).sqrt().double_value(&[])
-}
+use crate::util::{features, rmse, spread, surface, toy_config};
 
 fn trained(noise: f64, steps: u64) -> (ConsistencyModel, NoiseRng) {
     let mut cfg = toy_config(BackboneKind::Mlp, 8);

@@ -1,5 +1,6 @@
 //! Helpers shared by the integration tests.
 
+use skysense_learn::rng::NoiseRng;
 use skysense_learn::{BackboneConfig, BackboneKind, EncoderConfig, SkySenseConfig};
 use tch::{Device, Kind, Tensor};
 
@@ -25,3 +26,36 @@ pub fn max_abs_diff(a: &Tensor, b: &Tensor) -> f64 {
 
 /// CPU float options.
 pub const CPU: (Kind, Device) = (Kind::Float, Device::Cpu);
+
+/// Positions (m) of a smooth 2-parameter surface: u, v in [-1, 1] ->
+/// (40 u, 30 sin(2 v), 10 + 5 u v).
+pub fn surface(uv: &Tensor) -> Tensor {
+    let (u, v) = (uv.select(1, 0), uv.select(1, 1));
+    Tensor::stack(&[&u * 40.0, (&v * 2.0).sin() * 30.0, &u * &v * 5.0 + 10.0], 1)
+}
+
+/// Features of a view of (u, v): a fixed random linear map of (u, v, u^2, v^2) plus
+/// i.i.d. N(0, noise^2) per feature.
+pub fn features(uv: &Tensor, noise: f64, rng: &mut NoiseRng) -> Tensor {
+    let basis = Tensor::cat(&[uv.shallow_clone(), uv.square()], 1);
+    let mix = NoiseRng::new(77).normal(&[4, 8], Device::Cpu);
+    basis.mm(&mix) + rng.normal(&[uv.size()[0], 8], Device::Cpu) * noise
+}
+
+/// RMS distance of the positions [N, 3] from their mean, m (the error of predicting the mean).
+pub fn spread(x: &Tensor) -> f64 {
+    let c = x - x.mean_dim(0, true, Kind::Float);
+    c.square().sum_dim_intlist(1, false, None).mean(Kind::Float).sqrt().double_value(&[])
+}
+
+/// RMS 3-D distance between two position sets [N, 3], m.
+pub fn rmse(a: &Tensor, b: &Tensor) -> f64 {
+    (a - b).square().sum_dim_intlist(1, false, None).mean(Kind::Float).sqrt().double_value(&[])
+}
+
+/// Runs libtorch's CPU kernels on one intra-op thread. On a shared, loaded 2-core machine the
+/// default pool spins against the other processes and small models run up to 20x slower
+/// (measured on the DDPM toy test: 49 s with the default pool, 2.6 s with one thread).
+pub fn one_thread() {
+    tch::set_num_threads(1);
+}
