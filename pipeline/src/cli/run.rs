@@ -9,9 +9,10 @@ use crate::run::{self, labels::select_labels, report, RunConfig, RunData};
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
     /// The run file (TOML).
-    #[arg(long)]
-    pub config: PathBuf,
-    /// The run folder (created; earlier outputs of the same names are replaced).
+    #[arg(long, required_unless_present = "table")]
+    pub config: Option<PathBuf>,
+    /// The run folder (created; earlier outputs of the same names are replaced). With `--table`,
+    /// the parent folder of several runs.
     #[arg(long)]
     pub out: PathBuf,
     /// Leave the simulated corpora out: the target-only result, to measure sim pre-training's gain.
@@ -21,6 +22,14 @@ pub struct RunArgs {
     /// it uses no labels) and plot mean error against label fraction.
     #[arg(long, value_delimiter = ',')]
     pub label_curve: Vec<f64>,
+    /// eval only: instead of evaluating, gather the runs in the folders below `--out` into the
+    /// paper's table (`table.md`, `table.json` in `--out`).
+    #[arg(long)]
+    pub table: bool,
+    /// eval only: also time inference per sample (batch 1 and 1,024, every step count) into
+    /// `report/latency.json`.
+    #[arg(long)]
+    pub latency: bool,
 }
 
 /// Which part of a run to do.
@@ -38,7 +47,14 @@ pub enum Stage {
 
 /// Runs `stage` of the run in `args`; returns the evaluation where one ran.
 pub fn run_stage(args: &RunArgs, stage: Stage) -> anyhow::Result<Option<report::Evaluation>> {
-    let config = RunConfig::from_file(&args.config)?;
+    if args.table && stage != Stage::Eval || args.latency && stage != Stage::Eval {
+        anyhow::bail!("--table and --latency belong to `skysense eval`");
+    }
+    if args.table {
+        println!("{}", run::table::merge_tables(&args.out)?);
+        return Ok(None);
+    }
+    let config = RunConfig::from_file(args.config.as_deref().expect("clap requires --config without --table"))?;
     if let Some(bad) = args.label_curve.iter().find(|f| !(**f > 0.0 && **f <= 1.0)) {
         anyhow::bail!("--label-curve {bad}: label fractions must lie in (0, 1]");
     }
@@ -67,6 +83,9 @@ pub fn run_stage(args: &RunArgs, stage: Stage) -> anyhow::Result<Option<report::
         Stage::Eval => skysense_learn::ConsistencyModel::load(&run::checkpoint_path(&args.out, "skysense"), config.model.device)?,
     };
     let evaluation = report::evaluate(&config, &data, &mut model, &args.out)?;
+    if args.latency {
+        println!("{}", report::write_latency(&config, &data, &mut model, &args.out)?);
+    }
     if stage == Stage::Sim2Real && !args.label_curve.is_empty() {
         let mut points = vec![(config.label_fraction, evaluation.headline_mean_cm())];
         for &fraction in args.label_curve.iter().filter(|f| **f != config.label_fraction) {

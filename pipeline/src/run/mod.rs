@@ -15,6 +15,7 @@ mod plots;
 pub mod predict;
 pub mod report;
 pub mod stages;
+pub mod table;
 
 use std::path::{Path, PathBuf};
 

@@ -113,3 +113,37 @@ pub fn write_label_curve(out: &Path, label: &str, points: &[(f64, f64)]) -> Resu
         .map_err(|e| RunError::Output { path: dir.join("label_curve.png"), message: e.to_string() })?;
     Ok(())
 }
+
+/// Times inference per sample of `model` on the target's test features at batch 1 and 1,024,
+/// for every step count, alone (first receiver) and fused; best of 3 after a warm-up. Writes
+/// `report/latency.json` and returns a text table.
+pub fn write_latency(config: &RunConfig, data: &RunData, model: &mut ConsistencyModel, out: &Path) -> Result<String, RunError> {
+    let test = data.target.test_indices();
+    let m = data.target.features.len();
+    let mut rows = Vec::new();
+    let mut text = String::from("| view | steps | batch | latency per sample (us) |\n|---|---:|---:|---:|");
+    for batch in [1usize, 1024] {
+        let indices: Vec<usize> = (0..batch).map(|i| test[i % test.len()]).collect();
+        let per_bs: Vec<tch::Tensor> = data.target.features.iter().map(|h| super::corpus::rows(h, &indices)).collect();
+        let alone: Vec<Option<tch::Tensor>> = (0..m).map(|j| (j == 0).then(|| per_bs[0].shallow_clone())).collect();
+        let fused: Vec<Option<tch::Tensor>> = per_bs.iter().map(|h| Some(h.shallow_clone())).collect();
+        for (view, inputs) in [(data.target.receivers[0].as_str(), &alone), (crate::eval::FUSION_VIEW, &fused)] {
+            for &steps in &config.eval.steps {
+                let _warm_up = model.predict(inputs, steps)?;
+                let best = (0..3)
+                    .map(|_| {
+                        let t = std::time::Instant::now();
+                        model.predict(inputs, steps).map(|_| t.elapsed().as_secs_f64())
+                    })
+                    .collect::<Result<Vec<f64>, _>>()?
+                    .into_iter()
+                    .fold(f64::INFINITY, f64::min);
+                let us = best / batch as f64 * 1e6;
+                let _ = write!(text, "\n| {view} | {steps} | {batch} | {us:.1} |");
+                rows.push(serde_json::json!({ "method": "skysense", "view": view, "steps": steps, "batch": batch, "latency_us_per_sample": us }));
+            }
+        }
+    }
+    write_text(&out.join("report").join("latency.json"), &serde_json::to_string_pretty(&rows).expect("json"))?;
+    Ok(text)
+}

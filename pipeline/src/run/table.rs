@@ -1,0 +1,44 @@
+//! The paper's table over many runs: every run folder directly below a parent folder contributes
+//! its headline results (`report/metrics.json`, first step count), so that runs of each backbone,
+//! method and supervision fill one backbone x method x {receivers, fusion} x {full, semi} table.
+
+use std::path::{Path, PathBuf};
+
+use super::{write_text, RunError};
+use crate::eval::{paper_table, MethodResult, FUSION_VIEW};
+
+fn output(path: &Path, message: impl ToString) -> RunError {
+    RunError::Output { path: path.into(), message: message.to_string() }
+}
+
+/// Reads the headline results of every `PARENT/<run>/report/metrics.json` (runs in name order)
+/// and writes `PARENT/table.md` and `PARENT/table.json`; returns the Markdown.
+pub fn merge_tables(parent: &Path) -> Result<String, RunError> {
+    let mut runs: Vec<PathBuf> = std::fs::read_dir(parent)
+        .map_err(|e| output(parent, e))?
+        .filter_map(|e| e.ok().map(|e| e.path().join("report").join("metrics.json")))
+        .filter(|p| p.is_file())
+        .collect();
+    runs.sort();
+    if runs.is_empty() {
+        return Err(output(parent, "no run folder with report/metrics.json below it"));
+    }
+    let mut results: Vec<MethodResult> = Vec::new();
+    let mut receivers: Vec<String> = Vec::new();
+    for path in &runs {
+        let text = std::fs::read_to_string(path).map_err(|e| output(path, e))?;
+        let run: Vec<MethodResult> = serde_json::from_str(&text).map_err(|e| output(path, e))?;
+        let Some(headline) = run.first().map(|r| r.steps) else { continue };
+        for r in run.into_iter().filter(|r| r.steps == headline) {
+            if r.view != FUSION_VIEW && !receivers.contains(&r.view) {
+                receivers.push(r.view.clone());
+            }
+            results.push(r);
+        }
+    }
+    let names: Vec<&str> = receivers.iter().map(String::as_str).collect();
+    let (markdown, json) = paper_table(&results, &names)?;
+    write_text(&parent.join("table.md"), &markdown)?;
+    write_text(&parent.join("table.json"), &serde_json::to_string_pretty(&json).expect("json"))?;
+    Ok(markdown)
+}
