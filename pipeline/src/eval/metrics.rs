@@ -216,7 +216,7 @@ fn mahalanobis_squared(t: &[f64; 3], m: &[f64; 3], c: &[[f64; 3]; 3]) -> Option<
 fn chi_square_cdf(dof: u32, x: f64) -> f64 {
     let (a, z) = (f64::from(dof) / 2.0, x / 2.0);
     // Gamma(a + 1) for half-integer or integer a, by Gamma(b + 1) = b Gamma(b) from Gamma(1/2) or Gamma(1).
-    let (mut b, mut gamma) = if dof % 2 == 0 { (1.0, 1.0) } else { (0.5, std::f64::consts::PI.sqrt()) };
+    let (mut b, mut gamma) = if dof % 2 == 1 { (0.5, std::f64::consts::PI.sqrt()) } else { (1.0, 1.0) };
     while b < a + 1.0 - 1e-9 {
         gamma *= b;
         b += 1.0;
