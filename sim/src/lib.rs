@@ -42,8 +42,13 @@
 //! - [`Simulator::cfr`]`(rx, &state, seed) -> Cfr`, [`Simulator::cfr_with_rng`],
 //!   [`Simulator::clean_cfr`] (noiseless), [`Simulator::flight_cfrs`]`(&states, seed)` (rayon,
 //!   index `snapshot * M + rx`, seeds from [`snapshot_seed`]);
-//! - [`Simulator::report`]`(&state) -> PathReport`: `Display` is the `skysense paths` text, and
-//!   it implements `serde::Serialize` for `--json`.
+//! - [`Simulator::report`]`(&state) -> PathReport`: `Display` is the `skysense paths` text;
+//!   [`SionnaPaths::new`]`(&sim, &state)` is its `--json` form, arrays per receiver close to
+//!   Sionna RT's `Paths` (`a`, `tau`, `doppler`, `theta_t`, `phi_t`, `theta_r`, `phi_r`,
+//!   `interactions`, `vertices`; see [`paths::sionna`]).
+//!
+//! Scenes built for Sionna RT load too: a scene TOML with `scene = "file.xml"` takes its
+//! buildings from a Mitsuba 3 scene XML and its PLY/OBJ meshes ([`scene::mitsuba`]).
 //!
 //! Modules by domain: [`scene`] (schema, validation, mesh files), [`material`] (ITU-R P.2040,
 //! Fresnel), [`geometry`] (solids, facets, the ray-casting world), [`antenna`] (arrays and
@@ -82,6 +87,7 @@ pub use math::Vec3;
 pub use noise::NoiseModel;
 pub use ofdm::{subcarrier_frequencies, Cfr};
 pub use paths::report::PathReport;
+pub use paths::sionna::SionnaPaths;
 pub use paths::target::TargetState;
 pub use paths::{Angles, Interaction, InteractionKind, Path, PathKind};
 pub use realism::Realism;

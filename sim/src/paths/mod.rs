@@ -2,12 +2,14 @@
 //!
 //! The solver's stages: the image method over facet sequences ([`specular`]); static
 //! (background) paths, computed once per receiver ([`background`]) with optional diffuse
-//! scattering ([`diffuse`]); target paths for one UAV state ([`target`]); and a plain-text
-//! listing ([`report`]).
+//! scattering ([`diffuse`]); target paths for one UAV state ([`target`]); a plain-text
+//! listing ([`report`]); and Sionna RT's `Paths` arrays, for `skysense paths --json`
+//! ([`sionna`]).
 
 pub mod background;
 pub mod diffuse;
 pub mod report;
+pub mod sionna;
 pub mod specular;
 pub mod target;
 

@@ -39,6 +39,19 @@ pub enum SceneError {
         /// What is wrong.
         problem: Problem,
     },
+    /// A Mitsuba scene XML (the scene TOML's `scene` key) that cannot be used; names the XML
+    /// file, the line and the element.
+    #[error("{}:{line}: <{element}>: {problem}", file.display())]
+    Xml {
+        /// The XML file.
+        file: PathBuf,
+        /// 1-based line of the element.
+        line: usize,
+        /// The element's tag with its `type` and `id` (`shape type="ply" id="mesh-wall"`).
+        element: String,
+        /// What is wrong.
+        problem: XmlProblem,
+    },
     /// A mesh file referenced by a building is missing or malformed.
     #[error("{}: building `{building}`: {problem}", file.display())]
     Mesh {
@@ -49,6 +62,60 @@ pub enum SceneError {
         /// What is wrong with the mesh file.
         problem: MeshError,
     },
+}
+
+/// What is wrong with one element of a Mitsuba scene XML.
+#[derive(Debug, thiserror::Error)]
+pub enum XmlProblem {
+    /// The text is not well-formed XML.
+    #[error("not well-formed XML: {message}")]
+    Syntax {
+        /// The XML parser's message.
+        message: String,
+    },
+    /// An element, shape type or transform the loader does not support.
+    #[error("unsupported: {what}")]
+    Unsupported {
+        /// What is unsupported, and what is supported instead.
+        what: String,
+    },
+    /// A bsdf that names no ITU radio material and no `[materials]` entry of the scene TOML.
+    #[error("unknown radio material `{name}` (expected an ITU name such as `mat-itu_concrete`, an `itu-radio-material` or `radio-material` bsdf, or a `[materials.{name}]` entry in the scene TOML)")]
+    UnknownMaterial {
+        /// The bsdf's id without `mat-` (or its `type` string).
+        name: String,
+    },
+    /// A `<ref id=...>` to an id no bsdf has.
+    #[error("no bsdf has id `{id}`")]
+    UnknownReference {
+        /// The id referred to.
+        id: String,
+    },
+    /// A required child or attribute is absent.
+    #[error("missing {what}")]
+    Missing {
+        /// What is required.
+        what: String,
+    },
+    /// An attribute value that does not parse or is out of range.
+    #[error("`{attribute}` = `{value}`: expected {expected}")]
+    BadValue {
+        /// The attribute.
+        attribute: String,
+        /// Its text.
+        value: String,
+        /// What was expected.
+        expected: String,
+    },
+    /// Two bsdfs or two shapes share an id.
+    #[error("duplicate id `{id}`")]
+    Duplicate {
+        /// The repeated id.
+        id: String,
+    },
+    /// The shape's mesh file is missing or malformed.
+    #[error("{0}")]
+    Mesh(MeshError),
 }
 
 /// A semantic problem with one field.
@@ -134,6 +201,16 @@ pub enum MeshError {
         file: PathBuf,
         /// 1-based line of the problem.
         line: usize,
+        /// What was expected and found.
+        message: String,
+    },
+    /// A binary PLY body that does not parse.
+    #[error("{}: byte {offset}: {message}", file.display())]
+    MalformedBinary {
+        /// The mesh file.
+        file: PathBuf,
+        /// Offset (bytes from the start of the file) of the value being read.
+        offset: usize,
         /// What was expected and found.
         message: String,
     },

@@ -13,16 +13,29 @@
 //!
 //! Validation rejects NaN or infinite numbers, non-positive sizes, unknown materials, duplicate
 //! names, a transmitter or receiver inside a building or below the ground, a flight region
-//! with no free point, and missing or malformed mesh files (with the mesh file's line).
+//! with no free point, and missing or malformed mesh files (with the mesh file's line, or byte
+//! offset in a binary PLY).
+//!
+//! # Sionna RT scenes
+//!
+//! A top-level `scene = "path/to/scene.xml"` names a Mitsuba 3 scene XML as Sionna RT (and
+//! Blender's Mitsuba exporter) writes it; its `ply`/`obj` shapes, with their `to_world`
+//! transforms and ITU radio materials, are added as buildings after any `[[buildings]]`, so
+//! the TOML supplies only the radio settings, stations, target, noise and flight region (and,
+//! optionally, `[materials.<bsdf id without mat->]` entries that override or define the XML's
+//! materials). Sionna scenes carry their ground as a mesh, so such a TOML usually has no
+//! `[ground]`. The supported XML subset is listed in [`mitsuba`]; `scenes/sionna-example/`
+//! is a small commented example.
 
 pub mod error;
 pub mod mesh_file;
+pub mod mitsuba;
 pub mod schema;
 mod validate;
 
 use std::path::Path;
 
-pub use error::{MeshError, Problem, SceneError};
+pub use error::{MeshError, Problem, SceneError, XmlProblem};
 
 use crate::antenna::Array;
 use crate::geometry::{Solid, World};
@@ -177,9 +190,22 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// Reads and validates a scene file; mesh paths are relative to its folder.
+    /// Reads and validates a scene file (TOML, possibly naming a Mitsuba XML with `scene`);
+    /// mesh and XML paths are relative to its folder. A Mitsuba XML given directly is an
+    /// error that says to write the TOML beside it.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
         let path = path.as_ref();
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("xml")) {
+            return Err(SceneError::Parse {
+                file: path.to_path_buf(),
+                line: 1,
+                column: 1,
+                message: "a Mitsuba scene XML holds only geometry and materials: write a scene TOML \
+                          beside it with `scene = \"<this file>\"` and the radio settings, stations, \
+                          target, noise and flight region (see scenes/sionna-example/)"
+                    .into(),
+            });
+        }
         let text = std::fs::read_to_string(path)
             .map_err(|source| SceneError::Io { file: path.to_path_buf(), source })?;
         Scene::from_toml_str(&text, path)

@@ -18,6 +18,9 @@ pub struct SceneFile {
     /// Free text.
     #[serde(default)]
     pub description: String,
+    /// A Mitsuba 3 scene XML as Sionna RT writes it, relative to this file's folder; its
+    /// shapes are added as buildings after `[[buildings]]` (see [`crate::scene::mitsuba`]).
+    pub scene: Option<String>,
     /// Radio settings.
     pub radio: RadioFile,
     /// Named materials, referenced by buildings and ground (ITU names need no entry).

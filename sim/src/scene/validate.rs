@@ -2,8 +2,9 @@
 
 use std::path::Path;
 
-use super::error::{locate, Problem, SceneError};
+use super::error::{locate, Problem, SceneError, XmlProblem};
 use super::mesh_file::read_mesh;
+use super::mitsuba::{read_mitsuba, resolve_material};
 use super::schema::{ArrayFile, BuildingFile, NoiseFile, SceneFile, StationFile};
 use super::{
     Building, DiffuseSettings, FlightRegion, Ground, RadioSettings, Scene, Station, TargetSettings,
@@ -226,12 +227,28 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
         }),
         None => None,
     };
-    let buildings = raw
+    let mut buildings = raw
         .buildings
         .iter()
         .enumerate()
         .map(|(i, b)| building(&c, i, b, &mut materials))
         .collect::<Checked<Vec<_>>>()?;
+    if let Some(xml) = &raw.scene {
+        let xml = file.parent().unwrap_or(Path::new(".")).join(xml);
+        for shape in read_mitsuba(&xml)? {
+            let material = resolve_material(&xml, &shape.bsdf, &mut materials)?;
+            if buildings.iter().any(|b| b.name == shape.name) {
+                return Err(SceneError::Xml {
+                    file: xml,
+                    line: shape.line,
+                    element: shape.element,
+                    problem: XmlProblem::Duplicate { id: shape.name },
+                });
+            }
+            let solid = Solid::from_mesh(&shape.mesh, 1.0, Vec3::ZERO);
+            buildings.push(Building { name: shape.name, material, solid });
+        }
+    }
     for (i, b) in buildings.iter().enumerate() {
         if buildings[..i].iter().any(|o| o.name == b.name) {
             let field = format!("buildings[{i}].name");

@@ -1,4 +1,4 @@
-//! Shared helpers: scene paths, an inline minimal scene, and relative comparison.
+//! Shared helpers: scene paths, an inline minimal scene, relative comparison, temporary folders.
 
 use std::path::PathBuf;
 
@@ -51,4 +51,36 @@ pub fn parse(text: &str) -> Result<Scene, SceneError> {
 /// Relative difference |a - b| / |b|.
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
+}
+
+/// A fresh folder under the system's temporary folder, removed when dropped.
+pub struct TempDir(PathBuf);
+
+impl TempDir {
+    /// `<tmp>/skysense-sim-<name>-<pid>`, emptied first.
+    pub fn new(name: &str) -> TempDir {
+        let path = std::env::temp_dir().join(format!("skysense-sim-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&path);
+        std::fs::create_dir_all(&path).unwrap();
+        TempDir(path)
+    }
+
+    /// The folder.
+    pub fn path(&self) -> &std::path::Path {
+        &self.0
+    }
+
+    /// Writes `bytes` to `name` (sub-folders created) and returns the file's path.
+    pub fn write(&self, name: &str, bytes: impl AsRef<[u8]>) -> PathBuf {
+        let path = self.0.join(name);
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, bytes).unwrap();
+        path
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
