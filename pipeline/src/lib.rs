@@ -16,6 +16,7 @@
 //! ```
 
 pub mod atomic;
+pub mod classical;
 pub mod cli;
 pub mod dataset;
 pub mod eval;
