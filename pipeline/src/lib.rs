@@ -24,3 +24,4 @@ pub mod features;
 pub mod frontend;
 pub mod run;
 pub mod split;
+pub mod synth;

@@ -7,3 +7,4 @@ mod dataset_h5py;
 mod features_file;
 mod frontend_numpy;
 mod run_config;
+mod synth;

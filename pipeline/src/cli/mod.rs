@@ -6,6 +6,7 @@ mod features;
 mod inspect;
 mod paths;
 mod run;
+mod synth;
 
 use clap::{Parser, Subcommand};
 
@@ -38,6 +39,8 @@ pub enum Command {
     /// The whole sim-to-real protocol: pretrain, train on simulated corpora, fine-tune on the
     /// target's few labels, evaluate.
     Sim2real(run::RunArgs),
+    /// Synthesize a corpus (flights x receivers) in the real dataset's layout, or merge shards.
+    Synth(synth::SynthArgs),
     /// The main job: make a small corpus, inspect it and compute its features.
     Demo(demo::DemoArgs),
 }
@@ -52,6 +55,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(args) => run::run(&args, run::Stage::Train),
         Command::Eval(args) => run::run(&args, run::Stage::Eval),
         Command::Sim2real(args) => run::run(&args, run::Stage::Sim2Real),
+        Command::Synth(args) => synth::run(&args),
         Command::Demo(args) => demo::run(&args),
     }
 }

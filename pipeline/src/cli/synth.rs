@@ -1,0 +1,106 @@
+//! `skysense synth`: a synthetic corpus in the real dataset's layout, or `--merge` of shards.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use skysense_sim::Realism;
+
+use crate::synth::{merge, synthesize, Shard, SynthSettings};
+
+/// Arguments of `skysense synth`.
+#[derive(Debug, clap::Args)]
+pub struct SynthArgs {
+    /// Scene file (TOML); required unless --merge.
+    #[arg(long, required_unless_present = "merge")]
+    pub scene: Option<PathBuf>,
+    /// Flights of the whole corpus (all shards).
+    #[arg(long, default_value_t = 24)]
+    pub flights: usize,
+    /// Corpus seed.
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Output folder (resumed if it holds an unfinished run of the same corpus).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Realism preset: impairments, moving clutter and label noise.
+    #[arg(long, default_value = "measured-like", value_parser = clap::builder::PossibleValuesParser::new(Realism::PRESETS))]
+    pub realism: String,
+    /// Keep every N-th snapshot.
+    #[arg(long, default_value_t = 1)]
+    pub decimate: usize,
+    /// Cap on kept snapshots per flight.
+    #[arg(long)]
+    pub max_snapshots: Option<usize>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Write only shard i of n (0-based, flights with index = i mod n).
+    #[arg(long, default_value = "0/1")]
+    pub shard: Shard,
+    /// Join the shard manifests in --out (and in SOURCES, whose files are copied) into manifest.json.
+    #[arg(long)]
+    pub merge: bool,
+    /// Folders of shards to merge into --out.
+    #[arg(requires = "merge")]
+    pub sources: Vec<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl SynthArgs {
+    /// The library settings these flags ask for (with `scene` present).
+    pub fn settings(&self, scene: PathBuf) -> anyhow::Result<SynthSettings> {
+        let realism = Realism::preset(&self.realism).with_context(|| format!("unknown realism `{}`", self.realism))?;
+        Ok(SynthSettings {
+            flights: self.flights,
+            seed: self.seed,
+            realism,
+            decimate: self.decimate,
+            max_snapshots: self.max_snapshots,
+            threads: self.threads,
+            shard: self.shard,
+            ..SynthSettings::new(scene, self.out.clone())
+        })
+    }
+}
+
+/// A progress bar of kept snapshots with rate and time left on stderr, or a hidden one.
+pub(super) fn progress_bar(quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr_with_hz(4));
+    let style = ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} snapshots, {per_sec}, {eta} left  {msg}",
+    )
+    .expect("a valid template");
+    bar.set_style(style);
+    bar.enable_steady_tick(Duration::from_millis(250));
+    bar
+}
+
+/// Runs `skysense synth`.
+pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
+    if args.merge {
+        let merged = merge(&args.out, &args.sources)?;
+        println!("merged {} flights into {}", merged.flights.len(), args.out.join("manifest.json").display());
+        return Ok(());
+    }
+    let scene = args.scene.clone().context("--scene is required")?;
+    let settings = args.settings(scene)?;
+    let bar = progress_bar(args.quiet);
+    let summary = synthesize(&settings, &bar)?;
+    println!(
+        "wrote {} flights x {} receivers ({} kept from an earlier run, {} snapshots now) to {}; manifest {}",
+        summary.flights,
+        summary.receivers,
+        summary.resumed,
+        summary.snapshots_written,
+        settings.out.display(),
+        summary.manifest.display()
+    );
+    Ok(())
+}
