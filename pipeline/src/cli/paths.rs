@@ -4,12 +4,12 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context};
-use skysense_sim::{Scene, Simulator, TargetState, Vec3};
+use skysense_sim::{Scene, SionnaPaths, Simulator, TargetState, Vec3};
 
 /// Arguments of `skysense paths`.
 #[derive(Debug, clap::Args)]
 pub struct PathsArgs {
-    /// Scene file (TOML).
+    /// Scene file (TOML; `scene = "file.xml"` in it loads a Sionna RT / Mitsuba 3 scene).
     #[arg(long)]
     pub scene: PathBuf,
     /// UAV position X,Y,Z in metres (ENU).
@@ -18,7 +18,7 @@ pub struct PathsArgs {
     /// UAV velocity VX,VY,VZ in m/s.
     #[arg(long, allow_hyphen_values = true, default_value = "0,0,0")]
     pub velocity: String,
-    /// Print JSON instead of text.
+    /// Print JSON close to Sionna RT's `Paths` instead of text.
     #[arg(long)]
     pub json: bool,
 }
@@ -37,15 +37,20 @@ pub fn parse_xyz(flag: &str, text: &str) -> anyhow::Result<Vec3> {
     Ok(Vec3::new(number(x)?, number(y)?, number(z)?))
 }
 
-/// Runs `skysense paths`.
+/// Runs `skysense paths`: the text listing of `Simulator::report`, or with `--json` one object
+/// close to Sionna RT's `Paths` ([`SionnaPaths`], documented in `skysense_sim::paths::sionna`):
+/// per receiver, arrays over paths of `a` (complex gain `[re, im]`), `tau` (s), `doppler`
+/// (Hz), `theta_t`, `phi_t`, `theta_r`, `phi_r` (rad; zenith from +z, azimuth from +x towards
+/// +y), `kind`, and `interactions` / `vertices` (m) of shape (max_depth, P) and
+/// (max_depth, P, 3), with `"none"` and zeros past a path's last interaction.
 pub fn run(args: &PathsArgs) -> anyhow::Result<()> {
     let state = TargetState { position: parse_xyz("target", &args.target)?, velocity: parse_xyz("velocity", &args.velocity)? };
     let scene = Scene::from_file(&args.scene)?;
-    let report = Simulator::new(&scene).report(&state);
+    let sim = Simulator::new(&scene);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        println!("{}", serde_json::to_string_pretty(&SionnaPaths::new(&sim, &state))?);
     } else {
-        print!("{report}");
+        print!("{}", sim.report(&state));
     }
     Ok(())
 }
