@@ -73,18 +73,18 @@ pub fn run_stage(args: &RunArgs, stage: Stage) -> anyhow::Result<Option<report::
         Stage::Pretrain | Stage::Sim2Real => run::run_pretrain(&config, &data, &args.out)?,
         Stage::Train | Stage::Eval => None,
     };
-    let mut model = match stage {
+    let mut models = match stage {
         Stage::Pretrain => return Ok(None),
         Stage::Train => {
             run::run_train(&config, &data, ssl.as_ref(), &args.out)?;
             return Ok(None);
         }
         Stage::Sim2Real => run::run_train(&config, &data, ssl.as_ref(), &args.out)?,
-        Stage::Eval => skysense_learn::ConsistencyModel::load(&run::checkpoint_path(&args.out, "skysense"), config.model.device)?,
+        Stage::Eval => run::load_trained(&config, &args.out)?,
     };
-    let evaluation = report::evaluate(&config, &data, &mut model, &args.out)?;
+    let evaluation = run::run_eval(&config, &data, &mut models, &args.out)?;
     if args.latency {
-        println!("{}", report::write_latency(&config, &data, &mut model, &args.out)?);
+        println!("{}", report::write_latency(&config, &data, &mut models, &args.out)?);
     }
     if stage == Stage::Sim2Real && !args.label_curve.is_empty() {
         let mut points = vec![(config.label_fraction, evaluation.headline_mean_cm())];
@@ -93,11 +93,11 @@ pub fn run_stage(args: &RunArgs, stage: Stage) -> anyhow::Result<Option<report::
             let swept = RunConfig { label_fraction: fraction, ..config.clone() };
             data.labels = select_labels(&data.target.flights, &data.target.train, fraction, config.seed);
             eprintln!("[run] label curve: {fraction} ({} labels) into {}", data.labels.len(), sub.display());
-            let mut model = run::run_train(&swept, &data, ssl.as_ref(), &sub)?;
-            points.push((fraction, report::evaluate(&swept, &data, &mut model, &sub)?.headline_mean_cm()));
+            let mut models = run::run_train(&swept, &data, ssl.as_ref(), &sub)?;
+            points.push((fraction, run::run_eval(&swept, &data, &mut models, &sub)?.headline_mean_cm()));
         }
         points.sort_by(|a, b| a.0.total_cmp(&b.0));
-        report::write_label_curve(&args.out, "SkySense", &points)?;
+        report::write_label_curve(&args.out, config.methods[0].name(), &points)?;
     }
     Ok(Some(evaluation))
 }

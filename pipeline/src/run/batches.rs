@@ -130,6 +130,11 @@ impl LabelledPool {
         &self.positions
     }
 
+    /// All labelled features, [P, d].
+    pub fn features(&self) -> &Tensor {
+        &self.features
+    }
+
     /// The next batch (h [B, d], x0 [B, 3] metres).
     pub fn batch(&mut self) -> (Tensor, Tensor) {
         let pool = self.features.size()[0];

@@ -29,8 +29,13 @@
 //! steps = [1, 2]                    # inference steps; the first is the headline
 //! hypotheses = 32                   # noise draws per test point for the uncertainty
 //!
+//! methods = ["skysense", "discriminative", "ddpm", "fc-ae-gpr", "sslul"]
+//!
 //! [model]                           # skysense_learn::SkySenseConfig (backbone, sizes, device, ...)
 //! backbone.kind = "mlp"
+//!
+//! [baselines]                       # DDPM schedule, autoencoder and GP settings
+//! ddpm.timesteps = 1000
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -38,6 +43,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use skysense_learn::SkySenseConfig;
 
+use super::method::{BaselineConfig, Method};
 use crate::frontend::FrontEndConfig;
 
 /// What is wrong with a run file.
@@ -124,15 +130,17 @@ impl Default for StageTwoConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EvalConfig {
-    /// Inference step counts S to evaluate; the first is the headline result.
+    /// Inference step counts S of SkySense to evaluate; the first is the headline result.
     pub steps: Vec<usize>,
+    /// Sampling step counts of the DDPM (strided DDIM below T); the first is the headline.
+    pub ddpm_steps: Vec<usize>,
     /// Noise draws per test point for the uncertainty (0: no calibration).
     pub hypotheses: usize,
 }
 
 impl Default for EvalConfig {
     fn default() -> Self {
-        Self { steps: vec![1, 2], hypotheses: 32 }
+        Self { steps: vec![1, 2], ddpm_steps: vec![1000, 100, 10, 2, 1], hypotheses: 32 }
     }
 }
 
@@ -166,9 +174,19 @@ pub struct RunConfig {
     /// Evaluation.
     #[serde(default)]
     pub eval: EvalConfig,
-    /// The learner (encoder, backbone, noise range, rates, device).
+    /// Methods to train and compare, each on the same data (default: SkySense alone).
+    #[serde(default = "default_methods")]
+    pub methods: Vec<Method>,
+    /// The learner (encoder, backbone, noise range, rates, device), shared by every method.
     #[serde(default)]
     pub model: SkySenseConfig,
+    /// Settings of the baselines.
+    #[serde(default)]
+    pub baselines: BaselineConfig,
+}
+
+fn default_methods() -> Vec<Method> {
+    vec![Method::Skysense]
 }
 
 fn default_label_fraction() -> f64 {
@@ -219,8 +237,16 @@ impl RunConfig {
         if self.train.batch_size == 0 {
             return value("train.batch_size", "0".into(), "must be at least 1");
         }
-        if self.eval.steps.is_empty() || self.eval.steps.contains(&0) {
-            return value("eval.steps", format!("{:?}", self.eval.steps), "a non-empty list of step counts >= 1");
+        if let Some(s) = self.eval.ddpm_steps.iter().find(|s| **s > self.baselines.ddpm.timesteps) {
+            return value("eval.ddpm_steps", s.to_string(), "at most baselines.ddpm.timesteps");
+        }
+        if self.methods.is_empty() {
+            return value("methods", "[]".into(), "at least one method");
+        }
+        for (field, steps) in [("eval.steps", &self.eval.steps), ("eval.ddpm_steps", &self.eval.ddpm_steps)] {
+            if steps.is_empty() || steps.contains(&0) {
+                return value(field, format!("{steps:?}"), "a non-empty list of step counts >= 1");
+            }
         }
         if let Err(e) = self.model.validate() {
             return Err(RunConfigError::Parse { path: path.into(), message: format!("[model]: {e}") });

@@ -4,13 +4,14 @@
 //! target's test split (first and last 10% of each flight), which no stage ever sees.
 //!
 //! A run folder holds `run.toml` (the resolved config), `versions.json`, `labels.json`,
-//! `features/` (one features file per corpus), `checkpoints/ssl` and `checkpoints/skysense`, and
-//! what evaluation writes.
+//! `features/` (one features file per corpus), `checkpoints/` (stage I and one folder per method),
+//! and what evaluation writes (`report/`).
 
 pub mod batches;
 pub mod config;
 pub mod corpus;
 pub mod labels;
+pub mod method;
 mod plots;
 pub mod predict;
 pub mod report;
@@ -110,8 +111,8 @@ impl RunData {
     }
 }
 
-/// Where a run keeps its checkpoints: `checkpoints/ssl.safetensors` (stage I weights) and the
-/// folder `checkpoints/skysense` (the whole stage II model).
+/// Where a run keeps its checkpoints: `checkpoints/ssl.safetensors` (stage I weights) and one
+/// folder per method, e.g. `checkpoints/skysense` (the whole stage II model).
 pub fn checkpoint_path(out: &Path, name: &str) -> PathBuf {
     out.join("checkpoints").join(name)
 }
@@ -144,14 +145,14 @@ pub fn run_pretrain(config: &RunConfig, data: &RunData, out: &Path) -> Result<Op
     stages::pretrain(config, &cfg, corpora, &path)
 }
 
-/// Stage II of a run; uses `ssl` (or the run folder's SSL checkpoint, if there is one) and
-/// writes `checkpoints/skysense` and `labels.json` into `out`.
+/// Stage II of every method of the run; uses `ssl` (or the run folder's SSL checkpoint, if
+/// there is one) and writes `checkpoints/<method>` and `labels.json` into `out`.
 pub fn run_train(
     config: &RunConfig,
     data: &RunData,
     ssl: Option<&skysense_learn::SslModel>,
     out: &Path,
-) -> Result<skysense_learn::ConsistencyModel, RunError> {
+) -> Result<Vec<method::Trained>, RunError> {
     let ssl_path = checkpoint_path(out, "ssl.safetensors");
     let with_ssl = ssl.is_some() || ssl_path.exists();
     let cfg = stages::model_config(config, data.target.feature_len(), !data.sources.is_empty(), with_ssl);
@@ -162,5 +163,26 @@ pub fn run_train(
     let ssl = ssl.or(loaded.as_ref());
     let labels = serde_json::json!({ "fraction": config.label_fraction, "count": data.labels.len(), "indices": data.labels });
     write_text(&out.join("labels.json"), &labels.to_string())?;
-    stages::train(config, &cfg, ssl, &data.sources, &data.target, &data.labels, &checkpoint_path(out, "skysense"))
+    config
+        .methods
+        .iter()
+        .map(|&m| {
+            let dir = checkpoint_path(out, m.name());
+            stages::train(m, config, &cfg, ssl, &data.sources, &data.target, &data.labels, &dir)
+        })
+        .collect()
+}
+
+/// Loads the run folder's checkpoint of every method of the run.
+pub fn load_trained(config: &RunConfig, out: &Path) -> Result<Vec<method::Trained>, RunError> {
+    config.methods.iter().map(|&m| Ok(method::Trained::load(m, &checkpoint_path(out, m.name()), config.model.device)?)).collect()
+}
+
+/// Evaluates every trained method and writes the report into `out/report`.
+pub fn run_eval(config: &RunConfig, data: &RunData, models: &mut [method::Trained], out: &Path) -> Result<report::Evaluation, RunError> {
+    let mut evaluated = Vec::new();
+    for trained in models.iter_mut() {
+        evaluated.extend(report::evaluate_method(config, data, trained)?);
+    }
+    report::write_report(config, data, &evaluated, out)
 }

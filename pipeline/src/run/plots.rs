@@ -1,41 +1,50 @@
-//! The PNG plots of a run's report: error CDF per view at the headline step count, error versus
-//! inference steps, and a top view of true and fused estimated trajectories with the receivers.
+//! The PNG plots of a run's report: the error CDF of every method's fusion (and SkySense's single
+//! receivers) at its headline step count, error versus sampling steps of the generative methods,
+//! and a top view of true and fused estimated trajectories with the receivers.
 
 use std::path::Path;
 
-use super::predict::ViewPrediction;
-use super::{RunData, RunError};
-use crate::eval::point_errors;
-use crate::eval::{FUSION_VIEW, error_cdf_png, steps_curve_png, top_view_png, PlotError, PlotOptions};
+use super::report::{is_headline, Evaluated};
+use super::{RunConfig, RunData, RunError};
+use crate::eval::{error_cdf_png, point_errors, steps_curve_png, top_view_png, PlotError, PlotOptions, FUSION_VIEW};
 
-/// Writes `error_cdf.png`, `steps.png` and `top_view.png` into `dir` (replacing earlier ones).
-pub fn write_plots(dir: &Path, data: &RunData, truth: &[[f64; 3]], predictions: &[ViewPrediction]) -> Result<(), RunError> {
+/// Writes `error_cdf.png`, `steps.png` (if a method has steps) and `top_view.png` into `dir`.
+pub fn write_plots(dir: &Path, config: &RunConfig, data: &RunData, truth: &[[f64; 3]], evaluated: &[Evaluated]) -> Result<(), RunError> {
     let options = PlotOptions { overwrite: true, ..Default::default() };
-    let headline = predictions.first().map(|p| p.steps).unwrap_or(1);
+    let output = |name: &'static str| move |e: PlotError| RunError::Output { path: dir.join(name), message: e.to_string() };
+    let single = data.target.receivers.len() == 1;
+    let shown = |e: &Evaluated| e.result.view == FUSION_VIEW || single;
     let mut cdf: Vec<(String, Vec<f64>)> = Vec::new();
     let mut steps: Vec<(String, Vec<(usize, f64)>)> = Vec::new();
-    for p in predictions {
-        let errors_cm: Vec<f64> = point_errors(&p.positions, truth)?.iter().map(|e| e.total_m * 100.0).collect();
-        let mean = errors_cm.iter().sum::<f64>() / errors_cm.len().max(1) as f64;
-        let label = format!("SkySense {}", p.view);
-        match steps.iter_mut().find(|(v, _)| *v == label) {
-            Some((_, series)) => series.push((p.steps, mean)),
-            None => steps.push((label.clone(), vec![(p.steps, mean)])),
+    for e in evaluated {
+        let label = format!("{} {}", e.result.method, e.result.view);
+        if is_headline(e, config) && (shown(e) || e.result.method == "skysense") {
+            let errors_cm = point_errors(&e.prediction.positions, truth)?.iter().map(|p| p.total_m * 100.0).collect();
+            cdf.push((label.clone(), errors_cm));
         }
-        if p.steps == headline {
-            cdf.push((label, errors_cm));
+        if let (Some(s), true) = (e.result.steps, shown(e)) {
+            match steps.iter_mut().find(|(l, _)| *l == label) {
+                Some((_, series)) => series.push((s, e.result.stats.mean_cm)),
+                None => steps.push((label, vec![(s, e.result.stats.mean_cm)])),
+            }
         }
     }
-    let output = |name: &'static str| move |e: PlotError| RunError::Output { path: dir.join(name), message: e.to_string() };
     let curves: Vec<(&str, &[f64])> = cdf.iter().map(|(l, e)| (l.as_str(), e.as_slice())).collect();
     error_cdf_png(&dir.join("error_cdf.png"), &curves, &options).map_err(output("error_cdf.png"))?;
-    let series: Vec<(&str, Vec<(usize, f64)>)> = steps.iter().map(|(l, s)| (l.as_str(), s.clone())).collect();
-    steps_curve_png(&dir.join("steps.png"), &series, &options).map_err(output("steps.png"))?;
-    let shown = if predictions.iter().any(|p| p.view == FUSION_VIEW) { FUSION_VIEW } else { data.target.receivers[0].as_str() };
-    let estimate = predictions.iter().find(|p| p.steps == headline && p.view == shown).map(|p| p.positions.as_slice()).unwrap_or(&[]);
-    let label = format!("SkySense {shown}");
+    for (_, series) in steps.iter_mut() {
+        series.sort_by_key(|(s, _)| *s);
+    }
+    if !steps.is_empty() {
+        let series: Vec<(&str, Vec<(usize, f64)>)> = steps.iter().map(|(l, s)| (l.as_str(), s.clone())).collect();
+        steps_curve_png(&dir.join("steps.png"), &series, &options).map_err(output("steps.png"))?;
+    }
+    let estimates: Vec<(String, &[[f64; 3]])> = evaluated
+        .iter()
+        .filter(|e| is_headline(e, config) && shown(e) && matches!(e.result.method.as_str(), "skysense" | "discriminative"))
+        .map(|e| (format!("{} {}", e.result.method, e.result.view), e.prediction.positions.as_slice()))
+        .collect();
+    let estimates: Vec<(&str, &[[f64; 3]])> = estimates.iter().map(|(l, p)| (l.as_str(), *p)).collect();
     let stations: Vec<(&str, [f64; 3])> = data.target.receivers.iter().map(String::as_str).zip(data.target.rx_positions.iter().copied()).collect();
-    top_view_png(&dir.join("top_view.png"), truth, &[(label.as_str(), estimate)], &stations, data.target.tx_position, &options)
-        .map_err(output("top_view.png"))?;
+    top_view_png(&dir.join("top_view.png"), truth, &estimates, &stations, data.target.tx_position, &options).map_err(output("top_view.png"))?;
     Ok(())
 }

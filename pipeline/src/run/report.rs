@@ -1,98 +1,121 @@
-//! Evaluation of a run's model on the target's test split and its report: `report/metrics.json`
-//! (every view and step count), `report/table.md` / `report/table.json` (the paper's layout at
-//! the headline step count), and PNG plots.
+//! Evaluation of a run's methods on the target's test split and its report: `report/metrics.json`
+//! (every method, view and step count), `report/table.md` / `report/table.json` (the paper's
+//! layout at each method's headline step count), PNG plots, and optionally latencies.
 
 use std::fmt::Write as _;
 use std::path::Path;
 
-use skysense_learn::{BackboneKind, ConsistencyModel};
-
-use super::predict::{predict_views, ViewPrediction};
+use super::method::{Method, Trained};
+use super::predict::{add_uncertainty, predict_views, ViewPrediction};
 use super::{write_text, RunConfig, RunData, RunError};
-use crate::eval::{calibration, ErrorStats};
-use crate::eval::{paper_table, MethodResult, Supervision};
+use crate::eval::{calibration, paper_table, ErrorStats, MethodResult, FUSION_VIEW};
 
-/// The backbone's name in reports.
-pub fn backbone_name(kind: BackboneKind) -> &'static str {
-    match kind {
-        BackboneKind::Mlp => "mlp",
-        BackboneKind::Cnn => "cnn",
-        BackboneKind::Unet => "unet",
+/// One evaluated prediction: its record and the estimates behind it.
+#[derive(Debug, Clone)]
+pub struct Evaluated {
+    /// The record (method, view, steps, statistics, calibration).
+    pub result: MethodResult,
+    /// The estimates.
+    pub prediction: ViewPrediction,
+}
+
+/// The step counts a method is evaluated at; the first is its headline.
+pub fn steps_of(method: Method, config: &RunConfig) -> Vec<Option<usize>> {
+    match method {
+        Method::Skysense => config.eval.steps.iter().map(|&s| Some(s)).collect(),
+        Method::Ddpm => config.eval.ddpm_steps.iter().map(|&s| Some(s)).collect(),
+        _ => vec![None],
     }
 }
 
-/// The result record of one view's prediction.
-fn result_of(prediction: &ViewPrediction, truth: &[[f64; 3]], config: &RunConfig) -> Result<MethodResult, RunError> {
-    let calibration = match &prediction.uncertainty {
-        Some(u) => {
-            let (mean, cov): (Vec<[f64; 3]>, Vec<[[f64; 3]; 3]>) = u.iter().copied().unzip();
-            Some(calibration(truth, &mean, &cov)?)
+/// Evaluates one trained method on the target's test snapshots (views x step counts), with
+/// SkySense's uncertainty at its headline step count.
+pub fn evaluate_method(config: &RunConfig, data: &RunData, trained: &mut Trained) -> Result<Vec<Evaluated>, RunError> {
+    let method = trained.method();
+    let test = data.target.test_indices();
+    let truth: Vec<[f64; 3]> = test.iter().map(|&i| data.target.positions_m[i]).collect();
+    let steps = steps_of(method, config);
+    eprintln!("[run] evaluating {} on {} test snapshots, steps {:?}", method.name(), test.len(), steps);
+    let mut predictions = predict_views(trained.localizer(), &data.target, &test, &steps)?;
+    if let (Trained::Skysense(model), Some(headline)) = (&mut *trained, steps[0]) {
+        if config.eval.hypotheses > 0 {
+            add_uncertainty(model, &data.target, &test, headline, config.eval.hypotheses, &mut predictions)?;
         }
-        None => None,
-    };
-    Ok(MethodResult {
-        method: "skysense".into(),
-        backbone: backbone_name(config.model.backbone.kind).into(),
-        supervision: if config.pretrain.steps > 0 { Supervision::Semi } else { Supervision::Full },
-        view: prediction.view.clone(),
-        stats: ErrorStats::from_positions(&prediction.positions, truth)?,
-        calibration,
-        label_fraction: config.label_fraction,
-        steps: Some(prediction.steps),
-    })
+    }
+    predictions
+        .into_iter()
+        .map(|prediction| {
+            let calibration = match &prediction.uncertainty {
+                Some(u) => {
+                    let (mean, cov): (Vec<[f64; 3]>, Vec<[[f64; 3]; 3]>) = u.iter().copied().unzip();
+                    Some(calibration(&truth, &mean, &cov)?)
+                }
+                None => None,
+            };
+            let result = MethodResult {
+                method: method.name().into(),
+                backbone: if method == Method::FcAeGpr { "-".into() } else { config.model.backbone.kind.name().into() },
+                supervision: method.supervision(config.pretrain.steps > 0),
+                view: prediction.view.clone(),
+                stats: ErrorStats::from_positions(&prediction.positions, &truth)?,
+                calibration,
+                label_fraction: config.label_fraction,
+                steps: prediction.steps,
+            };
+            Ok(Evaluated { result, prediction })
+        })
+        .collect()
 }
 
-/// An evaluated run: every result record and a short text summary.
+/// A run's evaluation: every record and a short text summary.
 #[derive(Debug, Clone)]
 pub struct Evaluation {
-    /// One record per view and step count.
+    /// One record per method, view and step count.
     pub results: Vec<MethodResult>,
-    /// The table and one line per view, for the terminal.
+    /// The table and one line per result, for the terminal.
     pub summary: String,
 }
 
 impl Evaluation {
-    /// The headline mean error (cm): fusion if evaluated, else the first receiver, at the first
-    /// step count.
+    /// The headline mean error (cm) of the first method: its fusion if evaluated, else its
+    /// first receiver, at its first step count.
     pub fn headline_mean_cm(&self) -> f64 {
         let first = &self.results[0];
         self.results
             .iter()
-            .find(|r| r.view == crate::eval::FUSION_VIEW && r.steps == first.steps)
+            .find(|r| r.method == first.method && r.view == FUSION_VIEW && r.steps == first.steps)
             .unwrap_or(first)
             .stats
             .mean_cm
     }
 }
 
-/// Evaluates `model` on the target's test snapshots and writes the report into `out/report`.
-pub fn evaluate(config: &RunConfig, data: &RunData, model: &mut ConsistencyModel, out: &Path) -> Result<Evaluation, RunError> {
-    let test = data.target.test_indices();
-    let truth: Vec<[f64; 3]> = test.iter().map(|&i| data.target.positions_m[i]).collect();
-    eprintln!("[run] evaluating {} test snapshots at steps {:?}", test.len(), config.eval.steps);
-    let predictions = predict_views(model, &data.target, &test, &config.eval.steps, config.eval.hypotheses)?;
-    let results = predictions.iter().map(|p| result_of(p, &truth, config)).collect::<Result<Vec<_>, _>>()?;
+/// Whether `e` is at its method's headline step count.
+pub fn is_headline(e: &Evaluated, config: &RunConfig) -> bool {
+    Method::ALL.iter().any(|m| m.name() == e.result.method && steps_of(*m, config)[0] == e.result.steps)
+}
+
+/// Writes the report of `evaluated` (all methods) into `out/report`.
+pub fn write_report(config: &RunConfig, data: &RunData, evaluated: &[Evaluated], out: &Path) -> Result<Evaluation, RunError> {
     let dir = out.join("report");
+    let results: Vec<MethodResult> = evaluated.iter().map(|e| e.result.clone()).collect();
     write_text(&dir.join("metrics.json"), &serde_json::to_string_pretty(&results).expect("json"))?;
-    let headline: Vec<MethodResult> = results.iter().filter(|r| r.steps == Some(config.eval.steps[0])).cloned().collect();
+    let headline: Vec<MethodResult> = evaluated.iter().filter(|e| is_headline(e, config)).map(|e| e.result.clone()).collect();
     let receivers: Vec<&str> = data.target.receivers.iter().map(String::as_str).collect();
     let (markdown, json) = paper_table(&headline, &receivers)?;
     write_text(&dir.join("table.md"), &markdown)?;
     write_text(&dir.join("table.json"), &serde_json::to_string_pretty(&json).expect("json"))?;
-    super::plots::write_plots(&dir, data, &truth, &predictions)?;
+    let test = data.target.test_indices();
+    let truth: Vec<[f64; 3]> = test.iter().map(|&i| data.target.positions_m[i]).collect();
+    super::plots::write_plots(&dir, config, data, &truth, evaluated)?;
 
     let mut summary = markdown;
     for r in &results {
+        let steps = r.steps.map(|s| format!(" S={s}")).unwrap_or_default();
         let _ = write!(
             summary,
-            "\n{:>8} S={}: mean {:.1} cm, median {:.1} cm, p90 {:.1} cm (horizontal {:.1}, vertical {:.1})",
-            r.view,
-            r.steps.unwrap_or(0),
-            r.stats.mean_cm,
-            r.stats.median_cm,
-            r.stats.p90_cm,
-            r.stats.horizontal_mean_cm,
-            r.stats.vertical_mean_cm
+            "\n{:>15} {:>7}{steps}: mean {:.1} cm, median {:.1} cm, p90 {:.1} cm (horizontal {:.1}, vertical {:.1})",
+            r.method, r.view, r.stats.mean_cm, r.stats.median_cm, r.stats.p90_cm, r.stats.horizontal_mean_cm, r.stats.vertical_mean_cm
         );
         if let Some(c) = &r.calibration {
             let _ = write!(summary, "; inside 1/2-sigma {:.2}/{:.2} (calibrated {:.2}/{:.2})", c.within_1_sigma, c.within_2_sigma, c.expected_1_sigma, c.expected_2_sigma);
@@ -114,33 +137,36 @@ pub fn write_label_curve(out: &Path, label: &str, points: &[(f64, f64)]) -> Resu
     Ok(())
 }
 
-/// Times inference per sample of `model` on the target's test features at batch 1 and 1,024,
-/// for every step count, alone (first receiver) and fused; best of 3 after a warm-up. Writes
-/// `report/latency.json` and returns a text table.
-pub fn write_latency(config: &RunConfig, data: &RunData, model: &mut ConsistencyModel, out: &Path) -> Result<String, RunError> {
+/// Times inference per sample of every method on the target's test features at batch 1 and
+/// 1,024, for each of its step counts, alone (first receiver) and fused; best of 3 after a
+/// warm-up. Writes `report/latency.json` and returns a Markdown table.
+pub fn write_latency(config: &RunConfig, data: &RunData, models: &mut [Trained], out: &Path) -> Result<String, RunError> {
     let test = data.target.test_indices();
     let m = data.target.features.len();
     let mut rows = Vec::new();
-    let mut text = String::from("| view | steps | batch | latency per sample (us) |\n|---|---:|---:|---:|");
+    let mut text = String::from("| method | view | steps | batch | latency per sample (us) |\n|---|---|---:|---:|---:|");
     for batch in [1usize, 1024] {
         let indices: Vec<usize> = (0..batch).map(|i| test[i % test.len()]).collect();
         let per_bs: Vec<tch::Tensor> = data.target.features.iter().map(|h| super::corpus::rows(h, &indices)).collect();
         let alone: Vec<Option<tch::Tensor>> = (0..m).map(|j| (j == 0).then(|| per_bs[0].shallow_clone())).collect();
         let fused: Vec<Option<tch::Tensor>> = per_bs.iter().map(|h| Some(h.shallow_clone())).collect();
-        for (view, inputs) in [(data.target.receivers[0].as_str(), &alone), (crate::eval::FUSION_VIEW, &fused)] {
-            for &steps in &config.eval.steps {
-                let _warm_up = model.predict(inputs, steps)?;
-                let best = (0..3)
-                    .map(|_| {
+        for trained in models.iter_mut() {
+            let method = trained.method();
+            for (view, inputs) in [(data.target.receivers[0].as_str(), &alone), (FUSION_VIEW, &fused)] {
+                for steps in steps_of(method, config) {
+                    let model = trained.localizer();
+                    let _warm_up = model.predict(inputs, steps.unwrap_or(1))?;
+                    let mut best = f64::INFINITY;
+                    for _ in 0..3 {
                         let t = std::time::Instant::now();
-                        model.predict(inputs, steps).map(|_| t.elapsed().as_secs_f64())
-                    })
-                    .collect::<Result<Vec<f64>, _>>()?
-                    .into_iter()
-                    .fold(f64::INFINITY, f64::min);
-                let us = best / batch as f64 * 1e6;
-                let _ = write!(text, "\n| {view} | {steps} | {batch} | {us:.1} |");
-                rows.push(serde_json::json!({ "method": "skysense", "view": view, "steps": steps, "batch": batch, "latency_us_per_sample": us }));
+                        let _estimate = model.predict(inputs, steps.unwrap_or(1))?;
+                        best = best.min(t.elapsed().as_secs_f64());
+                    }
+                    let us = best / batch as f64 * 1e6;
+                    let shown = steps.map(|s| s.to_string()).unwrap_or_else(|| "-".into());
+                    let _ = write!(text, "\n| {} | {view} | {shown} | {batch} | {us:.1} |", method.name());
+                    rows.push(serde_json::json!({ "method": method.name(), "view": view, "steps": steps, "batch": batch, "latency_us_per_sample": us }));
+                }
             }
         }
     }

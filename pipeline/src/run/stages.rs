@@ -1,13 +1,16 @@
-//! The stages of a run: stage I (SSL on unlabelled training frames of every corpus), stage II on
-//! the simulated corpora with all labels, then fine-tuning on the target's few labels.
+//! The stages of a run: stage I (SSL on unlabelled training frames of every corpus), stage II of
+//! each method on the simulated corpora with all labels, then fine-tuning on the target's few
+//! labels.
 
 use std::path::Path;
 
-use skysense_learn::{ConsistencyModel, CoordNormalizer, EncoderTraining, SkySenseConfig, SslModel};
+use skysense_learn::baselines::Localizer;
+use skysense_learn::{CoordNormalizer, EncoderTraining, SkySenseConfig, SslModel};
 
 use super::batches::{LabelledPool, SslSampler};
 use super::config::RunConfig;
 use super::corpus::Corpus;
+use super::method::{Method, Trained};
 use super::RunError;
 
 /// The learner's config for this run: input width from the data; the encoder trains from scratch
@@ -41,10 +44,21 @@ pub fn pretrain(run: &RunConfig, cfg: &SkySenseConfig, corpora: Vec<&Corpus>, pa
     Ok(Some(ssl))
 }
 
-/// Stage II: on the source corpora with all their training labels (if any), then on the target's
-/// `target_labels`; the coordinate normalizer is fitted on every labelled position. Saves the
-/// model to `dir`.
+/// Unlabelled feature batches (all receivers' training frames of `corpora`), for SSLUL's
+/// reconstruction stage.
+fn unlabelled_batches<'a>(corpora: &'a [&'a Corpus], batch_size: usize, seed: u64) -> impl Iterator<Item = tch::Tensor> + 'a {
+    let parts: Vec<(&Corpus, Vec<usize>)> =
+        corpora.iter().map(|c| (*c, (0..c.snapshots()).filter(|&i| c.train[i]).collect())).collect();
+    let borrowed: Vec<(&Corpus, &[usize])> = parts.iter().map(|(c, l)| (*c, l.as_slice())).collect();
+    LabelledPool::new(&borrowed, batch_size, seed).map(|(h, _)| h)
+}
+
+/// Stage II of `method`: on the source corpora with all their training labels (if any), then on
+/// the target's `target_labels`; the coordinate normalizer is fitted on every labelled position.
+/// Saves the model to `dir`.
+#[allow(clippy::too_many_arguments)]
 pub fn train(
+    method: Method,
     run: &RunConfig,
     cfg: &SkySenseConfig,
     ssl: Option<&SslModel>,
@@ -52,38 +66,40 @@ pub fn train(
     target: &Corpus,
     target_labels: &[usize],
     dir: &Path,
-) -> Result<ConsistencyModel, RunError> {
+) -> Result<Trained, RunError> {
     let source_labels: Vec<Vec<usize>> = sources.iter().map(|s| (0..s.snapshots()).filter(|&i| s.train[i]).collect()).collect();
     let source_parts: Vec<(&Corpus, &[usize])> = sources.iter().zip(&source_labels).map(|(c, l)| (c, l.as_slice())).collect();
     let target_part = [(target, target_labels)];
     let mut everything = source_parts.clone();
     everything.push((target, target_labels));
     let normalizer = CoordNormalizer::fit(LabelledPool::new(&everything, 1, 0).positions())?;
-    let mut model = ConsistencyModel::new(cfg, normalizer)?;
-    if let Some(ssl) = ssl {
-        model.load_encoder(ssl)?;
-    }
+    let corpora: Vec<&Corpus> = sources.iter().chain(std::iter::once(target)).collect();
+    let mut unlabelled = unlabelled_batches(&corpora, run.train.batch_size, run.seed ^ 0xae);
+    let mut model = Trained::new(method, cfg, &run.baselines, normalizer, ssl, &mut unlabelled, run.pretrain.steps)?;
     if !sources.is_empty() && run.train.source_steps > 0 {
         let mut pool = LabelledPool::new(&source_parts, run.train.batch_size, run.seed ^ 0x5c);
-        run_steps(&mut model, &mut pool, run.train.source_steps, "stage II on simulated corpora")?;
+        run_steps(model.localizer(), &mut pool, run.train.source_steps, method, "simulated corpora")?;
     }
     let mut pool = LabelledPool::new(&target_part, run.train.batch_size, run.seed ^ 0x7a);
-    run_steps(&mut model, &mut pool, run.train.target_steps, "stage II on the target's labels")?;
-    model.save(dir)?;
+    run_steps(model.localizer(), &mut pool, run.train.target_steps, method, "the target's labels")?;
+    let all = LabelledPool::new(&target_part, 1, 0);
+    model.localizer().finish_training(all.features(), all.positions())?;
+    model.localizer().save(dir)?;
     Ok(model)
 }
 
-fn run_steps(model: &mut ConsistencyModel, pool: &mut LabelledPool, steps: u64, what: &'static str) -> Result<(), RunError> {
+fn run_steps(model: &mut dyn Localizer, pool: &mut LabelledPool, steps: u64, method: Method, on: &'static str) -> Result<(), RunError> {
     let every = (steps / 5).max(1);
     let started = std::time::Instant::now();
     for i in 1..=steps {
         let (h, x0) = pool.batch();
         let loss = model.train_step(&h, &x0)?;
         if !loss.is_finite() {
-            return Err(RunError::NonFinite { stage: what, step: i, loss });
+            return Err(RunError::NonFinite { stage: method.name(), step: i, loss });
         }
         if i % every == 0 || i == steps {
-            eprintln!("[run] {what}: step {i}/{steps}, loss {loss:.4}, {:.1} steps/s", i as f64 / started.elapsed().as_secs_f64());
+            let rate = i as f64 / started.elapsed().as_secs_f64();
+            eprintln!("[run] {} on {on}: step {i}/{steps}, loss {loss:.4}, {rate:.1} steps/s", method.name());
         }
     }
     Ok(())
