@@ -49,8 +49,8 @@ pub enum SceneError {
         line: usize,
         /// The element's tag with its `type` and `id` (`shape type="ply" id="mesh-wall"`).
         element: String,
-        /// What is wrong.
-        problem: XmlProblem,
+        /// What is wrong (boxed to keep `SceneError` small).
+        problem: Box<XmlProblem>,
     },
     /// A mesh file referenced by a building is missing or malformed.
     #[error("{}: building `{building}`: {problem}", file.display())]

@@ -86,7 +86,7 @@ pub fn read_mitsuba(file: &Path) -> Result<Vec<MitsubaShape>, SceneError> {
         file: file.to_path_buf(),
         line: e.pos().row as usize,
         element: "document".into(),
-        problem: XmlProblem::Syntax { message: e.to_string() },
+        problem: Box::new(XmlProblem::Syntax { message: e.to_string() }),
     })?;
     Reader { file, doc: &doc }.shapes()
 }
@@ -107,7 +107,7 @@ pub fn resolve_material(
             file: file.to_path_buf(),
             line: bsdf.line,
             element: bsdf.element.clone(),
-            problem: XmlProblem::UnknownMaterial { name: bsdf.lookup.clone() },
+            problem: Box::new(XmlProblem::UnknownMaterial { name: bsdf.lookup.clone() }),
         });
     };
     let name = bsdf.name.clone().unwrap_or_else(|| format!("{}:{}", file.display(), bsdf.line));
@@ -153,7 +153,7 @@ impl Reader<'_, '_> {
             file: self.file.to_path_buf(),
             line: self.line(node),
             element: describe(node),
-            problem,
+            problem: Box::new(problem),
         }
     }
 

@@ -242,7 +242,7 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
                     file: xml,
                     line: shape.line,
                     element: shape.element,
-                    problem: XmlProblem::Duplicate { id: shape.name },
+                    problem: Box::new(XmlProblem::Duplicate { id: shape.name }),
                 });
             }
             let solid = Solid::from_mesh(&shape.mesh, 1.0, Vec3::ZERO);

@@ -193,7 +193,7 @@ fn xml_error(name: &str, extra: &str) -> (usize, String, XmlProblem, String) {
             let SceneError::Xml { file, line, element, problem } = e else { unreachable!() };
             assert!(file.ends_with("scene.xml"), "{file:?}");
             assert!(text.contains("scene.xml") && text.contains(&element), "{text}");
-            (line, element, problem, text)
+            (line, element, *problem, text)
         }
         other => panic!("{name}: expected an XML error, got {other:?}"),
     }

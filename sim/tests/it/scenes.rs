@@ -21,7 +21,7 @@ fn every_shipped_scene_loads_and_traces() {
         }
     }
     names.sort();
-    assert_eq!(names, ["example", "ilmenau-twin", "mirror-ambiguity", "open-field", "street-canyon"]);
+    assert_eq!(names, ["example", "ilmenau-twin", "ilmenau-twin-perturbed", "mirror-ambiguity", "open-field", "street-canyon"]);
 }
 
 #[test]

@@ -30,7 +30,7 @@ fn arrays_match_the_geometry_of_every_path() {
         }
         assert_eq!((r.a.len(), r.kind.len(), r.interactions.len(), r.vertices.len()), (n, n, out.max_depth, out.max_depth));
         assert!(r.interactions.iter().all(|d| d.len() == n) && r.vertices.iter().all(|d| d.len() == n));
-        for p in 0..n {
+        for (p, path) in paths.iter().enumerate() {
             let points: Vec<Vec3> = (0..out.max_depth)
                 .take_while(|&d| !matches!(r.interactions[d][p], InteractionType::None | InteractionType::Los))
                 .map(|d| Vec3::from_array(r.vertices[d][p]))
@@ -53,8 +53,8 @@ fn arrays_match_the_geometry_of_every_path() {
             for (got, want) in [(r.theta_t[p], theta_t), (r.phi_t[p], phi_t), (r.theta_r[p], theta_r), (r.phi_r[p], phi_r)] {
                 assert!((got - want).abs() < 1e-9, "path {p}: {got} vs {want}");
             }
-            assert_eq!(r.a[p], [paths[p].gain.re, paths[p].gain.im]);
-            assert_eq!(r.doppler[p], paths[p].doppler_hz);
+            assert_eq!(r.a[p], [path.gain.re, path.gain.im]);
+            assert_eq!(r.doppler[p], path.doppler_hz);
             let hits_target = (0..points.len()).any(|d| r.interactions[d][p] == InteractionType::Target);
             assert_eq!(hits_target, r.kind[p].contains("target"), "path {p}");
         }
