@@ -1,90 +1,119 @@
-//! `skysense demo`, the README's main job: synthesizes a small corpus on `ilmenau-twin` with
-//! `skysense synth` (4 flights, decimated so that the UAV moves, ideal hardware so the check
-//! below reads plainly), inspects it, and runs the front end over it, checking that the echo's
-//! CIR peak after clutter suppression sits at the tap its stored bistatic delay predicts.
+//! `skysense demo`, the README's main job: the whole sim-to-real protocol on an embedded default,
+//! in a few minutes on 2 CPU cores. It synthesizes a small `ideal` corpus from
+//! `scenes/ilmenau-twin.toml` (the source) and a small `measured-like` corpus from
+//! `scenes/ilmenau-twin-perturbed.toml` (a stand-in for the measured target), inspects the
+//! target, runs `sim2real` with `configs/demo.toml` (SkySense, the discriminative baseline and
+//! the DDPM; a label-fraction curve for SkySense), runs SkySense again with `--no-sim`, and
+//! writes `report.md` beside the run folders.
 
-use std::path::PathBuf;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 
-use anyhow::Context;
-
-use super::inspect::describe;
+use super::run::{run_stage, RunArgs, Stage};
 use super::synth::progress_bar;
-use crate::dataset::{scan_scenarios, ChannelFile};
-use crate::features::{write_features, Features};
-use crate::frontend::{ClutterKind, FrontEndConfig};
+use crate::run::method::Method;
+use crate::run::{write_text, RunConfig};
 use crate::synth::{synthesize, SynthSettings};
 use skysense_sim::Realism;
+
+/// The demo's run file (corpus paths relative to the demo folder).
+const DEMO_RUN: &str = include_str!("../../../configs/demo.toml");
 
 /// Arguments of `skysense demo`.
 #[derive(Debug, clap::Args)]
 pub struct DemoArgs {
-    /// Output folder (its `corpus` and features file are replaced).
+    /// Output folder (what an earlier demo left there is replaced).
     #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
-    /// Scene file.
-    #[arg(long, default_value = "scenes/ilmenau-twin.toml")]
-    pub scene: PathBuf,
-    /// Flights.
-    #[arg(long, default_value_t = 4)]
+    /// Folder of the shipped scenes.
+    #[arg(long, default_value = "scenes")]
+    pub scenes: PathBuf,
+    /// Flights of the simulated source corpus (the target has half as many).
+    #[arg(long, default_value_t = 8)]
     pub flights: usize,
     /// Kept snapshots per flight.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = 1000)]
     pub snapshots: usize,
-    /// Keep every N-th radio snapshot.
+    /// Keep every N-th radio snapshot, so that the UAV moves between kept snapshots.
     #[arg(long, default_value_t = 16)]
     pub decimate: usize,
+    /// Label fractions of the label curve.
+    #[arg(long, value_delimiter = ',', default_value = "0.002,0.005,0.01,0.02")]
+    pub label_curve: Vec<f64>,
+}
+
+fn synth(args: &DemoArgs, scene: &str, out: &Path, flights: usize, seed: u64, realism: Realism, name: &str) -> anyhow::Result<()> {
+    let scene = args.scenes.join(scene);
+    println!(
+        "[demo] skysense synth --scene {} --flights {flights} --seed {seed} --realism {name} --decimate {} --max-snapshots {} --out {}",
+        scene.display(),
+        args.decimate,
+        args.snapshots,
+        out.display()
+    );
+    if out.exists() {
+        std::fs::remove_dir_all(out)?;
+    }
+    let settings = SynthSettings {
+        flights,
+        seed,
+        realism,
+        decimate: args.decimate,
+        max_snapshots: Some(args.snapshots),
+        ..SynthSettings::new(&scene, out)
+    };
+    let summary = synthesize(&settings, &progress_bar(false))?;
+    println!("[demo]   {} flights x {} receivers", summary.flights, summary.receivers);
+    Ok(())
 }
 
 /// Runs `skysense demo`.
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
-    let corpus = args.out.join("corpus");
-    if corpus.exists() {
-        std::fs::remove_dir_all(&corpus)?;
-    }
-    let settings = SynthSettings {
-        flights: args.flights,
-        realism: Realism::ideal(),
-        decimate: args.decimate,
-        max_snapshots: Some(args.snapshots),
-        ..SynthSettings::new(&args.scene, &corpus)
+    let started = std::time::Instant::now();
+    std::fs::create_dir_all(&args.out)?;
+    let corpora = args.out.join("corpora");
+    synth(args, "ilmenau-twin.toml", &corpora.join("sim"), args.flights, 7, Realism::ideal(), "ideal")?;
+    synth(args, "ilmenau-twin-perturbed.toml", &corpora.join("target"), (args.flights / 2).max(2), 1007, Realism::measured_like(), "measured-like")?;
+    println!("[demo] skysense inspect {}:", corpora.join("target").display());
+    print!("{}", super::inspect::describe(&corpora.join("target"))?);
+
+    let run_file = args.out.join("run.toml");
+    write_text(&run_file, DEMO_RUN)?;
+    let config = RunConfig::from_file(&run_file)?;
+    let with_sim = args.out.join("run");
+    println!("[demo] skysense sim2real --config {} --out {} --label-curve {:?}", run_file.display(), with_sim.display(), args.label_curve);
+    let stage = |config: &Path, out: &Path, no_sim: bool, label_curve: Vec<f64>| {
+        let args = RunArgs { config: Some(config.into()), out: out.into(), no_sim, label_curve, table: false, latency: false };
+        run_stage(&args, Stage::Sim2Real)?.ok_or_else(|| anyhow::anyhow!("sim2real evaluates"))
     };
-    println!(
-        "[demo] skysense synth --scene {} --flights {} --realism ideal --decimate {} --max-snapshots {} --out {}",
-        args.scene.display(),
-        args.flights,
-        args.decimate,
-        args.snapshots,
-        corpus.display()
+    let main = stage(&run_file, &with_sim, false, args.label_curve.clone())?;
+
+    let only_skysense = RunConfig { methods: vec![Method::Skysense], ..config.clone() };
+    let no_sim_file = args.out.join("run-no-sim.toml");
+    write_text(&no_sim_file, &toml::to_string(&only_skysense)?)?;
+    let without_sim = args.out.join("run-no-sim");
+    println!("[demo] skysense sim2real --config {} --out {} --no-sim", no_sim_file.display(), without_sim.display());
+    let target_only = stage(&no_sim_file, &without_sim, true, Vec::new())?;
+
+    let mut report = String::from("# SkySense demo\n\n");
+    let _ = writeln!(report, "Source: `ideal` corpus from `ilmenau-twin`; target: `measured-like` corpus from `ilmenau-twin-perturbed`; {} of the target's training snapshots labelled.\n", config.label_fraction);
+    report.push_str(&std::fs::read_to_string(with_sim.join("report/table.md"))?);
+    let _ = writeln!(
+        report,
+        "\nSkySense fusion, mean 3D error: {:.1} cm with simulated pre-training, {:.1} cm without (`--no-sim`); \
+         every test point at the mean labelled position: {:.1} cm.\n",
+        main.headline_mean_cm(),
+        target_only.headline_mean_cm(),
+        main.mean_predictor.mean_cm
     );
-    let summary = synthesize(&settings, &progress_bar(false))?;
-    println!("[demo] wrote {} flights x {} receivers; manifest {}", summary.flights, summary.receivers, summary.manifest.display());
-    println!("[demo] inspect:");
-    print!("{}", describe(&corpus)?);
-    let config = FrontEndConfig { taps: 128, clutter: ClutterKind::Mean, window: 64, ..Default::default() };
-    let features_path = args.out.join("features.h5");
-    let features_summary = write_features(&corpus, &features_path, &config, true)?;
-    let d = features_summary.feature_len;
+    report.push_str("Plots: `run/report/error_cdf.png`, `run/report/label_curve.png`, `run/report/steps.png`, `run/report/top_view.png`.\n");
+    write_text(&args.out.join("report.md"), &report)?;
+    println!("{}", main.summary);
     println!(
-        "[demo] features: {} ({} receivers, {} snapshots, d = {d})",
-        features_summary.path.display(),
-        features_summary.receivers.len(),
-        features_summary.snapshots
+        "[demo] SkySense fusion: {:.1} cm with simulated pre-training, {:.1} cm without",
+        main.headline_mean_cm(),
+        target_only.headline_mean_cm()
     );
-    let features = Features::read(&features_path)?;
-    let first = scan_scenarios(&corpus)?.into_iter().next().context("the corpus has no scenario")?;
-    let radio = skysense_sim::Scene::from_file(&args.scene)?.radio;
-    let tap_s = 1.0 / (radio.num_subcarriers as f64 * radio.subcarrier_spacing_hz);
-    for (r, files) in first.receivers.iter().enumerate() {
-        let channel = ChannelFile::open(&files.channel)?;
-        let i = channel.shape().snapshots / 2;
-        let row = &features.data[(r * features.snapshots() + i) * d..][..config.taps];
-        let peak = (0..config.taps).max_by(|&a, &b| row[a].total_cmp(&row[b])).unwrap_or(0);
-        let expected = channel.delays()?[i] / tap_s;
-        println!(
-            "[demo] {} {}: echo CIR peak at tap {peak}, bistatic delay predicts tap {expected:.2}",
-            first.name, files.receiver
-        );
-    }
-    println!("[demo] done; outputs in {}", args.out.display());
+    println!("[demo] done in {:.0} s; report: {}", started.elapsed().as_secs_f64(), args.out.join("report.md").display());
     Ok(())
 }

@@ -18,8 +18,8 @@ pub struct RunArgs {
     /// Leave the simulated corpora out: the target-only result, to measure sim pre-training's gain.
     #[arg(long)]
     pub no_sim: bool,
-    /// sim2real only: also train and evaluate at these label fractions (stage I is shared, since
-    /// it uses no labels) and plot mean error against label fraction.
+    /// sim2real only: also train and evaluate the run's first method at these label fractions
+    /// (stage I is shared, since it uses no labels) and plot its mean error against label fraction.
     #[arg(long, value_delimiter = ',')]
     pub label_curve: Vec<f64>,
     /// eval only: instead of evaluating, gather the runs in the folders below `--out` into the
@@ -90,7 +90,7 @@ pub fn run_stage(args: &RunArgs, stage: Stage) -> anyhow::Result<Option<report::
         let mut points = vec![(config.label_fraction, evaluation.headline_mean_cm())];
         for &fraction in args.label_curve.iter().filter(|f| **f != config.label_fraction) {
             let sub = args.out.join(format!("labels-{fraction}"));
-            let swept = RunConfig { label_fraction: fraction, ..config.clone() };
+            let swept = RunConfig { label_fraction: fraction, methods: vec![config.methods[0]], ..config.clone() };
             data.labels = select_labels(&data.target.flights, &data.target.train, fraction, config.seed);
             eprintln!("[run] label curve: {fraction} ({} labels) into {}", data.labels.len(), sub.display());
             let mut models = run::run_train(&swept, &data, ssl.as_ref(), &sub)?;

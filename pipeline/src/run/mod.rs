@@ -101,7 +101,11 @@ impl RunData {
         if use_sources {
             for (i, dir) in config.source.iter().enumerate() {
                 eprintln!("[run] front end over the source corpus {}", dir.display());
-                sources.push(Corpus::load(dir, &file("source", i), &config.frontend, &target.receivers)?);
+                let mut source = Corpus::load(dir, &file("source", i), &config.frontend, &target.receivers)?;
+                // A source corpus is never evaluated, so it has no test split: every snapshot
+                // serves stage I and stage II (its labels are all kept).
+                source.train.fill(true);
+                sources.push(source);
             }
         }
         let all: Vec<&Corpus> = sources.iter().chain(std::iter::once(&target)).collect();

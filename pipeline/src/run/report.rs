@@ -1,6 +1,8 @@
 //! Evaluation of a run's methods on the target's test split and its report: `report/metrics.json`
 //! (every method, view and step count), `report/table.md` / `report/table.json` (the paper's
-//! layout at each method's headline step count), PNG plots, and optionally latencies.
+//! layout at each method's headline step count), `report/mean_predictor.json` (the error of
+//! predicting the mean labelled position, the no-learning reference), PNG plots, and optionally
+//! latencies.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -72,6 +74,8 @@ pub fn evaluate_method(config: &RunConfig, data: &RunData, trained: &mut Trained
 pub struct Evaluation {
     /// One record per method, view and step count.
     pub results: Vec<MethodResult>,
+    /// The reference of no learning: every test point estimated at the mean labelled position.
+    pub mean_predictor: ErrorStats,
     /// The table and one line per result, for the terminal.
     pub summary: String,
 }
@@ -108,6 +112,10 @@ pub fn write_report(config: &RunConfig, data: &RunData, evaluated: &[Evaluated],
     let test = data.target.test_indices();
     let truth: Vec<[f64; 3]> = test.iter().map(|&i| data.target.positions_m[i]).collect();
     super::plots::write_plots(&dir, config, data, &truth, evaluated)?;
+    let labelled: Vec<[f64; 3]> = data.labels.iter().map(|&i| data.target.positions_m[i]).collect();
+    let mean: [f64; 3] = std::array::from_fn(|a| labelled.iter().map(|p| p[a]).sum::<f64>() / labelled.len().max(1) as f64);
+    let mean_predictor = ErrorStats::from_positions(&vec![mean; truth.len()], &truth)?;
+    write_text(&dir.join("mean_predictor.json"), &serde_json::to_string_pretty(&mean_predictor).expect("json"))?;
 
     let mut summary = markdown;
     for r in &results {
@@ -121,8 +129,9 @@ pub fn write_report(config: &RunConfig, data: &RunData, evaluated: &[Evaluated],
             let _ = write!(summary, "; inside 1/2-sigma {:.2}/{:.2} (calibrated {:.2}/{:.2})", c.within_1_sigma, c.within_2_sigma, c.expected_1_sigma, c.expected_2_sigma);
         }
     }
+    let _ = write!(summary, "\nreference, every test point at the mean labelled position: mean {:.1} cm", mean_predictor.mean_cm);
     let _ = write!(summary, "\nreport: {}", dir.display());
-    Ok(Evaluation { results, summary })
+    Ok(Evaluation { results, mean_predictor, summary })
 }
 
 /// Writes `report/label_curve.png` and `report/label_curve.json` from `(fraction, mean_cm)`

@@ -53,7 +53,7 @@ fn unlabelled_batches<'a>(corpora: &'a [&'a Corpus], batch_size: usize, seed: u6
     LabelledPool::new(&borrowed, batch_size, seed).map(|(h, _)| h)
 }
 
-/// Stage II of `method`: on the source corpora with all their training labels (if any), then on
+/// Stage II of `method`: on the source corpora with all their labels (if any), then on
 /// the target's `target_labels`; the coordinate normalizer is fitted on every labelled position.
 /// Saves the model to `dir`.
 #[allow(clippy::too_many_arguments)]
