@@ -40,13 +40,13 @@ use crate::dataset::{layout, DatasetError};
 pub enum SynthError {
     /// The scene file is invalid.
     #[error(transparent)]
-    Scene(#[from] SceneError),
+    Scene(Box<SceneError>),
     /// A flight is invalid or impossible.
     #[error(transparent)]
-    Flight(#[from] FlightError),
+    Flight(Box<FlightError>),
     /// Writing a file of the layout failed.
     #[error(transparent)]
-    Dataset(#[from] DatasetError),
+    Dataset(Box<DatasetError>),
     /// Atomic output failed.
     #[error(transparent)]
     Atomic(#[from] AtomicError),
@@ -91,6 +91,19 @@ pub enum SynthError {
     #[error("merge: {0}")]
     Merge(String),
 }
+
+macro_rules! boxed_from {
+    ($($variant:ident($error:ty)),*) => {$(
+        impl From<$error> for SynthError {
+            fn from(error: $error) -> Self {
+                SynthError::$variant(Box::new(error))
+            }
+        }
+    )*};
+}
+
+// Boxed, so that every `Result<_, SynthError>` stays small.
+boxed_from!(Scene(SceneError), Flight(FlightError), Dataset(DatasetError));
 
 /// What to synthesize; [`SynthSettings::new`] gives the defaults of `skysense synth`.
 #[derive(Debug, Clone)]
@@ -266,12 +279,27 @@ fn run(settings: &SynthSettings, progress: &ProgressBar) -> Result<SynthSummary,
     remove_stale_partials(dir, &names)?;
     let total: usize = todo.iter().map(|f| kept_snapshots(f, &sim, &spec)).sum::<Result<usize, _>>()?;
     progress.set_length(total as u64);
-    for flight in todo {
-        progress.set_message(flight.name.clone());
-        let entry = writer::write_flight(&sim, &spec, flight, dir, progress)?;
-        manifest.flights.push(entry);
-        manifest.flights.sort_by_key(|f| f.index);
-        manifest.write(&manifest_path)?;
+    // Flight k's files are checksummed (and it enters the manifest) while flight k + 1 is
+    // simulated and written.
+    let mut written: Option<writer::WrittenFlight> = None;
+    for flight in todo.into_iter().map(Some).chain([None]) {
+        let (entry, next) = rayon::join(
+            || written.take().map(writer::WrittenFlight::digest).transpose(),
+            || {
+                flight
+                    .map(|f| {
+                        progress.set_message(f.name.clone());
+                        writer::write_flight(&sim, &spec, f, dir, progress)
+                    })
+                    .transpose()
+            },
+        );
+        if let Some(entry) = entry? {
+            manifest.flights.push(entry);
+            manifest.flights.sort_by_key(|f| f.index);
+            manifest.write(&manifest_path)?;
+        }
+        written = next?;
     }
     progress.finish_with_message("done");
     Ok(SynthSummary {

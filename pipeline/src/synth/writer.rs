@@ -11,10 +11,11 @@
 //!   exact), `flight_plan`, `realism`, `flight_limits` (JSON), `realism_preset`, `decimate`,
 //!   `skysense_version`; channel files add `receiver`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use indicatif::ProgressBar;
 use num_complex::Complex32;
+use rayon::prelude::*;
 use skysense_sim::flight::{Flight, PlannedFlight};
 use skysense_sim::{FlightSynthesis, PathKind, Simulator, SnapshotOutput};
 
@@ -105,16 +106,30 @@ fn attributes(spec: &CorpusSpec, planned: &PlannedFlight) -> Vec<(String, ExtraV
     ]
 }
 
+/// Appends one batch (index `snapshot * M + rx`) to the M channel writers and their logs.
+fn append_batch(writers: &mut [ChannelWriter], logs: &mut [ReceiverLog], batch: &[SnapshotOutput]) -> Result<(), SynthError> {
+    let m = writers.len();
+    for (rx, (writer, log)) in writers.iter_mut().zip(logs.iter_mut()).enumerate() {
+        let mut data: Vec<Complex32> = Vec::with_capacity(batch.len() / m * batch[rx].cfr.data.len());
+        for out in batch.iter().skip(rx).step_by(m) {
+            data.extend_from_slice(&out.cfr.data);
+            log.push(out);
+        }
+        writer.append(&data)?;
+    }
+    Ok(())
+}
+
 /// Simulates and writes flight `planned` of the corpus `spec` into `dir`, replacing files of
 /// the same names (this flight is not finished by definition); advances `progress` by kept
-/// snapshots. Returns the flight's manifest entry.
+/// snapshots. Returns the written files, to be checksummed by [`WrittenFlight::digest`].
 pub fn write_flight(
     sim: &Simulator,
     spec: &CorpusSpec,
     planned: &PlannedFlight,
     dir: &Path,
     progress: &ProgressBar,
-) -> Result<FlightEntry, SynthError> {
+) -> Result<WrittenFlight, SynthError> {
     let sampling = spec.sampling();
     let flight = Flight::new(planned, sim.scene(), &spec.limits)?;
     let synthesis = FlightSynthesis::new(sim, &flight, &spec.realism, sampling, spec.seed, planned.seed)?;
@@ -130,25 +145,24 @@ pub fn write_flight(
         })
         .collect::<Result<Vec<_>, _>>()?;
     let mut logs: Vec<ReceiverLog> = receivers.iter().map(|_| ReceiverLog::default()).collect();
-    let m = receivers.len();
+    // Chunk k is written while chunk k + 1 is simulated (rayon::join), so writing overlaps
+    // simulation instead of adding to it.
+    let chunk = |start: usize| start..(start + CHUNK_SNAPSHOTS).min(n);
+    let mut pending = Some(synthesis.batch(chunk(0)));
     let mut start = 0;
-    while start < n {
-        let end = (start + CHUNK_SNAPSHOTS).min(n);
-        let batch = synthesis.batch(start..end);
-        for (rx, (writer, log)) in writers.iter_mut().zip(&mut logs).enumerate() {
-            let outs = batch.iter().skip(rx).step_by(m);
-            let mut data: Vec<Complex32> = Vec::with_capacity((end - start) * batch[rx].cfr.data.len());
-            for out in outs {
-                data.extend_from_slice(&out.cfr.data);
-                log.push(out);
-            }
-            writer.append(&data)?;
-        }
-        progress.inc((end - start) as u64);
-        start = end;
+    while let Some(batch) = pending.take() {
+        let next = start + batch.len() / receivers.len();
+        let (written, computed) = rayon::join(
+            || append_batch(&mut writers, &mut logs, &batch),
+            || (next < n).then(|| synthesis.batch(chunk(next))),
+        );
+        written?;
+        progress.inc((next - start) as u64);
+        pending = computed;
+        start = next;
     }
     let common = attributes(spec, planned);
-    let mut files = Vec::with_capacity(2 * m);
+    let mut paths = Vec::with_capacity(2 * receivers.len());
     let tx = arr(sim.transmitter().position);
     let labels: Vec<[f64; 3]> = synthesis.labelled_positions().into_iter().map(arr).collect();
     let trajectory = Trajectory {
@@ -173,15 +187,30 @@ pub fn write_flight(
         let channel = writer.finish(truth, tx, arr(station.position), &extras)?;
         let target_path = dir.join(layout::file_name(&planned.name, &station.name, layout::FileKind::Target));
         let target = write_target_file(&target_path, &trajectory, &target_extras, &options)?;
-        files.push(FileEntry::of(&channel)?);
-        files.push(FileEntry::of(&target)?);
+        paths.extend([channel, target]);
     }
-    Ok(FlightEntry {
+    let entry = FlightEntry {
         index: planned.index,
         scenario: planned.name.clone(),
         seed: planned.seed,
         plan: planned.plan.clone(),
         snapshots: n,
-        files,
-    })
+        files: Vec::new(),
+    };
+    Ok(WrittenFlight { entry, paths })
+}
+
+/// A flight whose files are complete under their final names but not yet checksummed.
+#[derive(Debug)]
+pub struct WrittenFlight {
+    entry: FlightEntry,
+    paths: Vec<PathBuf>,
+}
+
+impl WrittenFlight {
+    /// The flight's manifest entry, with the SHA-256 of every file (files hashed in parallel).
+    pub fn digest(self) -> Result<FlightEntry, SynthError> {
+        let files = self.paths.par_iter().map(|p| FileEntry::of(p)).collect::<Result<Vec<_>, _>>()?;
+        Ok(FlightEntry { files, ..self.entry })
+    }
 }
