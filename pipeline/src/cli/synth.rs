@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressState, ProgressStyle};
 use skysense_sim::Realism;
 
 use crate::synth::{merge, synthesize, Shard, SynthSettings};
@@ -74,9 +74,12 @@ pub(super) fn progress_bar(quiet: bool) -> ProgressBar {
     }
     let bar = ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr_with_hz(4));
     let style = ProgressStyle::with_template(
-        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} snapshots, {per_sec}, {eta} left  {msg}",
+        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} snapshots, {rate}, {eta} left  {msg}",
     )
-    .expect("a valid template");
+    .expect("a valid template")
+    .with_key("rate", |state: &ProgressState, w: &mut dyn std::fmt::Write| {
+        let _ = write!(w, "{:.0} snapshots/s", state.per_sec());
+    });
     bar.set_style(style);
     bar.enable_steady_tick(Duration::from_millis(250));
     bar
