@@ -148,3 +148,53 @@ impl<'a> FlightSynthesis<'a> {
         (0..range.len() * m).into_par_iter().map(|i| self.snapshot(start + i / m, i % m)).collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clutter::ClutterConfig;
+    use crate::flight::{plan_corpus, FlightLimits};
+    use crate::scene::Scene;
+
+    #[test]
+    fn clutter_adds_exactly_the_movers_echoes_and_echo_truth_is_bistatic() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/ilmenau-twin.toml");
+        let scene = Scene::from_file(path).unwrap();
+        let sim = Simulator::new(&scene);
+        let limits = FlightLimits::default();
+        let planned = plan_corpus(&scene, 1, 4, &limits).unwrap();
+        let flight = Flight::new(&planned[0], &scene, &limits).unwrap();
+        let sampling = Sampling { interval_s: scene.radio.snapshot_interval_s, decimate: 100, max_snapshots: Some(20) };
+        let ideal = Realism::ideal();
+        let busy = Realism { clutter: ClutterConfig { pedestrians: 2, cars: 2, ..ClutterConfig::default() }, ..Realism::ideal() };
+        let quiet = FlightSynthesis::new(&sim, &flight, &ideal, sampling, 4, planned[0].seed).unwrap();
+        let crowded = FlightSynthesis::new(&sim, &flight, &busy, sampling, 4, planned[0].seed).unwrap();
+        assert!(quiet.movers().is_empty());
+        assert_eq!(crowded.movers().len(), 4);
+        for mover in crowded.movers() {
+            assert!(scene.world.solid_containing(mover.start).is_none());
+            assert!((mover.start.z - 1.0).abs() < 1e-12);
+            let speed = mover.velocity.length();
+            assert!((speed - 1.4).abs() < 1e-12 || (speed - 8.0).abs() < 1e-12, "{speed}");
+        }
+        let (j, rx) = (7, 2);
+        let (a, b) = (quiet.snapshot(j, rx), crowded.snapshot(j, rx));
+        // Same seeds: the difference is the movers' echoes alone, synthesized by another route.
+        let t = sampling.time_s(j);
+        let echoes: Vec<Path> = crowded
+            .movers()
+            .iter()
+            .flat_map(|m| sim.scatterer_paths(rx, &m.state_at(t), m.rcs_m2, false))
+            .collect();
+        assert!(!echoes.is_empty());
+        let expected = sim.cfr_of_paths(rx, &echoes);
+        let scale = expected.data.iter().map(|h| h.norm()).fold(0.0, f32::max);
+        for ((x, y), e) in b.cfr.data.iter().zip(&a.cfr.data).zip(&expected.data) {
+            assert!((*x - *y - *e).norm() <= 1e-3 * scale, "{} vs {}", (*x - *y), e);
+        }
+        assert_eq!(a.uav_paths, b.uav_paths);
+        let p = quiet.states()[j].position;
+        let (tx, r) = (sim.transmitter().position, sim.receivers()[rx].position);
+        assert!((a.echo.0 - ((p - tx).length() + (p - r).length()) / SPEED_OF_LIGHT).abs() < 1e-15);
+    }
+}
