@@ -8,4 +8,5 @@ mod features_file;
 mod from_python;
 mod frontend_numpy;
 mod run_config;
+mod sim2real;
 mod synth;

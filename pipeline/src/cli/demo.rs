@@ -29,13 +29,13 @@ pub struct DemoArgs {
     #[arg(long, default_value = "scenes")]
     pub scenes: PathBuf,
     /// Flights of the simulated source corpus (the target has half as many).
-    #[arg(long, default_value_t = 8)]
+    #[arg(long, default_value_t = 16)]
     pub flights: usize,
     /// Kept snapshots per flight.
     #[arg(long, default_value_t = 1000)]
     pub snapshots: usize,
     /// Keep every N-th radio snapshot, so that the UAV moves between kept snapshots.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = 64)]
     pub decimate: usize,
     /// Label fractions of the label curve.
     #[arg(long, value_delimiter = ',', default_value = "0.002,0.005,0.01,0.02")]

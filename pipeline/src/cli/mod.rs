@@ -5,8 +5,8 @@ mod demo;
 mod features;
 mod inspect;
 mod paths;
-mod run;
 mod synth;
+pub mod run;
 
 use clap::{Parser, Subcommand};
 

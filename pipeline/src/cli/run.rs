@@ -58,6 +58,7 @@ pub fn run_stage(args: &RunArgs, stage: Stage) -> anyhow::Result<Option<report::
     if let Some(bad) = args.label_curve.iter().find(|f| !(**f > 0.0 && **f <= 1.0)) {
         anyhow::bail!("--label-curve {bad}: label fractions must lie in (0, 1]");
     }
+    tch::set_num_threads(config.torch_threads as i32);
     let use_sources = !args.no_sim;
     run::write_run_header(&config, &args.out, use_sources)?;
     let mut data = RunData::load(&config, &args.out, use_sources)?;

@@ -162,6 +162,11 @@ pub struct RunConfig {
     /// Seed of label selection and batch sampling (the model has its own in `model.seed`).
     #[serde(default)]
     pub seed: u64,
+    /// libtorch's intra-op threads on the CPU. 1 by default: the models are small, and on a
+    /// 2-core machine more threads spin against each other (measured: a demo run took 66 s with
+    /// 1 thread and 146 s with libtorch's default while other work shared the cores).
+    #[serde(default = "default_torch_threads")]
+    pub torch_threads: usize,
     /// Front-end settings.
     #[serde(default)]
     pub frontend: FrontEndConfig,
@@ -187,6 +192,10 @@ pub struct RunConfig {
 
 fn default_methods() -> Vec<Method> {
     vec![Method::Skysense]
+}
+
+fn default_torch_threads() -> usize {
+    1
 }
 
 fn default_label_fraction() -> f64 {
@@ -227,6 +236,9 @@ impl RunConfig {
         }
         if !(self.label_fraction > 0.0 && self.label_fraction <= 1.0) {
             return value("label_fraction", self.label_fraction.to_string(), "must lie in (0, 1]");
+        }
+        if self.torch_threads == 0 {
+            return value("torch_threads", "0".into(), "must be at least 1");
         }
         if self.frontend.taps == 0 {
             return value("frontend.taps", "0".into(), "must be at least 1");

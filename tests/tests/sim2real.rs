@@ -1,0 +1,95 @@
+//! `skysense sim2real` end to end on tiny synthesized corpora: every report file exists and
+//! parses, and the errors are finite and below those of predicting the mean labelled position.
+//! The target is a second synthesis of the source's flights (same scene and seed), so a model
+//! that learned the source can place the target's test frames: this checks the pipeline's
+//! plumbing (features, labels, split, training, fusion, report), not sim-to-real transfer.
+
+use std::path::Path;
+
+use skysense_pipeline::cli::run::{run_stage, RunArgs, Stage};
+use skysense_pipeline::eval::MethodResult;
+use skysense_pipeline::synth::{synthesize, SynthSettings};
+use skysense_sim::Realism;
+
+use crate::util::tempdir;
+
+fn corpus(out: &Path, flights: usize, seed: u64) {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/ilmenau-twin.toml");
+    let settings = SynthSettings {
+        flights,
+        seed,
+        realism: Realism::ideal(),
+        decimate: 128,
+        ..SynthSettings::new(scene, out)
+    };
+    synthesize(&settings, &indicatif::ProgressBar::hidden()).unwrap();
+}
+
+const RUN: &str = r#"
+source = ["sim"]
+target = ["target"]
+label_fraction = 0.05
+seed = 3
+methods = ["skysense", "discriminative"]
+[frontend]
+taps = 64
+clutter = "mean"
+window = 32
+[pretrain]
+steps = 40
+segments = 4
+segment_len = 16
+[train]
+source_steps = 1500
+target_steps = 60
+batch_size = 64
+[eval]
+steps = [1, 2]
+hypotheses = 4
+[model.train]
+lr_encoder = 1e-3
+[model.encoder]
+width = 64
+latent_dim = 16
+projector_width = 64
+projection_dim = 16
+[model.backbone]
+kind = "mlp"
+mlp = { width = 64, blocks = 1 }
+"#;
+
+#[test]
+fn sim2real_writes_a_report_that_beats_the_mean_position() {
+    let dir = tempdir();
+    corpus(&dir.path().join("sim"), 6, 11);
+    corpus(&dir.path().join("target"), 6, 11);
+    std::fs::write(dir.path().join("run.toml"), RUN).unwrap();
+    let out = dir.path().join("run");
+    let args = RunArgs { config: Some(dir.path().join("run.toml")), out: out.clone(), no_sim: false, label_curve: vec![0.1], table: false, latency: false };
+    let evaluation = run_stage(&args, Stage::Sim2Real).unwrap().expect("sim2real evaluates");
+    eprintln!("{}", evaluation.summary);
+
+    let report = out.join("report");
+    let metrics: Vec<MethodResult> = serde_json::from_str(&std::fs::read_to_string(report.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(metrics.len(), 4 * 2 + 4, "skysense: 4 views x 2 step counts; discriminative: 4 views");
+    let table: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(report.join("table.json")).unwrap()).unwrap();
+    assert_eq!(table["rows"].as_array().unwrap().len(), 2);
+    assert!(std::fs::read_to_string(report.join("table.md")).unwrap().contains("| mlp | skysense |"));
+    for png in ["error_cdf.png", "steps.png", "top_view.png", "label_curve.png"] {
+        let bytes = std::fs::read(report.join(png)).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{png}");
+    }
+    for file in ["run.toml", "versions.json", "labels.json", "checkpoints/ssl.safetensors", "checkpoints/skysense/meta.json", "checkpoints/discriminative/meta.json"] {
+        assert!(out.join(file).exists(), "{file} is missing");
+    }
+    let reference = evaluation.mean_predictor.mean_cm;
+    for r in &metrics {
+        assert!(r.stats.mean_cm.is_finite() && r.stats.p90_cm.is_finite(), "{r:?}");
+    }
+    for method in ["skysense", "discriminative"] {
+        let fused = metrics.iter().find(|r| r.method == method && r.view == "fusion").unwrap();
+        assert!(fused.stats.mean_cm < reference, "{method} fusion {:.1} cm is not below the mean position's {reference:.1} cm", fused.stats.mean_cm);
+    }
+    let calibrated = metrics.iter().find(|r| r.calibration.is_some()).expect("SkySense's headline carries a calibration");
+    assert_eq!(calibrated.steps, Some(1));
+}
