@@ -266,3 +266,21 @@ impl RunConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_run_files_parse() {
+        let dir = tempfile::tempdir().unwrap();
+        for corpus in ["corpora/sim", "corpora/target"] {
+            std::fs::create_dir_all(dir.path().join(corpus)).unwrap();
+        }
+        for (name, text) in [("demo.toml", include_str!("../../../configs/demo.toml")), ("benchmark.toml", include_str!("../../../configs/benchmark.toml"))] {
+            let config = RunConfig::from_toml(text, &dir.path().join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(config.target, [dir.path().join("corpora/target")], "{name}");
+            assert!(!config.methods.is_empty());
+        }
+    }
+}
