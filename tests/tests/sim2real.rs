@@ -30,7 +30,7 @@ source = ["sim"]
 target = ["target"]
 label_fraction = 0.05
 seed = 3
-methods = ["skysense", "discriminative"]
+methods = ["skysense", "discriminative", "classical"]
 [frontend]
 taps = 64
 clutter = "mean"
@@ -71,9 +71,11 @@ fn sim2real_writes_a_report_that_beats_the_mean_position() {
 
     let report = out.join("report");
     let metrics: Vec<MethodResult> = serde_json::from_str(&std::fs::read_to_string(report.join("metrics.json")).unwrap()).unwrap();
-    assert_eq!(metrics.len(), 4 * 2 + 4, "skysense: 4 views x 2 step counts; discriminative: 4 views");
+    assert_eq!(metrics.len(), 4 * 2 + 4 + 1, "skysense: 4 views x 2 step counts; discriminative: 4 views; classical: fusion");
     let table: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(report.join("table.json")).unwrap()).unwrap();
-    assert_eq!(table["rows"].as_array().unwrap().len(), 2);
+    assert_eq!(table["rows"].as_array().unwrap().len(), 3);
+    let classical = metrics.iter().find(|r| r.method == "classical").unwrap();
+    assert_eq!((classical.view.as_str(), classical.backbone.as_str()), ("fusion", "-"));
     assert!(std::fs::read_to_string(report.join("table.md")).unwrap().contains("| mlp | skysense |"));
     for png in ["error_cdf.png", "steps.png", "top_view.png", "label_curve.png"] {
         let bytes = std::fs::read(report.join(png)).unwrap();

@@ -151,6 +151,10 @@ fn gauss_newton(
 /// fix says so), and only a geometry that the prior cannot rescue is degenerate.
 pub fn multilaterate(tx: &Vector3<f64>, rxs: &[Vector3<f64>], ranges: &[f64], cfg: &SolverConfig) -> Result<Fix, Degenerate> {
     assert_eq!(rxs.len(), ranges.len(), "one range per receiver");
+    if ranges.is_empty() {
+        // No receiver detected the echo: nothing is resolved (the direction is nominal).
+        return Err(Degenerate::Unresolved { direction: [0.0, 0.0, 1.0], condition: f64::INFINITY, ranges: 0 });
+    }
     let centroid = rxs.iter().fold(*tx, |a, b| a + b) / (rxs.len() + 1) as f64;
     let start = Vector3::new(centroid.x, centroid.y, cfg.start_height_m);
     let rms = |p: &Vector3<f64>| {

@@ -120,3 +120,10 @@ fn a_single_path_at_a_fractional_tap_is_located_to_a_micrometre() {
     println!("single path: range error {err_m:.2e} m");
     assert!(err_m < 1e-6, "{err_m} m");
 }
+
+#[test]
+fn no_detection_at_all_is_degenerate_not_a_panic() {
+    let tx = Vector3::new(0.0, 0.0, 10.0);
+    let cfg = SolverConfig { height_prior_std_m: Some(10.0), ..SolverConfig::default() };
+    assert!(matches!(multilaterate(&tx, &[], &[], &cfg), Err(Degenerate::Unresolved { ranges: 0, .. })));
+}

@@ -29,7 +29,7 @@
 //! steps = [1, 2]                    # inference steps; the first is the headline
 //! hypotheses = 32                   # noise draws per test point for the uncertainty
 //!
-//! methods = ["skysense", "discriminative", "ddpm", "fc-ae-gpr", "sslul"]
+//! methods = ["skysense", "discriminative", "ddpm", "fc-ae-gpr", "sslul", "classical"]
 //!
 //! [model]                           # skysense_learn::SkySenseConfig (backbone, sizes, device, ...)
 //! backbone.kind = "mlp"
@@ -188,6 +188,9 @@ pub struct RunConfig {
     /// Settings of the baselines.
     #[serde(default)]
     pub baselines: BaselineConfig,
+    /// Settings of the classical localizer (method `classical`).
+    #[serde(default)]
+    pub classical: super::classical::ClassicalRunConfig,
 }
 
 fn default_methods() -> Vec<Method> {

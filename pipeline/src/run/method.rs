@@ -24,11 +24,15 @@ pub enum Method {
     FcAeGpr,
     /// Autoencoder pretrained by reconstruction on unlabelled CSI, then regression.
     Sslul,
+    /// Per-receiver bistatic delay from the CIR and multilateration: no labels, no learning
+    /// (fused view only).
+    Classical,
 }
 
 impl Method {
     /// Every method, in the order of reports.
-    pub const ALL: [Method; 5] = [Method::Skysense, Method::Discriminative, Method::Ddpm, Method::FcAeGpr, Method::Sslul];
+    pub const ALL: [Method; 6] =
+        [Method::Skysense, Method::Discriminative, Method::Ddpm, Method::FcAeGpr, Method::Sslul, Method::Classical];
 
     /// The name in reports.
     pub fn name(self) -> &'static str {
@@ -38,13 +42,19 @@ impl Method {
             Method::Ddpm => "ddpm",
             Method::FcAeGpr => "fc-ae-gpr",
             Method::Sslul => "sslul",
+            Method::Classical => "classical",
         }
     }
 
-        /// The table column of this method in a run with or without unlabelled pre-training.
+        /// Whether the method is learned (trained and checkpointed; the classical one is not).
+    pub fn is_learned(self) -> bool {
+        self != Method::Classical
+    }
+
+    /// The table column of this method in a run with or without unlabelled pre-training.
     pub fn supervision(self, pretrained: bool) -> Supervision {
         match self {
-            Method::FcAeGpr => Supervision::Full,
+            Method::FcAeGpr | Method::Classical => Supervision::Full,
             _ if pretrained => Supervision::Semi,
             _ => Supervision::Full,
         }
@@ -114,6 +124,7 @@ impl Trained {
                 Trained::Other(method, Box::new(model))
             }
             Method::FcAeGpr => Trained::Other(method, Box::new(FcAeGpr::new(cfg, &baselines.autoencoder, &baselines.gp, normalizer)?)),
+            Method::Classical => return Err(skysense_learn::LearnError::Batch("the classical method is not learned")),
             Method::Sslul => {
                 let mut model = Sslul::new(cfg, &baselines.autoencoder, normalizer)?;
                 if ssl.is_some() {
@@ -132,6 +143,7 @@ impl Trained {
             Method::Ddpm => Trained::Other(method, Box::new(Ddpm::load(dir, device)?)),
             Method::FcAeGpr => Trained::Other(method, Box::new(FcAeGpr::load(dir, device)?)),
             Method::Sslul => Trained::Other(method, Box::new(Sslul::load(dir, device)?)),
+            Method::Classical => return Err(skysense_learn::LearnError::Batch("the classical method has no checkpoint")),
         })
     }
 

@@ -8,6 +8,7 @@
 //! and what evaluation writes (`report/`).
 
 pub mod batches;
+pub mod classical;
 pub mod config;
 pub mod corpus;
 pub mod labels;
@@ -170,6 +171,7 @@ pub fn run_train(
     config
         .methods
         .iter()
+        .filter(|m| m.is_learned())
         .map(|&m| {
             let dir = checkpoint_path(out, m.name());
             stages::train(m, config, &cfg, ssl, &data.sources, &data.target, &data.labels, &dir)
@@ -179,7 +181,12 @@ pub fn run_train(
 
 /// Loads the run folder's checkpoint of every method of the run.
 pub fn load_trained(config: &RunConfig, out: &Path) -> Result<Vec<method::Trained>, RunError> {
-    config.methods.iter().map(|&m| Ok(method::Trained::load(m, &checkpoint_path(out, m.name()), config.model.device)?)).collect()
+    config
+        .methods
+        .iter()
+        .filter(|m| m.is_learned())
+        .map(|&m| Ok(method::Trained::load(m, &checkpoint_path(out, m.name()), config.model.device)?))
+        .collect()
 }
 
 /// Evaluates every trained method and writes the report into `out/report`.
@@ -187,6 +194,9 @@ pub fn run_eval(config: &RunConfig, data: &RunData, models: &mut [method::Traine
     let mut evaluated = Vec::new();
     for trained in models.iter_mut() {
         evaluated.extend(report::evaluate_method(config, data, trained)?);
+    }
+    if config.methods.contains(&method::Method::Classical) {
+        evaluated.push(report::evaluate_classical(config, data)?);
     }
     report::write_report(config, data, &evaluated, out)
 }

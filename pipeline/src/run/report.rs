@@ -56,7 +56,7 @@ pub fn evaluate_method(config: &RunConfig, data: &RunData, trained: &mut Trained
             };
             let result = MethodResult {
                 method: method.name().into(),
-                backbone: if method == Method::FcAeGpr { "-".into() } else { config.model.backbone.kind.name().into() },
+                backbone: if matches!(method, Method::FcAeGpr | Method::Classical) { "-".into() } else { config.model.backbone.kind.name().into() },
                 supervision: method.supervision(config.pretrain.steps > 0),
                 view: prediction.view.clone(),
                 stats: ErrorStats::from_positions(&prediction.positions, &truth)?,
@@ -67,6 +67,26 @@ pub fn evaluate_method(config: &RunConfig, data: &RunData, trained: &mut Trained
             Ok(Evaluated { result, prediction })
         })
         .collect()
+}
+
+/// Evaluates the classical localizer (fused view only) on the target's test snapshots.
+pub fn evaluate_classical(config: &RunConfig, data: &RunData) -> Result<Evaluated, RunError> {
+    let test = data.target.test_indices();
+    let truth: Vec<[f64; 3]> = test.iter().map(|&i| data.target.positions_m[i]).collect();
+    eprintln!("[run] evaluating classical on {} test snapshots", test.len());
+    let (prediction, unresolved) = super::classical::classical_prediction(&config.classical, data, &test)?;
+    eprintln!("[run] classical: {unresolved} of {} test snapshots had no fix (placed at the mean labelled position)", test.len());
+    let result = MethodResult {
+        method: Method::Classical.name().into(),
+        backbone: "-".into(),
+        supervision: Method::Classical.supervision(false),
+        view: prediction.view.clone(),
+        stats: ErrorStats::from_positions(&prediction.positions, &truth)?,
+        calibration: None,
+        label_fraction: config.label_fraction,
+        steps: None,
+    };
+    Ok(Evaluated { result, prediction })
 }
 
 /// A run's evaluation: every record and a short text summary.

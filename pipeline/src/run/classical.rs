@@ -1,0 +1,90 @@
+//! The classical localizer as a method of a run: no labels and no learning. Each target flight's
+//! snapshots go in time order through each receiver's clutter filter and delay estimator, then
+//! multilateration; the test snapshots' fixes are kept. A test snapshot without a fix (degenerate
+//! geometry, or no detection at enough receivers) is placed at the mean labelled position, so
+//! that every method is scored on the same points; the count of such snapshots is reported.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use super::predict::ViewPrediction;
+use super::{RunData, RunError};
+use crate::classical::{ClassicalConfig, ClassicalLocalizer, Geometry, SolverConfig};
+use crate::dataset::scan_scenarios;
+use crate::eval::FUSION_VIEW;
+
+/// Settings of the classical method in a run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClassicalRunConfig {
+    /// Subcarrier spacing of the target's CFRs, Hz (the layout does not store it).
+    pub subcarrier_spacing_hz: f64,
+    /// The localizer (clutter filter, delay search, solver). The run's default adds a weak
+    /// height prior (10 m about 30 m), since the real testbed's nearly collinear receivers leave
+    /// the height unresolved.
+    pub localizer: ClassicalConfig,
+}
+
+impl Default for ClassicalRunConfig {
+    fn default() -> Self {
+        let solver = SolverConfig { height_prior_std_m: Some(10.0), ..SolverConfig::default() };
+        Self { subcarrier_spacing_hz: 62.5e3, localizer: ClassicalConfig { solver, ..ClassicalConfig::default() } }
+    }
+}
+
+fn failed(path: &std::path::Path, e: impl ToString) -> RunError {
+    RunError::Output { path: path.into(), message: e.to_string() }
+}
+
+/// The fused classical estimates of the target's test snapshots `test` (ascending), and how many
+/// of them had no fix.
+pub fn classical_prediction(config: &ClassicalRunConfig, data: &RunData, test: &[usize]) -> Result<(ViewPrediction, usize), RunError> {
+    let target = &data.target;
+    let labelled: Vec<[f64; 3]> = data.labels.iter().map(|&i| target.positions_m[i]).collect();
+    let fallback: [f64; 3] = std::array::from_fn(|a| labelled.iter().map(|p| p[a]).sum::<f64>() / labelled.len().max(1) as f64);
+    let geometry = Geometry {
+        tx: Vector3::from(target.tx_position),
+        rxs: target.rx_positions.iter().map(|p| Vector3::from(*p)).collect(),
+    };
+    let is_test: std::collections::HashSet<usize> = test.iter().copied().collect();
+    let mut positions = Vec::with_capacity(test.len());
+    let mut unresolved = 0;
+    let mut offset = 0;
+    for scenario in scan_scenarios(&target.dir).map_err(|e| failed(&target.dir, e))? {
+        let channels = target
+            .receivers
+            .iter()
+            .map(|name| {
+                let files = scenario.receivers.iter().find(|r| &r.receiver == name).ok_or_else(|| failed(&target.dir, format!("scenario {} lacks receiver {name}", scenario.name)))?;
+                crate::dataset::ChannelFile::open(&files.channel).map_err(|e| failed(&files.channel, e))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let shape = channels[0].shape();
+        let mut localizer = ClassicalLocalizer::new(&config.localizer, geometry.clone(), shape.tx_ports * shape.rx_ports, shape.subcarriers, config.subcarrier_spacing_hz)
+            .map_err(|e| failed(&target.dir, e))?;
+        let width = shape.per_snapshot();
+        const CHUNK: usize = 1024;
+        for start in (0..shape.snapshots).step_by(CHUNK) {
+            let end = (start + CHUNK).min(shape.snapshots);
+            let cfrs = channels.iter().map(|c| c.read_cfr(start..end).map_err(|e| failed(c.path(), e))).collect::<Result<Vec<_>, _>>()?;
+            for s in 0..end - start {
+                let views: Vec<Option<&[num_complex::Complex32]>> = cfrs.iter().map(|c| Some(&c[s * width..(s + 1) * width])).collect();
+                let fix = localizer.locate(&views);
+                if is_test.contains(&(offset + start + s)) {
+                    match fix {
+                        Ok(fix) => positions.push([fix.position.x, fix.position.y, fix.position.z]),
+                        Err(_) => {
+                            unresolved += 1;
+                            positions.push(fallback);
+                        }
+                    }
+                }
+            }
+        }
+        offset += shape.snapshots;
+    }
+    if offset != target.snapshots() || positions.len() != test.len() {
+        return Err(failed(&target.dir, format!("the corpus changed since its features were computed ({offset} snapshots, {} in the features)", target.snapshots())));
+    }
+    Ok((ViewPrediction { view: FUSION_VIEW.into(), steps: None, positions, uncertainty: None }, unresolved))
+}
