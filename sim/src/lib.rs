@@ -61,10 +61,15 @@
 //! [`clutter`] (moving point scatterers), [`realism`] (the `ideal` / `measured-like` presets),
 //! [`seeds`] (one seed per random stream) and [`synthesis`] ([`FlightSynthesis`]: a flight's
 //! impaired noisy CFRs, UAV paths, SNR and echo truth per snapshot and receiver).
+//!
+//! [`bound`] gives the multistatic Cramer-Rao bound on the UAV's position from the bistatic echo
+//! delays ([`position_crb`], [`simulator_crb`]), with per-axis terms, GDOP and an explicit
+//! unbounded outcome.
 
 #![warn(missing_docs)]
 
 pub mod antenna;
+pub mod bound;
 pub mod clutter;
 pub mod flight;
 pub mod geometry;
@@ -81,6 +86,7 @@ pub mod simulator;
 pub mod synthesis;
 
 pub use antenna::{Array, ElementPattern};
+pub use bound::{position_crb, simulator_crb, Axes, BoundError, BoundReceiver, CrbOutcome, PositionBound};
 pub use flight::{Flight, FlightError, FlightPlan, Kinematics, PlannedFlight, Sampling};
 pub use material::Material;
 pub use math::Vec3;

@@ -2,6 +2,7 @@
 
 mod antenna;
 mod bad_scenes;
+mod bound;
 mod cfr;
 mod determinism;
 mod fresnel;
