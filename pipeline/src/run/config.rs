@@ -218,7 +218,9 @@ impl RunConfig {
             toml::from_str(text).map_err(|e| RunConfigError::Parse { path: path.into(), message: e.to_string() })?;
         let base = path.parent().unwrap_or(Path::new("."));
         for corpus in config.source.iter_mut().chain(config.target.iter_mut()) {
-            let resolved = base.join(&*corpus);
+            let joined = base.join(&*corpus);
+            // Absolute, so that a resolved config written into a run folder reads back the same.
+            let resolved = std::path::absolute(&joined).unwrap_or(joined);
             if !resolved.is_dir() {
                 return Err(RunConfigError::MissingCorpus {
                     path: path.into(),
@@ -282,7 +284,7 @@ mod tests {
         }
         for (name, text) in [("demo.toml", include_str!("../../../configs/demo.toml")), ("benchmark.toml", include_str!("../../../configs/benchmark.toml"))] {
             let config = RunConfig::from_toml(text, &dir.path().join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
-            assert_eq!(config.target, [dir.path().join("corpora/target")], "{name}");
+            assert_eq!(config.target, [std::path::absolute(dir.path().join("corpora/target")).unwrap()], "{name}");
             assert!(!config.methods.is_empty());
         }
     }
