@@ -94,4 +94,22 @@ fn sim2real_writes_a_report_that_beats_the_mean_position() {
     }
     let calibrated = metrics.iter().find(|r| r.calibration.is_some()).expect("SkySense's headline carries a calibration");
     assert_eq!(calibrated.steps, Some(1));
+
+    // `eval --latency` reloads the learned methods' checkpoints alone and gives the same errors.
+    std::fs::write(dir.path().join("eval.toml"), RUN.replace(r#", "classical"]"#, "]")).unwrap();
+    let eval = RunArgs { config: Some(dir.path().join("eval.toml")), latency: true, label_curve: vec![], ..args };
+    let again = run_stage(&eval, Stage::Eval).unwrap().expect("eval evaluates");
+    let discriminative = |results: &[MethodResult]| results.iter().find(|r| r.method == "discriminative" && r.view == "fusion").unwrap().stats.mean_cm;
+    assert_eq!(discriminative(&again.results), discriminative(&metrics), "a regression's estimates do not depend on sampling noise");
+    let latency: Vec<serde_json::Value> = serde_json::from_str(&std::fs::read_to_string(report.join("latency.json")).unwrap()).unwrap();
+    assert_eq!(latency.len(), 2 * 2 * (2 + 1), "batches x views x (skysense steps + discriminative)");
+    assert!(latency.iter().all(|r| r["latency_us_per_sample"].as_f64().unwrap() > 0.0));
+
+    // `eval --table` gathers the run folders below a parent into one table.
+    let table = RunArgs { config: None, out: dir.path().to_path_buf(), no_sim: false, label_curve: vec![], table: true, latency: false };
+    assert!(run_stage(&table, Stage::Eval).unwrap().is_none());
+    let merged = std::fs::read_to_string(dir.path().join("table.md")).unwrap();
+    // The eval above rewrote the run's report without the classical method.
+    assert_eq!(merged, std::fs::read_to_string(report.join("table.md")).unwrap());
+    assert!(merged.contains("| mlp | skysense |") && merged.contains("| mlp | discriminative |"), "{merged}");
 }

@@ -1,5 +1,5 @@
 //! The paper's table over many runs: every run folder directly below a parent folder contributes
-//! its headline results (`report/metrics.json`, first step count), so that runs of each backbone,
+//! its headline results (`report/metrics.json`, each method's first step count), so that runs of each backbone,
 //! method and supervision fill one backbone x method x {receivers, fusion} x {full, semi} table.
 
 use std::path::{Path, PathBuf};
@@ -28,8 +28,14 @@ pub fn merge_tables(parent: &Path) -> Result<String, RunError> {
     for path in &runs {
         let text = std::fs::read_to_string(path).map_err(|e| output(path, e))?;
         let run: Vec<MethodResult> = serde_json::from_str(&text).map_err(|e| output(path, e))?;
-        let Some(headline) = run.first().map(|r| r.steps) else { continue };
-        for r in run.into_iter().filter(|r| r.steps == headline) {
+        // Each method's headline is its first step count (records are written in step order).
+        let mut headline: Vec<(String, Option<usize>)> = Vec::new();
+        for r in &run {
+            if !headline.iter().any(|(m, _)| *m == r.method) {
+                headline.push((r.method.clone(), r.steps));
+            }
+        }
+        for r in run.into_iter().filter(|r| headline.contains(&(r.method.clone(), r.steps))) {
             if r.view != FUSION_VIEW && !receivers.contains(&r.view) {
                 receivers.push(r.view.clone());
             }
