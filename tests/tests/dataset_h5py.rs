@@ -1,26 +1,18 @@
 //! Our reader against files written by h5py in every stored form of the format note, bit for bit;
 //! our writer read back by h5py with the dataset's own snippet, and by our reader.
 
-use std::path::Path;
-
 use num_complex::Complex32;
 use skysense_pipeline::dataset::{
     read_trajectory, scan_scenarios, CfrShape, ChannelFile, ChannelWriter, EchoTruth, ExtraDataset, ExtraValue,
     Extras, Trajectory, WriteOptions, write_target_file,
 };
 
-use crate::util::{read_f32, read_f64, run_python, tempdir};
-
-const FIXTURE_WRITER: &str = include_str!("../fixtures/write_isac_fixtures.py");
-
-fn write_fixtures(dir: &Path, form: &str, n: usize, k: usize) {
-    run_python(FIXTURE_WRITER, &[dir.to_str().unwrap(), form, &n.to_string(), &k.to_string()]);
-}
+use crate::util::{read_f32, read_f64, run_python, tempdir, write_fixtures};
 
 fn check_form(form: &str) {
     let dir = tempdir();
     let (n, k) = (300, 64);
-    write_fixtures(dir.path(), form, n, k);
+    write_fixtures(dir.path(), form, n, k, &[]);
     let scenarios = scan_scenarios(dir.path()).unwrap();
     assert_eq!(scenarios.len(), 1, "{form}");
     assert_eq!(scenarios[0].name, "1to2_H15_V11");

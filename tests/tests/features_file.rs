@@ -5,9 +5,7 @@ use clap::Parser;
 use skysense_pipeline::cli::{self, Cli};
 use skysense_pipeline::features::Features;
 
-use crate::util::{run_python, tempdir};
-
-const FIXTURE_WRITER: &str = include_str!("../fixtures/write_isac_fixtures.py");
+use crate::util::{run_python, tempdir, write_fixtures};
 
 /// Recomputes the features with numpy from the corpus and checks the file's contract.
 const CHECK_FEATURES: &str = r#"
@@ -52,7 +50,7 @@ fn features_command_writes_the_documented_contract() {
     let dir = tempdir();
     let corpus = dir.path().join("corpus");
     std::fs::create_dir(&corpus).unwrap();
-    run_python(FIXTURE_WRITER, &[corpus.to_str().unwrap(), "canonical", "300", "64"]);
+    write_fixtures(&corpus, "canonical", 300, 64, &[]);
     let out = dir.path().join("features.h5");
     let args = ["skysense", "features", "--in", corpus.to_str().unwrap(), "--out", out.to_str().unwrap(), "--taps", "16", "--clutter", "mean", "--window", "8"];
     cli::run(Cli::parse_from(args)).unwrap();
@@ -72,7 +70,7 @@ fn features_command_writes_the_documented_contract() {
 #[test]
 fn inspect_shows_what_the_python_reader_shows() {
     let dir = tempdir();
-    run_python(FIXTURE_WRITER, &[dir.path().to_str().unwrap(), "squeezed", "50", "64"]);
+    write_fixtures(dir.path(), "squeezed", 50, 64, &[]);
     let text = skysense_pipeline::cli::describe(dir.path()).unwrap();
     for part in [
         "1 scenarios",

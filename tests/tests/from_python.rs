@@ -7,9 +7,8 @@ use skysense_pipeline::features::write_features;
 use skysense_pipeline::frontend::FrontEndConfig;
 use skysense_sim::{subcarrier_frequencies, Scene, SionnaPaths, Simulator, TargetState, Vec3};
 
-use crate::util::{run_python, tempdir};
+use crate::util::{run_python, tempdir, write_fixtures};
 
-const FIXTURE_WRITER: &str = include_str!("../fixtures/write_isac_fixtures.py");
 const README: &str = include_str!("../../README.md");
 
 /// The Python code between the README's `from-python` markers, without the fence.
@@ -43,7 +42,7 @@ fn readme_python_snippet_runs_on_a_features_file() {
     let dir = tempdir();
     let corpus = dir.path().join("corpus");
     std::fs::create_dir(&corpus).unwrap();
-    run_python(FIXTURE_WRITER, &[corpus.to_str().unwrap(), "canonical", "300", "64"]);
+    write_fixtures(&corpus, "canonical", 300, 64, &[]);
     let config = FrontEndConfig { taps: 16, ..FrontEndConfig::default() };
     write_features(&corpus, &dir.path().join("features.h5"), &config, false).unwrap();
     let script = format!("import os, sys\nos.chdir(sys.argv[1])\n{}\n{CHECKS}", readme_snippet());

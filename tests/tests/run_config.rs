@@ -6,15 +6,11 @@ use std::path::Path;
 use skysense_pipeline::run::batches::SslSampler;
 use skysense_pipeline::run::{RunConfig, RunData};
 
-use crate::util::{run_python, tempdir};
-
-const FIXTURE_WRITER: &str = include_str!("../fixtures/write_isac_fixtures.py");
+use crate::util::{tempdir, write_fixtures};
 
 fn corpus(dir: &Path, receivers: &[&str]) {
     std::fs::create_dir_all(dir).unwrap();
-    let mut args = vec![dir.to_str().unwrap(), "canonical", "300", "64"];
-    args.extend_from_slice(receivers);
-    run_python(FIXTURE_WRITER, &args);
+    write_fixtures(dir, "canonical", 300, 64, receivers);
 }
 
 fn config_error(dir: &Path, text: &str) -> String {

@@ -40,8 +40,7 @@ fn failed(path: &std::path::Path, e: impl ToString) -> RunError {
 /// of them had no fix.
 pub fn classical_prediction(config: &ClassicalRunConfig, data: &RunData, test: &[usize]) -> Result<(ViewPrediction, usize), RunError> {
     let target = &data.target;
-    let labelled: Vec<[f64; 3]> = data.labels.iter().map(|&i| target.positions_m[i]).collect();
-    let fallback: [f64; 3] = std::array::from_fn(|a| labelled.iter().map(|p| p[a]).sum::<f64>() / labelled.len().max(1) as f64);
+    let fallback = data.labelled_mean();
     let geometry = Geometry {
         tx: Vector3::from(target.tx_position),
         rxs: target.rx_positions.iter().map(|p| Vector3::from(*p)).collect(),

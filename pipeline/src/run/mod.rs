@@ -114,6 +114,19 @@ impl RunData {
         let labels = labels::select_labels(&target.flights, &target.train, config.label_fraction, config.seed);
         Ok(Self { sources, target, labels })
     }
+
+    /// The target's test snapshots (indices) and their true positions, metres.
+    pub fn test_truth(&self) -> (Vec<usize>, Vec<[f64; 3]>) {
+        let test = self.target.test_indices();
+        let truth = test.iter().map(|&i| self.target.positions_m[i]).collect();
+        (test, truth)
+    }
+
+    /// The mean labelled position of the target, metres: the no-learning estimate.
+    pub fn labelled_mean(&self) -> [f64; 3] {
+        let n = self.labels.len().max(1) as f64;
+        std::array::from_fn(|a| self.labels.iter().map(|&i| self.target.positions_m[i][a]).sum::<f64>() / n)
+    }
 }
 
 /// Where a run keeps its checkpoints: `checkpoints/ssl.safetensors` (stage I weights) and one

@@ -34,8 +34,7 @@ pub fn steps_of(method: Method, config: &RunConfig) -> Vec<Option<usize>> {
 /// SkySense's uncertainty at its headline step count.
 pub fn evaluate_method(config: &RunConfig, data: &RunData, trained: &mut Trained) -> Result<Vec<Evaluated>, RunError> {
     let method = trained.method();
-    let test = data.target.test_indices();
-    let truth: Vec<[f64; 3]> = test.iter().map(|&i| data.target.positions_m[i]).collect();
+    let (test, truth) = data.test_truth();
     let steps = steps_of(method, config);
     eprintln!("[run] evaluating {} on {} test snapshots, steps {:?}", method.name(), test.len(), steps);
     let mut predictions = predict_views(trained.localizer(), &data.target, &test, &steps)?;
@@ -71,8 +70,7 @@ pub fn evaluate_method(config: &RunConfig, data: &RunData, trained: &mut Trained
 
 /// Evaluates the classical localizer (fused view only) on the target's test snapshots.
 pub fn evaluate_classical(config: &RunConfig, data: &RunData) -> Result<Evaluated, RunError> {
-    let test = data.target.test_indices();
-    let truth: Vec<[f64; 3]> = test.iter().map(|&i| data.target.positions_m[i]).collect();
+    let (test, truth) = data.test_truth();
     eprintln!("[run] evaluating classical on {} test snapshots", test.len());
     let (prediction, unresolved) = super::classical::classical_prediction(&config.classical, data, &test)?;
     eprintln!("[run] classical: {unresolved} of {} test snapshots had no fix (placed at the mean labelled position)", test.len());
@@ -129,12 +127,9 @@ pub fn write_report(config: &RunConfig, data: &RunData, evaluated: &[Evaluated],
     let (markdown, json) = paper_table(&headline, &receivers)?;
     write_text(&dir.join("table.md"), &markdown)?;
     write_text(&dir.join("table.json"), &serde_json::to_string_pretty(&json).expect("json"))?;
-    let test = data.target.test_indices();
-    let truth: Vec<[f64; 3]> = test.iter().map(|&i| data.target.positions_m[i]).collect();
+    let (_, truth) = data.test_truth();
     super::plots::write_plots(&dir, config, data, &truth, evaluated)?;
-    let labelled: Vec<[f64; 3]> = data.labels.iter().map(|&i| data.target.positions_m[i]).collect();
-    let mean: [f64; 3] = std::array::from_fn(|a| labelled.iter().map(|p| p[a]).sum::<f64>() / labelled.len().max(1) as f64);
-    let mean_predictor = ErrorStats::from_positions(&vec![mean; truth.len()], &truth)?;
+    let mean_predictor = ErrorStats::from_positions(&vec![data.labelled_mean(); truth.len()], &truth)?;
     write_text(&dir.join("mean_predictor.json"), &serde_json::to_string_pretty(&mean_predictor).expect("json"))?;
 
     let mut summary = markdown;

@@ -29,6 +29,16 @@ pub fn run_python(script: &str, args: &[&str]) -> String {
     String::from_utf8(out.stdout).expect("utf-8 output")
 }
 
+/// Writes, with h5py (`tests/fixtures/write_isac_fixtures.py`, an independent writer), one
+/// scenario of `n` snapshots x `k` subcarriers in stored `form` into `dir`, for `receivers`
+/// (the script's default, VGH0 and VGH1, when empty), plus the values numpy reads from it.
+pub fn write_fixtures(dir: &Path, form: &str, n: usize, k: usize, receivers: &[&str]) {
+    let (n, k) = (n.to_string(), k.to_string());
+    let mut args = vec![dir.to_str().expect("utf-8 path"), form, &n, &k];
+    args.extend_from_slice(receivers);
+    run_python(include_str!("../../fixtures/write_isac_fixtures.py"), &args);
+}
+
 /// Reads a file of little-endian f32 values.
 pub fn read_f32(path: &Path) -> Vec<f32> {
     std::fs::read(path).unwrap().chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect()
