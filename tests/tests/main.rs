@@ -2,11 +2,17 @@
 
 mod util;
 
+mod bad_inputs;
+mod crash;
 mod dataset_bad_files;
 mod dataset_h5py;
+mod determinism;
 mod features_file;
 mod from_python;
 mod frontend_numpy;
+mod fuzz;
+mod memory;
 mod run_config;
 mod sim2real;
+mod stress;
 mod synth;

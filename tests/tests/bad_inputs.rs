@@ -1,0 +1,1 @@
+//! The corpus of hand-made bad inputs under tests/bad-inputs, each with the exact error it must give.

@@ -1,0 +1,1 @@
+//! skysense stress: fusion under controlled ambiguity, robust fusion and the ambiguity score.
