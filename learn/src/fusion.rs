@@ -1,5 +1,6 @@
 //! Multi-BS fusion of per-station proposals (section III-C): the consensus of the stations that
-//! observed a snapshot, plain or weighted by each station's own predicted spread.
+//! observed a snapshot, plain or weighted by each station's own predicted spread, or their
+//! coordinate-wise median (robust to one station that is far off, e.g. a mis-surveyed one).
 
 use serde::{Deserialize, Serialize};
 use tch::{Kind, Tensor};
@@ -19,6 +20,10 @@ pub enum Fusion {
         /// Hypotheses per station used to estimate its spread (>= 2).
         probes: usize,
     },
+    /// The coordinate-wise median over the participating stations at each step (the mean of
+    /// the two middle values for an even count): one outlying station among three or more
+    /// cannot drag the estimate outside the others' range.
+    Median,
 }
 
 /// Features of the M base stations for N snapshots, and which station saw which snapshot.
@@ -86,6 +91,37 @@ impl Views {
     }
 }
 
+/// How one sampler step combines the stations' proposals, resolved from a [`Fusion`] for one
+/// batch.
+#[derive(Debug)]
+pub(crate) enum Combine {
+    /// Weighted mean, weights [M, N] (zero for a missing station).
+    Weighted(Tensor),
+    /// Coordinate-wise median over the stations present, mask [M, N] (1 observed, 0 missing).
+    Median(Tensor),
+}
+
+impl Combine {
+    /// Combines `proposals` [M, N, 3] -> [N, 3].
+    pub(crate) fn apply(&self, proposals: &Tensor) -> Tensor {
+        match self {
+            Combine::Weighted(weights) => fuse(proposals, weights),
+            Combine::Median(present) => median(proposals, present),
+        }
+    }
+}
+
+/// Coordinate-wise median of `proposals` [M, N, 3] over the stations with `present` [M, N] > 0
+/// (at least one per snapshot) -> [N, 3]: missing entries sort last as +inf, and with k stations
+/// present the result is the mean of the sorted entries (k - 1) / 2 and k / 2 (integer division).
+pub(crate) fn median(proposals: &Tensor, present: &Tensor) -> Tensor {
+    let seen = present.gt(0.0).unsqueeze(-1).expand_as(proposals);
+    let sorted = proposals.where_self(&seen, &proposals.full_like(f64::INFINITY)).sort(0, false).0;
+    let count = present.gt(0.0).sum_dim_intlist(0, false, Kind::Int64);
+    let pick = |index: Tensor| sorted.gather(0, &index.view([1, -1, 1]).expand([1, -1, 3], false), false).squeeze_dim(0);
+    (pick((&count - 1).divide_scalar_mode(2, "floor")) + pick(count.divide_scalar_mode(2, "floor"))) * 0.5
+}
+
 /// Weighted mean of `proposals` [M, N, 3] with `weights` [M, N] (zero for a missing station)
 /// -> [N, 3].
 pub(crate) fn fuse(proposals: &Tensor, weights: &Tensor) -> Tensor {
@@ -104,6 +140,29 @@ mod tests {
         let f = fuse(&p, &w);
         let want = Tensor::from_slice(&[1.0f32, 2.0, 3.0, 5.5, 6.5, 7.5]).view([2, 3]);
         assert!((f - want).abs().max().double_value(&[]) < 1e-6);
+    }
+
+    #[test]
+    fn median_ignores_one_outlier_and_missing_stations() {
+        // Three stations, three snapshots, one coordinate shown per row (all three equal).
+        // Snapshot 0: all present, station 2 is 100 m off -> the middle value 2.
+        // Snapshot 1: station 0 missing (its 1000 is ignored) -> mean of 4 and 6 = 5.
+        // Snapshot 2: only station 1 present -> its own 7.
+        let per_station = [[1.0f32, 1000.0, -50.0], [2.0, 4.0, 7.0], [102.0, 6.0, 9.0]];
+        let p = Tensor::from_slice(&per_station.iter().flatten().flat_map(|&v| [v; 3]).collect::<Vec<f32>>()).view([3, 3, 3]);
+        let present = Tensor::from_slice(&[1.0f32, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0]).view([3, 3]);
+        let got = Combine::Median(present.shallow_clone()).apply(&p);
+        let want = Tensor::from_slice(&[2.0f32, 5.0, 7.0]).view([3, 1]).expand([3, 3], false);
+        assert!((&got - want).abs().max().double_value(&[]) < 1e-6, "{got}");
+        // The mean of snapshot 0 is dragged 33 m towards the outlier; the median is not.
+        let mean = Combine::Weighted(present).apply(&p);
+        assert!((mean.double_value(&[0, 0]) - 35.0).abs() < 1e-4);
+    }
+
+    #[test]
+    fn median_fusion_is_a_config_value() {
+        let fusion: Fusion = serde_json::from_str(r#""median""#).unwrap();
+        assert_eq!(fusion, Fusion::Median);
     }
 
     #[test]

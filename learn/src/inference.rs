@@ -3,7 +3,7 @@
 use tch::{Kind, Tensor};
 
 use crate::consistency::ConsistencyNet;
-use crate::fusion::{fuse, Fusion};
+use crate::fusion::{Combine, Fusion};
 use crate::rng::NoiseRng;
 use crate::schedule::NoiseSchedule;
 
@@ -47,10 +47,10 @@ impl Hypotheses {
 
 /// The S-step sampler on normalized coordinates: x_1 ~ N(0, sigma_max^2 I) shared by all
 /// stations; at step i every station m proposes F(x_i, sigma_i, z_m), the proposals are fused
-/// with `weights` [M, N]; if i < S the fused state is re-perturbed, x_{i+1} = fused +
+/// by `combine` (a weighted mean or the median over the stations present); if i < S the fused state is re-perturbed, x_{i+1} = fused +
 /// sigma_{i+1} eps. `zs` holds M conditions [N, latent_dim]. Returns the last fused state
 /// [N, 3].
-pub(crate) fn sample(net: &ConsistencyNet, zs: &[Tensor], weights: &Tensor, steps: usize, rng: &mut NoiseRng) -> Tensor {
+pub(crate) fn sample(net: &ConsistencyNet, zs: &[Tensor], combine: &Combine, steps: usize, rng: &mut NoiseRng) -> Tensor {
     let m = zs.len() as i64;
     let n = zs[0].size()[0];
     let dev = zs[0].device();
@@ -61,7 +61,7 @@ pub(crate) fn sample(net: &ConsistencyNet, zs: &[Tensor], weights: &Tensor, step
     for (i, &s) in sigmas.iter().enumerate() {
         let sigma = Tensor::full([m * n, 1], s, (Kind::Float, dev));
         let proposals = net.forward(&x.repeat([m, 1]), &sigma, &z_all).view([m, n, 3]);
-        fused = fuse(&proposals, weights);
+        fused = combine.apply(&proposals);
         if let Some(&next) = sigmas.get(i + 1) {
             x = &fused + rng.normal(&[n, 3], dev) * next;
         }

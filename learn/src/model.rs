@@ -8,7 +8,7 @@ use crate::config::SkySenseConfig;
 use crate::consistency::ConsistencyNet;
 use crate::encoder::{copy_encoder, Encoder};
 use crate::error::{check_shape, Result};
-use crate::fusion::{Fusion, Views};
+use crate::fusion::{Combine, Fusion, Views};
 use crate::inference::{sample, Hypotheses, Sampling};
 use crate::normalizer::CoordNormalizer;
 use crate::optim::Adam;
@@ -146,8 +146,9 @@ impl ConsistencyModel {
     pub fn predict_with(&mut self, views: &Views, sampling: Sampling) -> Result<Tensor> {
         let zs = views.features.iter().map(|h| self.encode(h)).collect::<Result<Vec<_>>>()?;
         let present = views.present.to_device(self.vs.device());
-        let weights = match sampling.fusion {
-            Fusion::Mean => present,
+        let combine = match sampling.fusion {
+            Fusion::Mean => Combine::Weighted(present),
+            Fusion::Median => Combine::Median(present),
             Fusion::InverseSpread { probes } => {
                 let spreads = (0..views.stations())
                     .map(|m| {
@@ -156,10 +157,10 @@ impl ConsistencyModel {
                         Ok(var)
                     })
                     .collect::<Result<Vec<_>>>()?;
-                present * (Tensor::stack(&spreads, 0).to_device(self.vs.device()) + 1e-6).reciprocal()
+                Combine::Weighted(present * (Tensor::stack(&spreads, 0).to_device(self.vs.device()) + 1e-6).reciprocal())
             }
         };
-        let x = tch::no_grad(|| sample(&self.net, &zs, &weights, sampling.steps, &mut self.rng));
+        let x = tch::no_grad(|| sample(&self.net, &zs, &combine, sampling.steps, &mut self.rng));
         Ok(self.normalizer.denormalize(&x))
     }
 
