@@ -91,17 +91,95 @@ impl World {
         if self.ground_height.is_some_and(|h| p.z < h) {
             return Some("ground");
         }
-        // An irrational-looking direction avoids grazing edges of axis-aligned geometry.
-        let dir = Vec3::new(0.123_456_7, 0.345_678_9, 0.930_417_1).normalize();
-        self.solids.iter().find(|(_, mesh)| {
-            let mut origin = p;
-            let mut crossings = 0usize;
-            while let Some(t) = mesh.cast_local_ray(&Ray::new(origin, dir), f64::MAX, false) {
-                crossings += 1;
-                origin += dir * (t + SURFACE_EPSILON);
+        self.solids.iter().find(|(_, mesh)| inside(mesh, p)).map(|(name, _)| name.as_str())
+    }
+
+    /// The first pair of buildings (earlier, later) whose interiors share volume, by name.
+    /// Buildings that only touch (a shared wall, a box on a roof) do not overlap. Each pair whose
+    /// bounding boxes share more than [`OVERLAP_TOLERANCE_M`] on every axis is probed on an
+    /// [`OVERLAP_GRID`]^3 grid of cell centres of the common box, a point counting when it is
+    /// inside both (ray parity); so two boxes are always caught, and other shapes whenever the
+    /// shared volume holds a probe.
+    pub fn first_overlap(&self) -> Option<(&str, &str)> {
+        let boxes: Vec<_> = self.solids.iter().map(|(_, mesh)| mesh.local_aabb()).collect();
+        for later in 0..self.solids.len() {
+            for earlier in 0..later {
+                let lo = boxes[earlier].mins.max(boxes[later].mins);
+                let hi = boxes[earlier].maxs.min(boxes[later].maxs);
+                if (hi - lo).min_element() <= OVERLAP_TOLERANCE_M {
+                    continue;
+                }
+                let n = OVERLAP_GRID;
+                // Cell centres, nudged by an irrational-looking fraction so that probes do not
+                // sit on walls shared along the grid's planes.
+                let t = |i: usize| (i as f64 + 0.5 + 0.012_345_6) / n as f64;
+                let hit = (0..n * n * n).any(|i| {
+                    let p = lo + (hi - lo) * Vec3::new(t(i % n), t(i / n % n), t(i / (n * n)));
+                    inside(&self.solids[earlier].1, p) && inside(&self.solids[later].1, p)
+                });
+                if hit {
+                    return Some((&self.solids[earlier].0, &self.solids[later].0));
+                }
             }
-            crossings % 2 == 1
-        })
-        .map(|(name, _)| name.as_str())
+        }
+        None
+    }
+}
+
+/// Probes per axis of [`World::first_overlap`].
+pub const OVERLAP_GRID: usize = 8;
+
+/// Overlaps of bounding boxes no thicker than this (m) on some axis count as touching.
+pub const OVERLAP_TOLERANCE_M: f64 = 1e-3;
+
+/// Whether `p` is inside the closed `mesh`, by the parity of a ray's crossings.
+fn inside(mesh: &TriMesh, p: Vec3) -> bool {
+    // An irrational-looking direction avoids grazing edges of axis-aligned geometry.
+    let dir = Vec3::new(0.123_456_7, 0.345_678_9, 0.930_417_1).normalize();
+    let mut origin = p;
+    let mut crossings = 0usize;
+    while let Some(t) = mesh.cast_local_ray(&Ray::new(origin, dir), f64::MAX, false) {
+        crossings += 1;
+        origin += dir * (t + SURFACE_EPSILON);
+    }
+    crossings % 2 == 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Solid;
+
+    fn boxes(corners: &[([f64; 3], [f64; 3])]) -> World {
+        let buildings: Vec<Building> = corners
+            .iter()
+            .enumerate()
+            .map(|(i, &(lo, hi))| Building {
+                name: format!("b{i}"),
+                material: 0,
+                solid: Solid::cuboid(Vec3::from_array(lo), Vec3::from_array(hi)),
+            })
+            .collect();
+        World::new(&buildings, None)
+    }
+
+    #[test]
+    fn touching_buildings_do_not_overlap_but_sharing_volume_does() {
+        // A shared wall, a box on a roof and a corner contact only touch.
+        let touching = boxes(&[
+            ([0.0, 0.0, 0.0], [10.0, 10.0, 10.0]),
+            ([10.0, 0.0, 0.0], [20.0, 10.0, 5.0]),
+            ([2.0, 2.0, 10.0], [4.0, 4.0, 12.0]),
+            ([20.0, 10.0, 0.0], [25.0, 15.0, 3.0]),
+        ]);
+        assert_eq!(touching.first_overlap(), None);
+        // A plus sign: no corner of either box is inside the other.
+        let crossed = boxes(&[([0.0, 4.0, 0.0], [10.0, 6.0, 5.0]), ([4.0, 0.0, 0.0], [6.0, 10.0, 8.0])]);
+        assert_eq!(crossed.first_overlap(), Some(("b0", "b1")));
+        // Containment, and an overlap of 1 cm.
+        let inner = boxes(&[([0.0; 3], [10.0; 3]), ([30.0; 3], [31.0; 3]), ([2.0; 3], [3.0; 3])]);
+        assert_eq!(inner.first_overlap(), Some(("b0", "b2")));
+        let thin = boxes(&[([0.0; 3], [10.0; 3]), ([9.99, 0.0, 0.0], [20.0, 10.0, 10.0])]);
+        assert_eq!(thin.first_overlap(), Some(("b0", "b1")));
     }
 }

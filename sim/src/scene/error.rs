@@ -175,6 +175,24 @@ pub enum Problem {
         /// What is degenerate.
         what: String,
     },
+    /// Two buildings' interiors share volume (touching is allowed).
+    #[error("building `{building}` overlaps building `{other}` (their interiors share volume)")]
+    Overlap {
+        /// The later building, in file order.
+        building: String,
+        /// The earlier building it overlaps.
+        other: String,
+    },
+    /// A size that would make the simulator allocate more than it allows.
+    #[error("{count} {what} exceed the limit of {max}")]
+    TooMany {
+        /// What is counted.
+        what: String,
+        /// How many the scene asks for.
+        count: f64,
+        /// The most allowed.
+        max: usize,
+    },
     /// Two entries share a name.
     #[error("duplicate name `{name}`")]
     Duplicate {

@@ -173,7 +173,8 @@ fn parse_ply(bytes: &[u8], file: &Path) -> Result<MeshData, MeshError> {
                         let n = as_index(n).ok_or_else(|| {
                             body_error(&values, format!("{} {item}: bad list length {n}", element.name))
                         })?;
-                        let mut list = Vec::with_capacity(n as usize);
+                        // Grown as values are read: a corrupt count must not reserve gigabytes.
+                        let mut list = Vec::new();
                         for _ in 0..n {
                             let v = read(&mut values, item_ty)?;
                             list.push(as_index(v).ok_or_else(|| {

@@ -12,9 +12,11 @@
 //! ```
 //!
 //! Validation rejects NaN or infinite numbers, non-positive sizes, unknown materials, duplicate
-//! names, a transmitter or receiver inside a building or below the ground, a flight region
-//! with no free point, and missing or malformed mesh files (with the mesh file's line, or byte
-//! offset in a binary PLY).
+//! names, buildings whose interiors overlap (see [`crate::geometry::World::first_overlap`]), a
+//! transmitter or receiver inside a building or below the ground, a flight region with no free
+//! point, sizes beyond what the simulator allocates ([`MAX_SUBCARRIERS`],
+//! [`MAX_ARRAY_ELEMENTS`], [`MAX_SCATTER_POINTS`]), and missing or malformed mesh files (with
+//! the mesh file's line, or byte offset in a binary PLY).
 //!
 //! # Sionna RT scenes
 //!
@@ -36,6 +38,7 @@ mod validate;
 use std::path::Path;
 
 pub use error::{MeshError, Problem, SceneError, XmlProblem};
+pub use validate::{MAX_ARRAY_ELEMENTS, MAX_SCATTER_POINTS, MAX_SUBCARRIERS};
 
 use crate::antenna::Array;
 use crate::geometry::{Solid, World};

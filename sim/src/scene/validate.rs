@@ -10,7 +10,7 @@ use super::{
     Building, DiffuseSettings, FlightRegion, Ground, RadioSettings, Scene, Station, TargetSettings,
 };
 use crate::antenna::{Array, ArrayLayout};
-use crate::geometry::{Solid, World};
+use crate::geometry::{Solid, Surface, World};
 use crate::material::{ItuMaterial, Material};
 use crate::math::{db_to_linear, Vec3};
 use crate::noise::NoiseModel;
@@ -23,6 +23,13 @@ struct Checker<'a> {
 }
 
 type Checked<T> = Result<T, SceneError>;
+
+/// Most subcarriers a scene may use (5G NR's largest FFT is 4096; the dataset uses 1280).
+pub const MAX_SUBCARRIERS: usize = 1 << 16;
+/// Most elements of one antenna array.
+pub const MAX_ARRAY_ELEMENTS: usize = 1024;
+/// Most diffuse scattering points over all building facets (each is traced every snapshot).
+pub const MAX_SCATTER_POINTS: usize = 1_000_000;
 
 impl Checker<'_> {
     fn invalid(&self, field: &str, problem: Problem) -> SceneError {
@@ -55,6 +62,15 @@ impl Checker<'_> {
             Ok(value)
         } else {
             Err(self.invalid(field, Problem::NotPositive { value: 0.0 }))
+        }
+    }
+
+    /// `count` (possibly huge, so a float) is at most `max`.
+    fn at_most(&self, field: &str, what: &str, count: f64, max: usize) -> Checked<()> {
+        if count <= max as f64 {
+            Ok(())
+        } else {
+            Err(self.invalid(field, Problem::TooMany { what: what.into(), count, max }))
         }
     }
 
@@ -112,6 +128,7 @@ fn array(c: &Checker, field: &str, a: &ArrayFile, wavelength: f64) -> Checked<Ar
         ArrayLayout::Ula => (1, need("elements", a.elements)?),
         ArrayLayout::Upa => (need("rows", a.rows)?, need("columns", a.columns)?),
     };
+    c.at_most(field, "antenna elements", rows as f64 * columns as f64, MAX_ARRAY_ELEMENTS)?;
     let spacing = c.positive(&format!("{field}.spacing_wavelengths"), a.spacing_wavelengths)?;
     let az = c.finite(&format!("{field}.azimuth_deg"), a.azimuth_deg)?;
     let el = c.in_range(&format!("{field}.elevation_deg"), a.elevation_deg, -90.0, 90.0)?;
@@ -181,7 +198,11 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
     let radio = RadioSettings {
         carrier_hz: c.positive("radio.carrier_hz", r.carrier_hz)?,
         subcarrier_spacing_hz: c.positive("radio.subcarrier_spacing_hz", r.subcarrier_spacing_hz)?,
-        num_subcarriers: c.count("radio.num_subcarriers", r.num_subcarriers)?,
+        num_subcarriers: {
+            let k = c.count("radio.num_subcarriers", r.num_subcarriers)?;
+            c.at_most("radio.num_subcarriers", "subcarriers", k as f64, MAX_SUBCARRIERS)?;
+            k
+        },
         snapshot_interval_s: c.positive("radio.snapshot_interval_s", r.snapshot_interval_s)?,
         polarization: r.polarization,
         reflection_order: c.in_range(
@@ -256,6 +277,13 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
         }
     }
     let world = World::new(&buildings, ground.as_ref());
+    if let Some((other, later)) = world.first_overlap() {
+        let index = buildings.iter().position(|b| b.name == later).expect("solids are buildings");
+        return Err(c.invalid(
+            &format!("buildings[{index}]"),
+            Problem::Overlap { building: later.to_string(), other: other.to_string() },
+        ));
+    }
 
     let transmitter = station(&c, "transmitter", &raw.transmitter, wavelength)?;
     if raw.receivers.is_empty() {
@@ -336,7 +364,17 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
                 0.0,
                 1.0,
             )?,
-            density_per_m2: c.positive("diffuse.density_per_m2", d.density_per_m2)?,
+            density_per_m2: {
+                let density = c.positive("diffuse.density_per_m2", d.density_per_m2)?;
+                let points: f64 = world
+                    .facets()
+                    .iter()
+                    .filter(|f| f.surface != Surface::Ground)
+                    .map(|f| (f.area() * density).round().max(1.0))
+                    .sum();
+                c.at_most("diffuse.density_per_m2", "diffuse scattering points", points, MAX_SCATTER_POINTS)?;
+                density
+            },
             seed: d.seed,
         }),
         None => None,

@@ -139,12 +139,12 @@ shape = "box"
 name = "a"
 material = "brick"
 min = [10.0, 15.0, 0.0]
-max = [40.0, 30.0, 18.0]
+max = [19.0, 30.0, 18.0]
 [[buildings]]
 shape = "extruded"
 name = "b"
 material = "glass"
-footprint = [[-20.0, -30.0], [30.0, -25.0], [25.0, -12.0], [-15.0, -15.0]]
+footprint = [[-20.0, -30.0], [18.0, -25.0], [15.0, -12.0], [-15.0, -15.0]]
 height_m = 25.0
 [ground]
 material = "wet_ground""#;
