@@ -48,6 +48,14 @@ pub enum LearnError {
         /// The underlying error.
         source: std::io::Error,
     },
+    /// libtorch could not write or read a checkpoint file (weights, optimizer state).
+    #[error("checkpoint {path}: libtorch: {source}")]
+    TorchFile {
+        /// The file.
+        path: PathBuf,
+        /// libtorch's error.
+        source: tch::TchError,
+    },
     /// The checkpoint's metadata could not be parsed.
     #[error("checkpoint metadata {path}: {source}")]
     Meta {

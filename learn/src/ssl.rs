@@ -164,15 +164,17 @@ impl SslModel {
         &self.vs
     }
 
-    /// Saves the weights as safetensors at `path`.
+    /// Saves the weights as safetensors at `path`, atomically (a previous file is replaced).
     pub fn save(&self, path: &std::path::Path) -> Result<()> {
-        Ok(self.vs.save(path)?)
+        crate::checkpoint::write_file_atomically(path, |partial| {
+            self.vs.save(partial).map_err(crate::checkpoint::torch_file(path.to_path_buf()))
+        })
     }
 
     /// Loads weights saved by [`SslModel::save`] into a model built from `cfg`.
     pub fn load(path: &std::path::Path, cfg: &SkySenseConfig) -> Result<Self> {
         let mut m = Self::new(cfg)?;
-        m.vs.load(path)?;
+        m.vs.load(path).map_err(crate::checkpoint::torch_file(path.to_path_buf()))?;
         Ok(m)
     }
 }

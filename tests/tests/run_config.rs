@@ -63,9 +63,9 @@ fn no_test_snapshot_reaches_a_training_stage() {
     assert_eq!(target.test_indices(), (0..30).chain(270..300).collect::<Vec<_>>());
     assert_eq!(data.labels.len(), 12);
     assert!(data.labels.iter().all(|&i| (30..270).contains(&i)), "{:?}", data.labels);
-    let mut sampler = SslSampler::new(vec![target], 4, 16, 9).unwrap();
-    for _ in 0..200 {
-        for seg in sampler.segments() {
+    let sampler = SslSampler::new(vec![target], 4, 16, 9).unwrap();
+    for step in 1..=200 {
+        for seg in sampler.segments(step) {
             assert!(seg.start >= 30 && seg.start + seg.len <= 270, "{seg:?} reaches test frames");
         }
     }

@@ -12,7 +12,7 @@ use std::path::Path;
 use tch::Tensor;
 
 use super::{fuse_estimates, Autoencoder, AutoencoderConfig, GaussianProcess, GpConfig, Localizer};
-use crate::checkpoint::{read_meta, write_json_file};
+use crate::checkpoint::{read_meta, torch_file, write_folder_atomically, write_json_file};
 use crate::config::{DeviceChoice, SkySenseConfig};
 use crate::error::{check_shape, LearnError, Result};
 use crate::fusion::Views;
@@ -102,11 +102,14 @@ impl Localizer for FcAeGpr {
     }
 
     fn save(&self, dir: &Path) -> Result<()> {
-        self.autoencoder.save(&dir.join("autoencoder"))?;
-        if let Some(gp) = &self.gp {
-            Tensor::write_safetensors(&gp.tensors(), dir.join(GP_FILE))?;
-        }
-        let meta = FcAeGprMeta { gp: self.gp_cfg.clone(), normalizer: self.normalizer, fitted: self.gp.is_some() };
-        write_json_file(dir, &meta)
+        write_folder_atomically(dir, |dir| {
+            self.autoencoder.save(&dir.join("autoencoder"))?;
+            if let Some(gp) = &self.gp {
+                let path = dir.join(GP_FILE);
+                Tensor::write_safetensors(&gp.tensors(), &path).map_err(torch_file(path))?;
+            }
+            let meta = FcAeGprMeta { gp: self.gp_cfg.clone(), normalizer: self.normalizer, fitted: self.gp.is_some() };
+            write_json_file(dir, &meta)
+        })
     }
 }

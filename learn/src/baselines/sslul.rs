@@ -6,6 +6,7 @@ use std::path::Path;
 use tch::Tensor;
 
 use super::{Autoencoder, AutoencoderConfig, Discriminative, Localizer};
+use crate::checkpoint::write_folder_atomically;
 use crate::config::{DeviceChoice, SkySenseConfig};
 use crate::error::Result;
 use crate::normalizer::CoordNormalizer;
@@ -67,7 +68,9 @@ impl Localizer for Sslul {
     }
 
     fn save(&self, dir: &Path) -> Result<()> {
-        self.autoencoder.save(&dir.join("autoencoder"))?;
-        self.regressor.save(&dir.join("regressor"))
+        write_folder_atomically(dir, |dir| {
+            self.autoencoder.save(&dir.join("autoencoder"))?;
+            self.regressor.save(&dir.join("regressor"))
+        })
     }
 }

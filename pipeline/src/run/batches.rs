@@ -1,5 +1,7 @@
 //! Mini-batches of a run: SSL batches of temporally contiguous segments (stage I) and labelled
-//! (features, position) batches pooled over corpora and receivers (stage II). Seeded.
+//! (features, position) batches pooled over corpora and receivers (stage II). Seeded: batch k of
+//! a sampler is drawn from its own random stream (seed, k) ([`step_rng`]), so a resumed run
+//! needs only the step to continue with the same batches.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -7,6 +9,14 @@ use skysense_learn::SslBatch;
 use tch::{Kind, Tensor};
 
 use super::corpus::{rows, Corpus};
+
+/// The random stream of batch `step` (1-based) of a sampler seeded with `seed`: ChaCha8 keyed by
+/// `seed`, stream `step`; independent of every other batch.
+pub fn step_rng(seed: u64, step: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(step);
+    rng
+}
 
 /// Contiguous snapshots of one flight: corpus index, first snapshot, length.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,7 +47,9 @@ pub struct SslSampler<'a> {
     runs: Vec<Run>,
     segments: usize,
     segment_len: usize,
-    rng: ChaCha8Rng,
+    seed: u64,
+    /// Batches drawn so far by the iterator.
+    drawn: u64,
 }
 
 impl<'a> SslSampler<'a> {
@@ -58,24 +70,25 @@ impl<'a> SslSampler<'a> {
                 i = i.max(start + 1);
             }
         }
-        (!runs.is_empty()).then(|| Self { corpora, runs, segments, segment_len, rng: ChaCha8Rng::seed_from_u64(seed) })
+        (!runs.is_empty()).then_some(Self { corpora, runs, segments, segment_len, seed, drawn: 0 })
     }
 
-    /// The segments of the next batch.
-    pub fn segments(&mut self) -> Vec<Segment> {
+    /// The segments of batch `step` (1-based).
+    pub fn segments(&self, step: u64) -> Vec<Segment> {
+        let mut rng = step_rng(self.seed, step);
         (0..self.segments)
             .map(|_| {
-                let run = self.runs[self.rng.random_range(0..self.runs.len())];
-                let receiver = self.rng.random_range(0..self.corpora[run.corpus].features.len());
-                let start = run.start + self.rng.random_range(0..=run.len - self.segment_len);
+                let run = self.runs[rng.random_range(0..self.runs.len())];
+                let receiver = rng.random_range(0..self.corpora[run.corpus].features.len());
+                let start = run.start + rng.random_range(0..=run.len - self.segment_len);
                 Segment { corpus: run.corpus, receiver, start, len: self.segment_len }
             })
             .collect()
     }
 
-    /// The next batch.
-    pub fn batch(&mut self) -> SslBatch {
-        let segments = self.segments();
+    /// Batch `step` (1-based).
+    pub fn batch(&self, step: u64) -> SslBatch {
+        let segments = self.segments(step);
         let mut features = Vec::with_capacity(segments.len());
         let mut segment = Vec::with_capacity(segments.len() * self.segment_len);
         let mut time = Vec::with_capacity(segments.len() * self.segment_len);
@@ -93,7 +106,8 @@ impl Iterator for SslSampler<'_> {
     type Item = SslBatch;
 
     fn next(&mut self) -> Option<SslBatch> {
-        Some(self.batch())
+        self.drawn += 1;
+        Some(self.batch(self.drawn))
     }
 }
 
@@ -103,7 +117,9 @@ pub struct LabelledPool {
     features: Tensor,
     positions: Tensor,
     batch_size: usize,
-    rng: ChaCha8Rng,
+    seed: u64,
+    /// Batches drawn so far by the iterator.
+    drawn: u64,
 }
 
 impl LabelledPool {
@@ -121,7 +137,8 @@ impl LabelledPool {
             features: Tensor::cat(&features, 0),
             positions: Tensor::cat(&positions, 0),
             batch_size,
-            rng: ChaCha8Rng::seed_from_u64(seed),
+            seed,
+            drawn: 0,
         }
     }
 
@@ -135,10 +152,11 @@ impl LabelledPool {
         &self.features
     }
 
-    /// The next batch (h [B, d], x0 [B, 3] metres).
-    pub fn batch(&mut self) -> (Tensor, Tensor) {
+    /// Batch `step` (1-based): h [B, d], x0 [B, 3] metres, B rows drawn with replacement.
+    pub fn batch(&self, step: u64) -> (Tensor, Tensor) {
         let pool = self.features.size()[0];
-        let idx: Vec<i64> = (0..self.batch_size).map(|_| self.rng.random_range(0..pool)).collect();
+        let mut rng = step_rng(self.seed, step);
+        let idx: Vec<i64> = (0..self.batch_size).map(|_| rng.random_range(0..pool)).collect();
         let idx = Tensor::from_slice(&idx).to_kind(Kind::Int64);
         (self.features.index_select(0, &idx), self.positions.index_select(0, &idx))
     }
@@ -148,6 +166,7 @@ impl Iterator for LabelledPool {
     type Item = (Tensor, Tensor);
 
     fn next(&mut self) -> Option<(Tensor, Tensor)> {
-        Some(self.batch())
+        self.drawn += 1;
+        Some(self.batch(self.drawn))
     }
 }

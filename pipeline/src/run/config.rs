@@ -24,6 +24,7 @@
 //! source_steps = 500                # on the simulated corpora, all labels
 //! target_steps = 500                # fine-tuning on the target's labels
 //! batch_size = 256
+//! checkpoint_every = 500            # resumable checkpoint every this many steps (0: only the end)
 //!
 //! [eval]
 //! steps = [1, 2]                    # inference steps; the first is the headline
@@ -118,11 +119,15 @@ pub struct StageTwoConfig {
     pub target_steps: u64,
     /// Mini-batch size.
     pub batch_size: usize,
+    /// Every this many steps of stage II (counted over both phases) the model is saved into
+    /// `checkpoints/<method>-resume`, from which a killed `train` or `sim2real` re-run into the
+    /// same run folder resumes; 0: only the final checkpoint.
+    pub checkpoint_every: u64,
 }
 
 impl Default for StageTwoConfig {
     fn default() -> Self {
-        Self { source_steps: 500, target_steps: 500, batch_size: 256 }
+        Self { source_steps: 500, target_steps: 500, batch_size: 256, checkpoint_every: 500 }
     }
 }
 

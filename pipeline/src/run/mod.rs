@@ -4,8 +4,9 @@
 //! target's test split (first and last 10% of each flight), which no stage ever sees.
 //!
 //! A run folder holds `run.toml` (the resolved config), `versions.json`, `labels.json`,
-//! `features/` (one features file per corpus), `checkpoints/` (stage I and one folder per method),
-//! and what evaluation writes (`report/`).
+//! `features/` (one features file per corpus), `checkpoints/` (stage I and one folder per method,
+//! plus `<method>-resume` while a method's stage II is unfinished), and what evaluation writes
+//! (`report/`).
 
 pub mod batches;
 pub mod classical;
@@ -16,6 +17,7 @@ pub mod method;
 mod plots;
 pub mod predict;
 pub mod report;
+pub mod resume;
 pub mod stages;
 pub mod table;
 
@@ -38,12 +40,16 @@ pub enum RunError {
     /// The learner failed.
     #[error(transparent)]
     Learn(#[from] skysense_learn::LearnError),
-    /// Training diverged; nothing was saved for this stage.
-    #[error("{stage}: the loss became {loss} at step {step}; no checkpoint was written")]
+    /// Training diverged; nothing was saved for the diverged state.
+    #[error("{stage}: the loss became {loss} at stage II step {step} (batch {batch} of {on}); no checkpoint was written for it")]
     NonFinite {
-        /// The stage.
+        /// The method.
         stage: &'static str,
-        /// The step (1-based).
+        /// Which batches: `simulated corpora` or `the target's labels`.
+        on: &'static str,
+        /// The batch index within `on` (1-based; its rows come from the stream (seed, batch)).
+        batch: u64,
+        /// The stage II step, counted over both phases (1-based).
         step: u64,
         /// The loss value.
         loss: f64,

@@ -4,13 +4,13 @@
 
 use std::path::Path;
 
-use skysense_learn::baselines::Localizer;
 use skysense_learn::{CoordNormalizer, EncoderTraining, SkySenseConfig, SslModel};
 
 use super::batches::{LabelledPool, SslSampler};
 use super::config::RunConfig;
 use super::corpus::Corpus;
 use super::method::{Method, Trained};
+use super::resume::{remove_folder, Resume};
 use super::RunError;
 
 /// The learner's config for this run: input width from the data; the encoder trains from scratch
@@ -55,7 +55,9 @@ fn unlabelled_batches<'a>(corpora: &'a [&'a Corpus], batch_size: usize, seed: u6
 
 /// Stage II of `method`: on the source corpora with all their labels (if any), then on
 /// the target's `target_labels`; the coordinate normalizer is fitted on every labelled position.
-/// Saves the model to `dir`.
+/// Saves the model to `dir` (an earlier checkpoint there is removed first, so a failed run leaves
+/// none). Every `train.checkpoint_every` steps the model is saved for resumption
+/// ([`super::resume`]); a state left by a killed run of the same run is resumed.
 #[allow(clippy::too_many_arguments)]
 pub fn train(
     method: Method,
@@ -73,34 +75,68 @@ pub fn train(
     let mut everything = source_parts.clone();
     everything.push((target, target_labels));
     let normalizer = CoordNormalizer::fit(LabelledPool::new(&everything, 1, 0).positions())?;
-    let corpora: Vec<&Corpus> = sources.iter().chain(std::iter::once(target)).collect();
-    let mut unlabelled = unlabelled_batches(&corpora, run.train.batch_size, run.seed ^ 0xae);
-    let mut model = Trained::new(method, cfg, &run.baselines, normalizer, ssl, &mut unlabelled, run.pretrain.steps)?;
-    if !sources.is_empty() && run.train.source_steps > 0 {
-        let mut pool = LabelledPool::new(&source_parts, run.train.batch_size, run.seed ^ 0x5c);
-        run_steps(model.localizer(), &mut pool, run.train.source_steps, method, "simulated corpora")?;
+    let source_steps = if sources.is_empty() { 0 } else { run.train.source_steps };
+    let identity = serde_json::json!({ "run": run, "sources": sources.len(), "ssl": ssl.is_some(), "labels": target_labels });
+    let resume = Resume::new(dir, method, identity);
+    remove_folder(dir)?;
+    let (mut model, done) = match resume.load(run.model.device)? {
+        Some((model, done)) => {
+            eprintln!("[run] {}: resuming stage II after step {done}", method.name());
+            (model, done)
+        }
+        None => {
+            let corpora: Vec<&Corpus> = sources.iter().chain(std::iter::once(target)).collect();
+            let mut unlabelled = unlabelled_batches(&corpora, run.train.batch_size, run.seed ^ 0xae);
+            (Trained::new(method, cfg, &run.baselines, normalizer, ssl, &mut unlabelled, run.pretrain.steps)?, 0)
+        }
+    };
+    let steps = StageTwo { method, resume: &resume, done, every: run.train.checkpoint_every, total: source_steps + run.train.target_steps };
+    if source_steps > 0 {
+        let pool = LabelledPool::new(&source_parts, run.train.batch_size, run.seed ^ 0x5c);
+        steps.run(&mut model, &pool, "simulated corpora", 0, source_steps)?;
     }
-    let mut pool = LabelledPool::new(&target_part, run.train.batch_size, run.seed ^ 0x7a);
-    run_steps(model.localizer(), &mut pool, run.train.target_steps, method, "the target's labels")?;
+    let pool = LabelledPool::new(&target_part, run.train.batch_size, run.seed ^ 0x7a);
+    steps.run(&mut model, &pool, "the target's labels", source_steps, run.train.target_steps)?;
     let all = LabelledPool::new(&target_part, 1, 0);
     model.localizer().finish_training(all.features(), all.positions())?;
     model.localizer().save(dir)?;
+    resume.clear()?;
     Ok(model)
 }
 
-fn run_steps(model: &mut dyn Localizer, pool: &mut LabelledPool, steps: u64, method: Method, on: &'static str) -> Result<(), RunError> {
-    let every = (steps / 5).max(1);
-    let started = std::time::Instant::now();
-    for i in 1..=steps {
-        let (h, x0) = pool.batch();
-        let loss = model.train_step(&h, &x0)?;
-        if !loss.is_finite() {
-            return Err(RunError::NonFinite { stage: method.name(), step: i, loss });
+/// The step bookkeeping of one method's stage II: `total` steps over both phases, the first
+/// `done` already taken (a resumed run), a resume state every `every` steps (0: never).
+struct StageTwo<'a> {
+    method: Method,
+    resume: &'a Resume,
+    done: u64,
+    every: u64,
+    total: u64,
+}
+
+impl StageTwo<'_> {
+    /// The phase of `steps` steps on `pool` (named `on` in messages) that follows `offset` steps
+    /// of earlier phases; batch i of the phase is `pool.batch(i)`. Stops at a non-finite loss
+    /// before anything is saved for that state.
+    fn run(&self, model: &mut Trained, pool: &LabelledPool, on: &'static str, offset: u64, steps: u64) -> Result<(), RunError> {
+        let log_every = (steps / 5).max(1);
+        let first = self.done.saturating_sub(offset) + 1;
+        let started = std::time::Instant::now();
+        for batch in first..=steps {
+            let step = offset + batch;
+            let (h, x0) = pool.batch(batch);
+            let loss = model.localizer().train_step(&h, &x0)?;
+            if !loss.is_finite() {
+                return Err(RunError::NonFinite { stage: self.method.name(), on, batch, step, loss });
+            }
+            if self.every > 0 && step % self.every == 0 && step < self.total {
+                self.resume.save(model, step)?;
+            }
+            if batch % log_every == 0 || batch == steps {
+                let rate = (batch + 1 - first) as f64 / started.elapsed().as_secs_f64();
+                eprintln!("[run] {} on {on}: step {batch}/{steps}, loss {loss:.4}, {rate:.1} steps/s", self.method.name());
+            }
         }
-        if i % every == 0 || i == steps {
-            let rate = i as f64 / started.elapsed().as_secs_f64();
-            eprintln!("[run] {} on {on}: step {i}/{steps}, loss {loss:.4}, {rate:.1} steps/s", method.name());
-        }
+        Ok(())
     }
-    Ok(())
 }
