@@ -24,4 +24,5 @@ pub mod features;
 pub mod frontend;
 pub mod run;
 pub mod split;
+pub mod stress;
 pub mod synth;

@@ -5,6 +5,7 @@ mod demo;
 mod features;
 mod inspect;
 mod paths;
+pub mod stress;
 mod synth;
 pub mod run;
 
@@ -43,6 +44,9 @@ pub enum Command {
     Synth(synth::SynthArgs),
     /// The main job: make a small corpus, inspect it and compute its features.
     Demo(demo::DemoArgs),
+    /// Sweep one knob of a scene (SNR, bandwidth, geometry, an outlier receiver, receiver
+    /// subsets) and compare the methods' errors with the bound.
+    Stress(stress::StressArgs),
 }
 
 /// Runs the parsed command.
@@ -57,5 +61,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Sim2real(args) => run::run(&args, run::Stage::Sim2Real),
         Command::Synth(args) => synth::run(&args),
         Command::Demo(args) => demo::run(&args),
+        Command::Stress(args) => stress::run(&args),
     }
 }

@@ -216,9 +216,9 @@ pub fn top_view_png(
     })
 }
 
-type Area<'b> = DrawingArea<BitMapBackend<'b>, Shift>;
-type Chart<'b, X, Y> = ChartContext<'b, BitMapBackend<'b>, Cartesian2d<X, Y>>;
-type DrawResult<T> = Result<T, Box<dyn std::error::Error>>;
+pub(crate) type Area<'b> = DrawingArea<BitMapBackend<'b>, Shift>;
+pub(crate) type Chart<'b, X, Y> = ChartContext<'b, BitMapBackend<'b>, Cartesian2d<X, Y>>;
+pub(crate) type DrawResult<T> = Result<T, Box<dyn std::error::Error>>;
 
 /// Margin around the plot, and the heights of the x and widths of the y label areas (px).
 const MARGIN_PX: u32 = 16;
@@ -228,7 +228,7 @@ const TEXT: (&str, u32) = ("sans-serif", 16);
 const TITLE: (&str, u32) = ("sans-serif", 24);
 
 /// A colour-blind-safe palette (matplotlib's tab10), cycled.
-fn color(i: usize) -> RGBColor {
+pub(crate) fn color(i: usize) -> RGBColor {
     const TAB10: [(u8, u8, u8); 10] = [
         (31, 119, 180),
         (255, 127, 14),
@@ -248,7 +248,7 @@ fn color(i: usize) -> RGBColor {
 /// The style shared by all figures: titles the area, lays out margins and label areas, builds
 /// the axes from `ranges(plot_area_px)` (the plot area's width and height in pixels, so a figure
 /// can fix its aspect) and draws the grid with the axis descriptions `(x, y)` and [`tick`] labels.
-fn chart<'b, X, Y>(
+pub(crate) fn chart<'b, X, Y>(
     root: &Area<'b>,
     title: &str,
     (x_desc, y_desc): (&str, &str),
@@ -292,12 +292,12 @@ fn tick(v: &f64) -> String {
 }
 
 /// Gives a drawn line series its legend entry: `label` with a short line in palette colour `i`.
-fn legend_line<'b>(series: &mut SeriesAnno<'b, BitMapBackend<'b>>, label: &str, i: usize) {
+pub(crate) fn legend_line<'b>(series: &mut SeriesAnno<'b, BitMapBackend<'b>>, label: &str, i: usize) {
     series.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color(i).stroke_width(2)));
 }
 
 /// Draws the legend box of all labelled series at `position`.
-fn legend<X: Ranged, Y: Ranged>(chart: &mut Chart<'_, X, Y>, position: SeriesLabelPosition) -> DrawResult<()> {
+pub(crate) fn legend<X: Ranged, Y: Ranged>(chart: &mut Chart<'_, X, Y>, position: SeriesLabelPosition) -> DrawResult<()> {
     chart
         .configure_series_labels()
         .position(position)
@@ -342,7 +342,7 @@ fn curve_png(
 
 /// Ranges around `points` (East, North, m), padded by 5%, widened on one axis so that a metre
 /// takes as many pixels across as up on a `w` x `h` px plot area.
-fn equal_aspect(points: &[(f64, f64)], w: f64, h: f64) -> (Range<f64>, Range<f64>) {
+pub(crate) fn equal_aspect(points: &[(f64, f64)], w: f64, h: f64) -> (Range<f64>, Range<f64>) {
     let span = |v: &mut dyn Iterator<Item = f64>| {
         let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
         (0.5 * (lo + hi), (hi - lo).max(1.0) * 1.1)
@@ -355,7 +355,7 @@ fn equal_aspect(points: &[(f64, f64)], w: f64, h: f64) -> (Range<f64>, Range<f64
 }
 
 /// Checks that every `(x, y)` of a series is finite and `x` passes `valid_x` (else `problem`).
-fn check_values(
+pub(crate) fn check_values(
     series: &str,
     points: impl IntoIterator<Item = (f64, f64)>,
     valid_x: impl Fn(f64) -> bool,
@@ -376,7 +376,7 @@ fn check_values(
 
 /// Draws `figure` on a white in-memory bitmap of the requested size and writes it atomically to
 /// `path` as PNG.
-fn render(
+pub(crate) fn render(
     path: &Path,
     options: &PlotOptions,
     figure: impl FnOnce(&Area<'_>) -> DrawResult<()>,

@@ -39,6 +39,13 @@ fn failed(path: &std::path::Path, e: impl ToString) -> RunError {
 /// The fused classical estimates of the target's test snapshots `test` (ascending), and how many
 /// of them had no fix.
 pub fn classical_prediction(config: &ClassicalRunConfig, data: &RunData, test: &[usize]) -> Result<(ViewPrediction, usize), RunError> {
+    let all: Vec<usize> = (0..data.target.receivers.len()).collect();
+    classical_prediction_with(config, data, test, &all)
+}
+
+/// As [`classical_prediction`], with only the receivers `taking_part` (indices into the target's
+/// receivers) observing.
+pub fn classical_prediction_with(config: &ClassicalRunConfig, data: &RunData, test: &[usize], taking_part: &[usize]) -> Result<(ViewPrediction, usize), RunError> {
     let target = &data.target;
     let fallback = data.labelled_mean();
     let geometry = Geometry {
@@ -67,7 +74,8 @@ pub fn classical_prediction(config: &ClassicalRunConfig, data: &RunData, test: &
             let end = (start + CHUNK).min(shape.snapshots);
             let cfrs = channels.iter().map(|c| c.read_cfr(start..end).map_err(|e| failed(c.path(), e))).collect::<Result<Vec<_>, _>>()?;
             for s in 0..end - start {
-                let views: Vec<Option<&[num_complex::Complex32]>> = cfrs.iter().map(|c| Some(&c[s * width..(s + 1) * width])).collect();
+                let views: Vec<Option<&[num_complex::Complex32]>> =
+                    cfrs.iter().enumerate().map(|(m, c)| taking_part.contains(&m).then(|| &c[s * width..(s + 1) * width])).collect();
                 let fix = localizer.locate(&views);
                 if is_test.contains(&(offset + start + s)) {
                     match fix {

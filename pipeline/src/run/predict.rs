@@ -22,7 +22,7 @@ pub struct ViewPrediction {
     pub uncertainty: Option<Vec<([f64; 3], [[f64; 3]; 3])>>,
 }
 
-fn to_points(t: &Tensor) -> Vec<[f64; 3]> {
+pub(crate) fn to_points(t: &Tensor) -> Vec<[f64; 3]> {
     let flat: Vec<f64> = Vec::try_from(t.to_kind(Kind::Double).flatten(0, -1)).expect("a float tensor");
     flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
 }
