@@ -1,11 +1,9 @@
 //! `skysense synth` end to end: h5py reads the corpus with the dataset's own snippet, the
 //! stored truth agrees with the stored positions by the bistatic formula, the CIR after clutter
-//! suppression peaks at the echo's tap (numpy), bytes do not depend on threads or shards, a
-//! killed run resumes to the same files, and the trajectories are smooth and within limits.
+//! suppression peaks at the echo's tap (numpy), bytes do not depend on threads or shards, and
+//! the trajectories are smooth and within limits. (Killed runs: `crash.rs`.)
 
 use std::path::Path;
-use std::process::Command;
-use std::time::{Duration, Instant};
 
 use clap::Parser;
 use skysense_pipeline::cli::{self, Cli};
@@ -18,19 +16,19 @@ fn scene() -> String {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/ilmenau-twin.toml").display().to_string()
 }
 
-fn synth_args(out: &Path, extra: &[&str]) -> Vec<String> {
+pub(crate) fn synth_args(out: &Path, extra: &[&str]) -> Vec<String> {
     let mut args: Vec<String> =
         ["skysense", "synth", "--scene", &scene(), "--out", out.to_str().unwrap(), "--quiet"].map(String::from).to_vec();
     args.extend(extra.iter().map(|s| s.to_string()));
     args
 }
 
-fn synth(out: &Path, extra: &[&str]) {
+pub(crate) fn synth(out: &Path, extra: &[&str]) {
     cli::run(Cli::parse_from(synth_args(out, extra))).unwrap();
 }
 
 /// Every channel file's CFR bits, keyed by file name, in name order.
-fn cfr_bits(dir: &Path) -> Vec<(String, Vec<u32>)> {
+pub(crate) fn cfr_bits(dir: &Path) -> Vec<(String, Vec<u32>)> {
     let mut out = Vec::new();
     for scenario in scan_scenarios(dir).unwrap() {
         for files in &scenario.receivers {
@@ -44,7 +42,7 @@ fn cfr_bits(dir: &Path) -> Vec<(String, Vec<u32>)> {
 }
 
 /// The manifest's flights without checksums (HDF5 files embed creation times).
-fn flights_of(manifest: &Manifest) -> Vec<(usize, String, u64, usize, Vec<String>)> {
+pub(crate) fn flights_of(manifest: &Manifest) -> Vec<(usize, String, u64, usize, Vec<String>)> {
     manifest
         .flights
         .iter()
@@ -187,76 +185,4 @@ fn same_seed_gives_the_same_cfr_bytes_for_any_threads_and_shards() {
         m1.flights.iter().map(|f| read_trajectory(&d.join(&f.files[1].name)).unwrap().positions).collect()
     };
     assert_eq!(labels(&one), labels(&merged), "label noise differs between 1 and 4 shards");
-}
-
-/// Run in a child process by the kill test: the `skysense` command line, arguments from
-/// `SKYSENSE_SYNTH_CHILD` (JSON list); does nothing otherwise. The child is this test binary,
-/// so it is always built from the current sources.
-#[test]
-fn child_synth_process() {
-    let Some(args) = std::env::var_os("SKYSENSE_SYNTH_CHILD") else { return };
-    let args: Vec<String> = serde_json::from_str(args.to_str().unwrap()).unwrap();
-    cli::run(Cli::parse_from(args)).unwrap();
-}
-
-fn finished_flights(manifest: &Path) -> usize {
-    std::fs::read_to_string(manifest)
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v["flights"].as_array().map(Vec::len))
-        .unwrap_or(0)
-}
-
-fn names_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> =
-        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-    names.sort();
-    names
-}
-
-#[test]
-fn killed_run_resumes_to_the_same_files() {
-    let dir = tempdir();
-    let common = ["--flights", "5", "--seed", "9", "--decimate", "10", "--max-snapshots", "700", "--threads", "1"];
-    let whole = dir.path().join("whole");
-    synth(&whole, &common);
-
-    let killed = dir.path().join("killed");
-    let args = synth_args(&killed, &common);
-    let mut child = Command::new(std::env::current_exe().unwrap())
-        .args(["synth::child_synth_process", "--exact", "--nocapture", "--test-threads=1"])
-        .env("SKYSENSE_SYNTH_CHILD", serde_json::to_string(&args).unwrap())
-        .spawn()
-        .unwrap();
-    let manifest = killed.join("manifest.json");
-    let start = Instant::now();
-    while finished_flights(&manifest) < 1 {
-        assert!(child.try_wait().unwrap().is_none(), "the child ended before finishing a flight");
-        assert!(start.elapsed() < Duration::from_secs(120), "no flight finished in 2 minutes");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    child.kill().unwrap();
-    child.wait().unwrap();
-    let at_kill = Manifest::read(&manifest).unwrap();
-    let done = at_kill.flights.len();
-    assert!(done < 5, "the run finished before it could be killed");
-    // Every file under a final name is complete (readable); temporaries are hidden.
-    for name in names_in(&killed).iter().filter(|n| n.ends_with("_channel.h5")) {
-        ChannelFile::open(&killed.join(name)).unwrap();
-    }
-
-    synth(&killed, &common);
-    let resumed = Manifest::read(&manifest).unwrap();
-    let reference = Manifest::read(&whole.join("manifest.json")).unwrap();
-    assert_eq!(flights_of(&resumed), flights_of(&reference));
-    assert!(cfr_bits(&killed) == cfr_bits(&whole), "resumed CFRs differ from an uninterrupted run");
-    assert_eq!(names_in(&killed), names_in(&whole), "leftover or missing files");
-    // Flights finished before the kill were kept, not redone: rewritten HDF5 files would carry
-    // new creation times, hence new checksums.
-    assert_eq!(resumed.flights[..done], at_kill.flights[..]);
-
-    // Another corpus into the same folder is refused, naming the setting.
-    let other: Vec<&str> = common.iter().map(|a| if *a == "9" { "6" } else { a }).collect();
-    let err = cli::run(Cli::parse_from(synth_args(&killed, &other))).unwrap_err().to_string();
-    assert!(err.contains("`seed` is 9 there, 6 now"), "{err}");
 }

@@ -1,5 +1,5 @@
 //! Helpers shared by the end-to-end tests: the project's Python environment (h5py, numpy), raw
-//! binary exchange with it, and temporary folders.
+//! binary exchange with it, temporary folders, and `skysense` in a child process (to kill it).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -52,4 +52,25 @@ pub fn read_f64(path: &Path) -> Vec<f64> {
 /// A fresh temporary folder, removed when dropped.
 pub fn tempdir() -> tempfile::TempDir {
     tempfile::tempdir().expect("temporary folder")
+}
+
+/// Run in a child process by [`cli_child`]: the `skysense` command line from
+/// `SKYSENSE_CLI_CHILD` (a JSON list); does nothing otherwise.
+#[test]
+fn child_cli_process() {
+    use clap::Parser;
+    let Some(args) = std::env::var_os("SKYSENSE_CLI_CHILD") else { return };
+    let args: Vec<String> = serde_json::from_str(args.to_str().unwrap()).unwrap();
+    skysense_pipeline::cli::run(skysense_pipeline::cli::Cli::parse_from(args)).unwrap();
+}
+
+/// A command that runs the `skysense` command line `args` (starting with `skysense`) in a child
+/// process: this test binary, running only [`child_cli_process`], so the child is always built
+/// from the current sources. Kill it with `Child::kill` (SIGKILL).
+pub fn cli_child(args: &[String]) -> Command {
+    let mut command = Command::new(std::env::current_exe().unwrap());
+    command
+        .args(["util::child_cli_process", "--exact", "--nocapture", "--test-threads=1"])
+        .env("SKYSENSE_CLI_CHILD", serde_json::to_string(args).unwrap());
+    command
 }
