@@ -3,6 +3,7 @@
 mod util;
 
 mod bad_inputs;
+mod bound;
 mod crash;
 mod dataset_bad_files;
 mod dataset_h5py;

@@ -42,13 +42,19 @@ pub struct DelayConfig {
     /// The echo is the earliest fitted component with at least this fraction of the strongest
     /// component's power.
     pub min_component_fraction: f64,
+    /// False-alarm probability over the whole CIR of the noise test every component must pass:
+    /// its tap-equivalent power K |a|^2 must exceed mu ln(L / p_fa), with mu the mean noise
+    /// power per tap, estimated as the median tap power / ln 2 (exact for one port pair,
+    /// conservative for more). Keeps RELAX's spare components, fitted to noise peaks when the
+    /// echo is weak, from being taken for the earliest path.
+    pub false_alarm: f64,
     /// RELAX sweeps at most.
     pub sweeps: usize,
 }
 
 impl Default for DelayConfig {
     fn default() -> Self {
-        Self { range_m: [0.0, 1000.0], gate_m: None, min_peak_fraction: 0.0, components: 3, min_component_fraction: 0.05, sweeps: 100 }
+        Self { range_m: [0.0, 1000.0], gate_m: None, min_peak_fraction: 0.0, components: 3, min_component_fraction: 0.05, false_alarm: 1e-3, sweeps: 100 }
     }
 }
 
@@ -151,9 +157,11 @@ impl DelayEstimator {
         }
         let power = |a: &[Complex64]| a.iter().map(|x| x.norm_sqr()).sum::<f64>();
         let strongest = comps.iter().map(|c| power(&c.1)).fold(0.0, f64::max);
+        let noise_floor = self.noise_test_power(&h);
         let (tau, amps) = comps
             .iter()
             .filter(|c| power(&c.1) >= self.config.min_component_fraction * strongest)
+            .filter(|c| k as f64 * power(&c.1) > noise_floor)
             .min_by(|a, b| a.0.total_cmp(&b.0))?;
         let range_m = SPEED_OF_LIGHT * tau;
         self.previous_m = Some(range_m);
@@ -171,6 +179,17 @@ impl DelayEstimator {
             .map(|t| (t, spectrum(t)))
             .fold((centre, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
         golden_max(&spectrum, best - tap_s / 32.0, best + tap_s / 32.0, 1e-6 * tap_s)
+    }
+
+    /// The tap power a component must exceed to count as a path (see
+    /// [`DelayConfig::false_alarm`]): the median tap power of `h`'s CIR / ln 2 x ln(L / p_fa).
+    fn noise_test_power(&self, h: &[Complex32]) -> f64 {
+        let taps = self.front_end.taps(h);
+        let l = self.front_end.config().taps;
+        let mut powers: Vec<f64> = (0..l).map(|n| (0..self.ports).map(|p| taps[p * l + n].norm_sqr() as f64).sum()).collect();
+        let mid = powers.len() / 2;
+        let median = *powers.select_nth_unstable_by(mid, f64::total_cmp).1;
+        median / std::f64::consts::LN_2 * (l as f64 / self.config.false_alarm).ln()
     }
 
     /// Least-squares amplitude of one path of delay `tau` in `h`, per port:

@@ -82,8 +82,16 @@ impl ClassicalLocalizer {
     pub fn new(config: &ClassicalConfig, geometry: Geometry, ports: usize, subcarriers: usize, spacing_hz: f64) -> Result<Self, FrontEndError> {
         let fe_cfg = FrontEndConfig { taps: subcarriers, clutter: config.clutter, window: config.window, ..FrontEndConfig::default() };
         let front_end = FrontEnd::new(fe_cfg, ports, subcarriers)?;
-        let estimators =
-            geometry.rxs.iter().map(|_| DelayEstimator::new(front_end.clone(), ports, subcarriers, spacing_hz, config.delay)).collect();
+        // An echo's bistatic range is never shorter than its receiver's baseline |Tx - Rx|.
+        let estimators = geometry
+            .rxs
+            .iter()
+            .map(|rx| {
+                let mut delay = config.delay;
+                delay.range_m[0] = delay.range_m[0].max((rx - geometry.tx).norm());
+                DelayEstimator::new(front_end.clone(), ports, subcarriers, spacing_hz, delay)
+            })
+            .collect();
         Ok(Self { config: *config, geometry, estimators })
     }
 
