@@ -49,10 +49,14 @@ pub enum StressConfigError {
 pub struct CorpusSettings {
     /// Flights of the training corpus (every snapshot labelled).
     pub train_flights: usize,
-    /// Flights of the test corpus (other flights: seed + 1).
+    /// Flights of the test corpus.
     pub test_flights: usize,
     /// Seed of the training corpus.
     pub seed: u64,
+    /// Seed of the test corpus (default `seed + 1`: other flights). `test_seed = seed` re-flies
+    /// the training flights through the test scene: small models do not generalize to new
+    /// flights, and this isolates what the knob changes (e.g. one displaced receiver).
+    pub test_seed: Option<u64>,
     /// Keep every n-th snapshot.
     pub decimate: usize,
     /// Cap on kept snapshots per flight.
@@ -63,7 +67,7 @@ pub struct CorpusSettings {
 
 impl Default for CorpusSettings {
     fn default() -> Self {
-        Self { train_flights: 8, test_flights: 3, seed: 11, decimate: 128, max_snapshots: Some(64), realism: "ideal".into() }
+        Self { train_flights: 8, test_flights: 3, seed: 11, test_seed: None, decimate: 128, max_snapshots: Some(64), realism: "ideal".into() }
     }
 }
 

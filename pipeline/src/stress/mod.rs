@@ -5,7 +5,8 @@
 //!
 //! Each setting gets a folder `<out>/<i>-<knob>-<value>/` with the edited scenes
 //! (`scene-train.toml`, `scene-test.toml`), two synthesized corpora (`corpora/train`: every
-//! snapshot labelled, the run's source; `corpora/test`: other flights, seed + 1, the run's target),
+//! snapshot labelled, the run's source; `corpora/test`: the run's target, other flights unless
+//! `corpus.test_seed` equals `corpus.seed`),
 //! the run's features and checkpoints, `ambiguity.json` and `ambiguity.png`. Settings whose scenes
 //! equal the previous setting's (the `receivers` knob) reuse its corpora and models. Stage I runs
 //! on both corpora's unlabelled frames, stage II on the training corpus and then on the test
@@ -177,7 +178,7 @@ fn prepare(s: &StressSettings, scene_text: &str, i: usize, setting: &Setting, ke
     let dir = setting_dir(&s.out, i, s.knob, &setting.label);
     let c = &s.config.corpus;
     let mut corpora = Vec::new();
-    for (name, edit, flights, seed) in [("train", &key.0, c.train_flights, c.seed), ("test", &key.1, c.test_flights, c.seed + 1)] {
+    for (name, edit, flights, seed) in [("train", &key.0, c.train_flights, c.seed), ("test", &key.1, c.test_flights, c.test_seed.unwrap_or(c.seed + 1))] {
         let scene = dir.join(format!("scene-{name}.toml"));
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
         crate::run::write_text(&scene, &knob::edit_scene(scene_text, &s.scene, edit)?)?;
