@@ -64,6 +64,23 @@ pub enum DatasetError {
         /// The first snapshot holding one.
         first_snapshot: usize,
     },
+    /// A dataset declares far more data than its file could hold (a corrupt or truncated file);
+    /// rejected before anything is allocated for it.
+    #[error("{file}: dataset `{dataset}` declares shape {shape:?} ({bytes} bytes in memory), more than {limit} bytes for a file of {file_bytes} bytes")]
+    TooLarge {
+        /// The file.
+        file: PathBuf,
+        /// The dataset path inside the file.
+        dataset: String,
+        /// The declared shape.
+        shape: Vec<usize>,
+        /// What reading it whole would allocate (saturated at `u64::MAX`).
+        bytes: u64,
+        /// The most this file may declare.
+        limit: u64,
+        /// The file's size.
+        file_bytes: u64,
+    },
     /// Two datasets or files that must agree in snapshot count do not.
     #[error("{what}: snapshot counts disagree: {details}")]
     SnapshotMismatch {

@@ -12,7 +12,7 @@ pub use error::DatasetError;
 pub(crate) use error::InFile;
 pub use layout::{FileKind, ScenarioName};
 pub(crate) use read::open_hdf5;
-pub use read::{read_trajectory, CfrShape, ChannelFile, Trajectory};
+pub use read::{read_trajectory, CfrShape, ChannelFile, Trajectory, DECLARED_SLACK, MAX_EXPANSION};
 pub use scenario::{scan_scenarios, ReceiverFiles, Scenario};
 pub(crate) use write::write_text_attr;
 pub use write::{write_target_file, ChannelWriter, EchoTruth, ExtraDataset, ExtraValue, Extras, WriteOptions};

@@ -90,13 +90,53 @@ fn dataset(file: &hdf5::File, path: &Path, name: &str) -> Result<Dataset, Datase
     file.dataset(name).in_file(path)
 }
 
+/// A dataset may declare at most this many times its file's size (plus [`DECLARED_SLACK`]) in
+/// memory: far above what deflate reaches (about 1000:1 on constant data), far below what a
+/// corrupt dimension asks for (a flipped bit in a dataspace asked for 54 PB, an abort in the
+/// allocator, found by the HDF5 fuzz target).
+pub const MAX_EXPANSION: u64 = 4096;
+/// Bytes any dataset may declare regardless of its file's size.
+pub const DECLARED_SLACK: u64 = 1 << 20;
+
+/// Checks that `ds` (named `name` in `path`), at `element_bytes` per element in memory, declares
+/// no more than [`MAX_EXPANSION`] times the file's size plus [`DECLARED_SLACK`].
+fn check_declared_size(ds: &Dataset, path: &Path, name: &str, element_bytes: u64) -> Result<(), DatasetError> {
+    let file_bytes = std::fs::metadata(path).map_err(|source| DatasetError::Io { path: path.to_path_buf(), source })?.len();
+    let shape = ds.shape();
+    let bytes = shape.iter().try_fold(element_bytes, |acc, &d| acc.checked_mul(d as u64)).unwrap_or(u64::MAX);
+    let limit = file_bytes.saturating_mul(MAX_EXPANSION).saturating_add(DECLARED_SLACK);
+    if bytes > limit {
+        return Err(DatasetError::TooLarge { file: path.to_path_buf(), dataset: name.into(), shape, bytes, limit, file_bytes });
+    }
+    Ok(())
+}
+
 fn descriptor(ds: &Dataset, path: &Path) -> Result<TypeDescriptor, DatasetError> {
     ds.dtype().and_then(|t| t.to_descriptor()).in_file(path)
 }
 
+/// Whether every field of `compound` is a float lying inside the compound without overlapping
+/// another. libhdf5 1.10 trusts a stored compound's member offsets when converting it: a corrupt
+/// offset past the compound's size made `H5T__conv_struct_opt` copy out of bounds (a segfault
+/// the HDF5 fuzz target found), so such types are rejected before any read.
+fn floats_in_bounds(compound: &CompoundType) -> bool {
+    let mut spans: Vec<(usize, usize)> = Vec::with_capacity(compound.fields.len());
+    for f in &compound.fields {
+        let TypeDescriptor::Float(size) = f.ty else { return false };
+        let end = f.offset.checked_add(size as usize);
+        if end.is_none_or(|end| end > compound.size) {
+            return false;
+        }
+        spans.push((f.offset, size as usize));
+    }
+    spans.sort_unstable();
+    spans.windows(2).all(|w| w[0].0 + w[0].1 <= w[1].0)
+}
+
 fn complex_form(desc: &TypeDescriptor) -> Option<ComplexForm> {
-    let TypeDescriptor::Compound(CompoundType { fields, .. }) = desc else { return None };
-    if fields.len() != 2 || !fields.iter().all(|f| matches!(f.ty, TypeDescriptor::Float(_))) {
+    let TypeDescriptor::Compound(compound) = desc else { return None };
+    let fields = &compound.fields;
+    if fields.len() != 2 || !floats_in_bounds(compound) {
         return None;
     }
     let mut names: Vec<&str> = fields.iter().map(|f| f.name.as_str()).collect();
@@ -153,6 +193,7 @@ fn read_scalars(file: &hdf5::File, path: &Path, name: &str) -> Result<Vec<f64>, 
         });
     }
     snapshot_shape(&ds.shape(), Some(1), path, name, "(N,) or (N, 1)")?;
+    check_declared_size(&ds, path, name, 8)?;
     ds.read_raw::<f64>().in_file(path)
 }
 
@@ -162,12 +203,14 @@ fn read_triplets(file: &hdf5::File, path: &Path, name: &str) -> Result<Vec<[f64;
     let ds = dataset(file, path, name)?;
     let desc = descriptor(&ds, path)?;
     let shape = ds.shape();
+    let width = if let TypeDescriptor::Compound(c) = &desc { c.fields.len() as u64 } else { 1 };
+    check_declared_size(&ds, path, name, 8 * width)?;
     let flat: Vec<f64> = match &desc {
         TypeDescriptor::Float(_) => {
             snapshot_shape(&shape, Some(3), path, name, "(N, 3) or (N, 1, 3)")?;
             ds.read_raw::<f64>().in_file(path)?
         }
-        TypeDescriptor::Compound(c) if c.fields.len() == 3 && c.fields.iter().all(|f| matches!(f.ty, TypeDescriptor::Float(_))) => {
+        TypeDescriptor::Compound(c) if c.fields.len() == 3 && floats_in_bounds(c) => {
             if !(shape.len() == 1 || (shape.len() == 2 && shape[1] == 1) || (shape.len() == 3 && shape[1] == 1 && shape[2] == 1)) {
                 return Err(DatasetError::WrongShape {
                     file: path.to_path_buf(),
@@ -276,6 +319,7 @@ impl ChannelFile {
         if shape.per_snapshot() == 0 {
             return Err(wrong());
         }
+        check_declared_size(&cfr, path, layout::CFR, std::mem::size_of::<Complex32>() as u64)?;
         Ok(Self { path: path.to_path_buf(), file, cfr, form, shape })
     }
 
