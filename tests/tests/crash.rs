@@ -102,7 +102,7 @@ fn synth_killed_at_seeded_points_resumes_to_the_same_files() {
 }
 
 /// A run file for a tiny, fast stage II of two methods on `corpus` (as source and target).
-fn tiny_run(corpus: &str, extra_train: &str) -> String {
+pub(crate) fn tiny_run(corpus: &str, extra_train: &str) -> String {
     format!(
         r#"
 source = ["{corpus}"]
