@@ -15,6 +15,15 @@
 //! The front-end settings are attributes of `Features` (`taps`, `clutter`, `window`, `phase`,
 //! `subcarriers`, `tx_ports`, `rx_ports`, `order`). Snapshots of all flights are concatenated in
 //! flight order; the feature order is that of [`crate::frontend`].
+//!
+//! # Memory
+//! The CFRs are streamed: [`write_features`] reads, filters and transforms `CHUNK_SNAPSHOTS` =
+//! C = 2,048 snapshots of one receiver at a time, so its peak resident memory is bounded by
+//! `base + 3 C P K 8 B + 256 B x N` (P = tx x rx ports, K subcarriers, N snapshots; base: the
+//! process with its libraries, about 125 MB with libtorch), whatever the corpus size: for the
+//! real layout (K = 1,280, P = 1) the chunk term is 63 MB. [`Features::read`] (used by the run
+//! commands, e.g. `eval`) reads the features whole, M N d 4 B, and a run holds about six times
+//! that (see BENCHMARKS.md, "Memory"; checked by `tests/tests/memory.rs`).
 
 use std::path::{Path, PathBuf};
 

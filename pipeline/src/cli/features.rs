@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use crate::features::write_features;
 use crate::frontend::{ClutterKind, FrontEndConfig, PhaseForm};
 
-/// Arguments of `skysense features`.
+/// Arguments of `skysense features`. The CFRs are streamed in chunks of 2,048 snapshots: peak
+/// memory is about `base + 3 x 2048 P K 8 B + 256 B x N` for any corpus size (see
+/// [`crate::features`], "Memory").
 #[derive(Debug, clap::Args)]
 pub struct FeaturesArgs {
     /// Corpus directory of `<scenario>_<RX>_channel.h5` / `_target.h5` pairs.
