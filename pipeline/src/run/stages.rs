@@ -129,7 +129,7 @@ impl StageTwo<'_> {
             if !loss.is_finite() {
                 return Err(RunError::NonFinite { stage: self.method.name(), on, batch, step, loss });
             }
-            if self.every > 0 && step % self.every == 0 && step < self.total {
+            if step.checked_rem(self.every) == Some(0) && step < self.total {
                 self.resume.save(model, step)?;
             }
             if batch % log_every == 0 || batch == steps {
