@@ -70,8 +70,7 @@ fn losses(log: &str) -> Vec<f64> {
 /// Measured on the tiny run (400 steps, widths 32): largest weight difference 2.4e-7 for SkySense
 /// and 4.2e-7 for the discriminative regressor (2 to 4 ulp of weights near 1), logged losses (4
 /// decimals) equal; the bound leaves room for growth over the steps while catching any real
-/// divergence (a shifted batch moves weights by 1e-3 or more). The same thread count twice is
-/// bit-identical.
+/// divergence. The same thread count twice is bit-identical.
 const THREAD_TOLERANCE: f64 = 1e-5;
 
 /// The largest absolute difference between the same-named tensors of two checkpoint files.
