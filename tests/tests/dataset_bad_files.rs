@@ -99,7 +99,7 @@ fn non_finite_positions_and_cfrs_are_counted() {
     assert_contains(&features_error(dir.path()), &["Positions/Data"]);
     let dir = bad_corpus("cfr-nan");
     let err = ChannelFile::open(&dir.path().join("s_VGH0_channel.h5")).unwrap().read_cfr(0..10).unwrap_err().to_string();
-    assert_contains(&err, &["Channel/FrequencyResponses/Data", "1 non-finite values", "first at snapshot 4"]);
+    assert_contains(&err, &["s_VGH0_channel.h5", "1 of 10 snapshots hold NaN/Inf CFR values", "Channel/FrequencyResponses/Data", "first at snapshot 4"]);
 }
 
 #[test]

@@ -20,6 +20,16 @@ pub enum DatasetError {
         /// The file.
         file: PathBuf,
     },
+    /// The file is shorter than its superblock says (cut off while copying or writing).
+    #[error("{file}: the file is truncated: it has {bytes} bytes, its HDF5 superblock records {expected}")]
+    Truncated {
+        /// The file.
+        file: PathBuf,
+        /// Its size.
+        bytes: u64,
+        /// The size its superblock records (at least).
+        expected: u64,
+    },
     /// A required dataset is absent.
     #[error("{file}: dataset `{dataset}` is missing")]
     MissingDataset {
@@ -80,6 +90,23 @@ pub enum DatasetError {
         limit: u64,
         /// The file's size.
         file_bytes: u64,
+    },
+    /// Snapshots whose CFR holds NaN or infinite values. Such files are rejected, not masked:
+    /// dropping snapshots would break the constant snapshot interval that the clutter filter and
+    /// the temporal segments of self-supervised training rely on, and a NaN passed on would
+    /// poison the clutter filter's running mean for a whole window.
+    #[error("{file}: {bad} of {total} snapshots hold NaN/Inf CFR values in `{dataset}` (first at snapshot {first_snapshot}); such snapshots are rejected, not masked")]
+    NonFiniteCfr {
+        /// The file.
+        file: PathBuf,
+        /// The dataset path inside the file.
+        dataset: String,
+        /// Snapshots holding at least one NaN or infinite value.
+        bad: usize,
+        /// Snapshots in the file.
+        total: usize,
+        /// The first bad snapshot.
+        first_snapshot: usize,
     },
     /// Two datasets or files that must agree in snapshot count do not.
     #[error("{what}: snapshot counts disagree: {details}")]

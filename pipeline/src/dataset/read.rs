@@ -58,14 +58,17 @@ pub(crate) fn open_hdf5(path: &Path) -> Result<hdf5::File, DatasetError> {
     if meta.len() == 0 {
         return Err(DatasetError::Empty { file: path.to_path_buf() });
     }
-    if !has_hdf5_signature(path, meta.len()).map_err(io)? {
+    let Some(base) = hdf5_signature_offset(path, meta.len()).map_err(io)? else {
         return Err(DatasetError::NotHdf5 { file: path.to_path_buf() });
+    };
+    if let Some(expected) = truncated_to(path, base, meta.len()).map_err(io)? {
+        return Err(DatasetError::Truncated { file: path.to_path_buf(), bytes: meta.len(), expected });
     }
     hdf5::File::open(path).in_file(path)
 }
 
-/// HDF5's signature sits at offset 0, 512, 1024, 2048, ... (after a user block).
-fn has_hdf5_signature(path: &Path, len: u64) -> std::io::Result<bool> {
+/// Where HDF5's signature sits: offset 0, 512, 1024, 2048, ... (after a user block).
+fn hdf5_signature_offset(path: &Path, len: u64) -> std::io::Result<Option<u64>> {
     use std::io::{Read, Seek, SeekFrom};
     const SIGNATURE: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
     let mut file = std::fs::File::open(path)?;
@@ -75,11 +78,42 @@ fn has_hdf5_signature(path: &Path, len: u64) -> std::io::Result<bool> {
         file.seek(SeekFrom::Start(offset))?;
         file.read_exact(&mut buf)?;
         if &buf == SIGNATURE {
-            return Ok(true);
+            return Ok(Some(offset));
         }
         offset = if offset == 0 { 512 } else { offset * 2 };
     }
-    Ok(false)
+    Ok(None)
+}
+
+/// The size a file of `len` bytes whose superblock starts at `base` says it has, when that is
+/// more than it has (or when it cannot even hold its superblock): a cut-off file, told apart
+/// before libhdf5 reports it in its own terms ("ring type mismatch" for a cut superblock).
+fn truncated_to(path: &Path, base: u64, len: u64) -> std::io::Result<Option<u64>> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut head = Vec::with_capacity(128);
+    let mut file = std::fs::File::open(path)?;
+    file.seek(SeekFrom::Start(base))?;
+    file.take(128).read_to_end(&mut head)?;
+    // Superblock versions 0/1: sizes of offsets at byte 13, EOF address after the base and
+    // free-space addresses from byte 24 (28 in v1); versions 2/3: sizes at byte 9, EOF address
+    // after the base and extension addresses from byte 12.
+    let (offsets_at, addresses_at, tail) = match head.get(8) {
+        Some(0) => (13, 24, 2),
+        Some(1) => (13, 28, 2),
+        Some(2 | 3) => (9, 12, 2),
+        _ => return Ok(None), // an unknown version: leave it to libhdf5
+    };
+    let Some(&width) = head.get(offsets_at) else { return Ok(Some(base + 64)) };
+    if !matches!(width, 2 | 4 | 8) {
+        return Ok(None);
+    }
+    let width = width as usize;
+    let eof_at = addresses_at + tail * width;
+    let Some(bytes) = head.get(eof_at..eof_at + width) else { return Ok(Some(base + (eof_at + 2 * width) as u64)) };
+    let mut le = [0u8; 8];
+    le[..width].copy_from_slice(bytes);
+    let stored_eof = base.saturating_add(u64::from_le_bytes(le));
+    Ok((stored_eof > len).then_some(stored_eof))
 }
 
 /// Opens dataset `name` or reports it missing.
@@ -98,10 +132,13 @@ pub const MAX_EXPANSION: u64 = 4096;
 /// Bytes any dataset may declare regardless of its file's size.
 pub const DECLARED_SLACK: u64 = 1 << 20;
 
-/// Checks that `ds` (named `name` in `path`), at `element_bytes` per element in memory, declares
-/// no more than [`MAX_EXPANSION`] times the file's size plus [`DECLARED_SLACK`].
+/// Checks that `ds` (named `name` in `path`), at `element_bytes` per element in memory or its
+/// stored element size if larger (libhdf5 sizes its conversion buffers by it), declares no more
+/// than [`MAX_EXPANSION`] times the file's size plus [`DECLARED_SLACK`].
 fn check_declared_size(ds: &Dataset, path: &Path, name: &str, element_bytes: u64) -> Result<(), DatasetError> {
     let file_bytes = std::fs::metadata(path).map_err(|source| DatasetError::Io { path: path.to_path_buf(), source })?.len();
+    let stored = ds.dtype().in_file(path)?.size() as u64;
+    let element_bytes = element_bytes.max(stored);
     let shape = ds.shape();
     let bytes = shape.iter().try_fold(element_bytes, |acc, &d| acc.checked_mul(d as u64)).unwrap_or(u64::MAX);
     let limit = file_bytes.saturating_mul(MAX_EXPANSION).saturating_add(DECLARED_SLACK);
@@ -120,6 +157,12 @@ fn descriptor(ds: &Dataset, path: &Path) -> Result<TypeDescriptor, DatasetError>
 /// offset past the compound's size made `H5T__conv_struct_opt` copy out of bounds (a segfault
 /// the HDF5 fuzz target found), so such types are rejected before any read.
 fn floats_in_bounds(compound: &CompoundType) -> bool {
+    // Packed or padded to alignment, a compound of floats is at most twice its members' size; a
+    // corrupt size made libhdf5 calloc and clear gigabytes per read (a stall the fuzzer found).
+    let members: usize = compound.fields.iter().map(|f| f.ty.size()).sum();
+    if compound.size > 2 * members {
+        return false;
+    }
     let mut spans: Vec<(usize, usize)> = Vec::with_capacity(compound.fields.len());
     for f in &compound.fields {
         let TypeDescriptor::Float(size) = f.ty else { return false };
@@ -273,6 +316,10 @@ fn read_float_compound(ds: &Dataset, compound: &CompoundType) -> hdf5::Result<Ve
     Ok(out)
 }
 
+fn finite(c: &Complex32) -> bool {
+    c.re.is_finite() && c.im.is_finite()
+}
+
 /// Selects snapshots `range` (axis 0) and everything along the other `rank - 1` axes.
 pub(crate) fn snapshot_rows(range: Range<usize>, rank: usize) -> hdf5::Hyperslab {
     let mut axes = vec![hdf5::SliceOrIndex::from(range)];
@@ -334,8 +381,41 @@ impl ChannelFile {
     }
 
     /// Reads snapshots `range` of the CFR, flat in `[snapshot][tx][rx][subcarrier]` order
-    /// (length `range.len() * shape().per_snapshot()`); rejects NaN or infinite values.
+    /// (length `range.len() * shape().per_snapshot()`); rejects NaN or infinite values with
+    /// [`DatasetError::NonFiniteCfr`], which counts the bad snapshots of the whole file.
     pub fn read_cfr(&self, range: Range<usize>) -> Result<Vec<Complex32>, DatasetError> {
+        let values = self.read_cfr_values(range)?;
+        if values.iter().any(|c| !finite(c)) {
+            return Err(self.count_non_finite()?);
+        }
+        Ok(values)
+    }
+
+    /// The error naming every snapshot of the file whose CFR holds a NaN or infinite value.
+    fn count_non_finite(&self) -> Result<DatasetError, DatasetError> {
+        const CHUNK: usize = 1024;
+        let (n, per) = (self.shape.snapshots, self.shape.per_snapshot());
+        let (mut bad, mut first) = (0, None);
+        for start in (0..n).step_by(CHUNK) {
+            let values = self.read_cfr_values(start..(start + CHUNK).min(n))?;
+            for (i, snapshot) in values.chunks_exact(per).enumerate() {
+                if snapshot.iter().any(|c| !finite(c)) {
+                    bad += 1;
+                    first.get_or_insert(start + i);
+                }
+            }
+        }
+        Ok(DatasetError::NonFiniteCfr {
+            file: self.path.clone(),
+            dataset: layout::CFR.into(),
+            bad,
+            total: n,
+            first_snapshot: first.unwrap_or(0),
+        })
+    }
+
+    /// Reads snapshots `range` of the CFR as stored, NaN included.
+    fn read_cfr_values(&self, range: Range<usize>) -> Result<Vec<Complex32>, DatasetError> {
         if range.end > self.shape.snapshots || range.start > range.end {
             return Err(DatasetError::WrongShape {
                 file: self.path.clone(),
@@ -344,8 +424,8 @@ impl ChannelFile {
                 found: self.cfr.shape(),
             });
         }
-        let rows = snapshot_rows(range.clone(), self.cfr.ndim());
-        let values: Vec<Complex32> = match self.form {
+        let rows = snapshot_rows(range, self.cfr.ndim());
+        Ok(match self.form {
             ComplexForm::RI => {
                 self.cfr.read_slice::<Complex32, _, IxDyn>(rows).in_file(&self.path)?.into_raw_vec_and_offset().0
             }
@@ -356,18 +436,7 @@ impl ChannelFile {
                 .iter()
                 .map(|c| Complex32::new(c.real, c.imag))
                 .collect(),
-        };
-        let bad = values.iter().filter(|c| !(c.re.is_finite() && c.im.is_finite())).count();
-        if bad > 0 {
-            let first = values.iter().position(|c| !(c.re.is_finite() && c.im.is_finite())).unwrap();
-            return Err(DatasetError::NonFinite {
-                file: self.path.clone(),
-                dataset: layout::CFR.into(),
-                count: bad,
-                first_snapshot: range.start + first / self.shape.per_snapshot(),
-            });
-        }
-        Ok(values)
+        })
     }
 
     /// The UAV echo's bistatic delay per snapshot, seconds.
