@@ -24,6 +24,15 @@ pub enum Fusion {
     /// the two middle values for an even count): one outlying station among three or more
     /// cannot drag the estimate outside the others' range.
     Median,
+    /// Product of the stations' whole posteriors (beyond the paper; [`crate::product`]): each
+    /// station present draws `probes` hypotheses alone, and the pooled hypotheses are weighted
+    /// by how well every station supports them, so a mode that one station alone proposes
+    /// (a mirror image) is dropped. Estimates are the weighted mean of the pool; hypotheses
+    /// are drawn from it by weight.
+    Product {
+        /// Hypotheses per station (>= 2).
+        probes: usize,
+    },
 }
 
 /// Features of the M base stations for N snapshots, and which station saw which snapshot.

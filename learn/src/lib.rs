@@ -119,6 +119,7 @@ pub mod fusion;
 pub mod inference;
 pub mod model;
 pub mod normalizer;
+mod product;
 mod optim;
 mod progress;
 pub mod rng;

@@ -9,6 +9,7 @@ use crate::consistency::ConsistencyNet;
 use crate::encoder::{copy_encoder, Encoder};
 use crate::error::{check_shape, Result};
 use crate::fusion::{Combine, Fusion, Views};
+use crate::product;
 use crate::inference::{sample, Hypotheses, Sampling};
 use crate::normalizer::CoordNormalizer;
 use crate::optim::Adam;
@@ -147,6 +148,10 @@ impl ConsistencyModel {
         let zs = views.features.iter().map(|h| self.encode(h)).collect::<Result<Vec<_>>>()?;
         let present = views.present.to_device(self.vs.device());
         let combine = match sampling.fusion {
+            Fusion::Product { probes } => {
+                let (pool, weights) = self.product_pool(views, probes, sampling.steps)?;
+                return Ok((pool * weights.unsqueeze(-1)).sum_dim_intlist(1, false, None));
+            }
             Fusion::Mean => Combine::Weighted(present),
             Fusion::Median => Combine::Median(present),
             Fusion::InverseSpread { probes } => {
@@ -173,7 +178,22 @@ impl ConsistencyModel {
     /// `n` hypotheses per snapshot of `views` with the given sampling options.
     pub fn sample_hypotheses_with(&mut self, views: &Views, n: usize, sampling: Sampling) -> Result<Hypotheses> {
         let snapshots = views.snapshots();
+        if let Fusion::Product { probes } = sampling.fusion {
+            let (pool, weights) = self.product_pool(views, probes, sampling.steps)?;
+            let u = self.rng.uniform(&[snapshots, n as i64], 0.0, 1.0, pool.device());
+            return Ok(Hypotheses::from_samples(product::resample(&pool, &weights, &u)));
+        }
         let x = self.predict_with(&views.repeat(n as i64), sampling)?;
         Ok(Hypotheses::from_samples(x.view([snapshots, n as i64, 3])))
+    }
+
+    /// The pooled single-station hypotheses [N, M' probes, 3] (metres) of `views` and their
+    /// product-of-experts weights [N, M' probes] ([`Fusion::Product`]).
+    fn product_pool(&mut self, views: &Views, probes: usize, steps: usize) -> Result<(Tensor, Tensor)> {
+        let per_station = (0..views.stations())
+            .map(|m| Ok(self.sample_hypotheses_with(&views.station(m), probes.max(2), Sampling::steps(steps))?.samples))
+            .collect::<Result<Vec<_>>>()?;
+        let weights = product::product_weights(&per_station, &views.present.to_device(per_station[0].device()));
+        Ok((Tensor::cat(&per_station, 1), weights))
     }
 }

@@ -47,6 +47,7 @@ pub fn fusion_name(fusion: Fusion) -> &'static str {
         Fusion::Mean => "mean",
         Fusion::Median => "median",
         Fusion::InverseSpread { .. } => "inverse-spread",
+        Fusion::Product { .. } => "product",
     }
 }
 
