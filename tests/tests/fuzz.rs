@@ -29,15 +29,15 @@ use mutate::{apply_bytes, apply_text, byte_edits, text_edits};
 use watchdog::watchdog;
 
 /// Cases of the scene-TOML target (each a full scene validation, geometry included).
-const SCENE_CASES: u32 = 1500;
+const SCENE_CASES: u32 = 8000;
 /// Cases of the Mitsuba-XML target (each loads a Sionna-style scene).
-const XML_CASES: u32 = 500;
+const XML_CASES: u32 = 1000;
 /// Cases of the PLY/OBJ mesh target.
-const MESH_CASES: u32 = 2000;
+const MESH_CASES: u32 = 4000;
 /// Cases of the run-file target.
-const RUN_CONFIG_CASES: u32 = 2000;
+const RUN_CONFIG_CASES: u32 = 10000;
 /// Cases of the HDF5 target (each writes a mutated file and reads the corpus three ways).
-const HDF5_CASES: u32 = 600;
+const HDF5_CASES: u32 = 2000;
 /// The longest one case may take before the watchdog ends the process.
 const CASE_LIMIT: Duration = Duration::from_secs(30);
 
