@@ -13,6 +13,7 @@ mod from_python;
 mod frontend_numpy;
 mod fuzz;
 mod memory;
+mod mirror;
 mod run_config;
 mod sim2real;
 mod stress;

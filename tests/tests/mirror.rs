@@ -1,0 +1,139 @@
+//! Fusion under a controlled ambiguity (issue 8): on `mirror-ambiguity`, RX0 lies on the scene's
+//! symmetry plane y = 0, so its CSI is the same for a UAV at (x, y, z) and at (x, -y, z). A
+//! SkySense model (consistency training along the ODE, which keeps modes) conditioned on RX0
+//! alone must put its hypotheses on both mirrored places; fused with the off-plane RX1 by the
+//! product of the two posteriors (`Fusion::Product`) it must keep only the true one, and the
+//! error must drop at least 3x. (The paper's per-step mean fusion is printed beside it: it
+//! also leaves the mirror but stays imprecise, because the mean of two stations' proposals
+//! lies on neither station's range ellipse; measured 14.2 m against 6.7 m for the product.)
+//!
+//! The UAV hovers at 20 m at uniformly drawn places; each receiver's CSI is the echo alone (the
+//! static channel removed exactly) with the scene's noise, through the front end (64 taps,
+//! amplitude and phase as sincos).
+
+use std::path::Path;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use skysense_learn::consistency::{IctConfig, Objective};
+use skysense_learn::{
+    BackboneConfig, BackboneKind, ConsistencyModel, CoordNormalizer, EncoderConfig, EncoderTraining, Fusion, Sampling, SkySenseConfig, Views,
+};
+use skysense_pipeline::frontend::{ClutterKind, FrontEnd, FrontEndConfig, PhaseForm};
+use skysense_sim::{Scene, Simulator, TargetState, Vec3};
+use tch::{Kind, Tensor};
+
+const HEIGHT_M: f64 = 20.0;
+const TAPS: usize = 64;
+
+/// The scene's simulator and the front end.
+fn setup() -> (Simulator, FrontEnd) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/mirror-ambiguity.toml");
+    let sim = Simulator::new(&Scene::from_file(&path).unwrap_or_else(|e| panic!("{e}")));
+    let config = FrontEndConfig { taps: TAPS, clutter: ClutterKind::None, phase: PhaseForm::Sincos, ..FrontEndConfig::default() };
+    let front_end = FrontEnd::new(config, 1, sim.radio().num_subcarriers).unwrap();
+    (sim, front_end)
+}
+
+/// Features [N, d] of receiver `rx` for a UAV hovering at each of `places`.
+fn features(sim: &Simulator, front_end: &FrontEnd, rx: usize, places: &[Vec3], rng: &mut ChaCha8Rng) -> Tensor {
+    let rows: Vec<f32> = places
+        .iter()
+        .flat_map(|&position| {
+            let state = TargetState { position, velocity: Vec3::ZERO };
+            let mut echo = sim.cfr_of_paths(rx, &sim.target_paths(rx, &state));
+            sim.add_noise(&mut echo, rng);
+            front_end.features(&echo.data)
+        })
+        .collect();
+    Tensor::from_slice(&rows).view([places.len() as i64, -1])
+}
+
+/// `n` places at 20 m, uniform over x in [-50, 50], |y| in [y_min, 28] (either side).
+fn places(n: usize, y_min: f64, rng: &mut ChaCha8Rng) -> Vec<Vec3> {
+    (0..n)
+        .map(|_| {
+            let y = rng.random_range(y_min..28.0) * if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            Vec3::new(rng.random_range(-50.0..50.0), y, HEIGHT_M)
+        })
+        .collect()
+}
+
+fn positions(places: &[Vec3]) -> Tensor {
+    let flat: Vec<f32> = places.iter().flat_map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
+    Tensor::from_slice(&flat).view([places.len() as i64, 3])
+}
+
+/// Per-feature standardization with statistics of `train` ([N, d]), applied to `x`.
+fn standardize(x: &Tensor, train: &Tensor) -> Tensor {
+    let mean = train.mean_dim(0, true, Kind::Float);
+    let std = train.std_dim(0, false, true).clamp_min(1e-12);
+    (x - mean) / std
+}
+
+#[test]
+fn on_plane_receiver_is_bimodal_and_fusion_keeps_the_true_mode() {
+    let (sim, front_end) = setup();
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let train = places(4000, 0.0, &mut rng);
+    let test = places(24, 15.0, &mut rng);
+    let raw: Vec<(Tensor, Tensor)> =
+        (0..2).map(|rx| (features(&sim, &front_end, rx, &train, &mut rng), features(&sim, &front_end, rx, &test, &mut rng))).collect();
+    let (h_train, h_test): (Vec<Tensor>, Vec<Tensor>) = raw.iter().map(|(tr, te)| (standardize(tr, tr), standardize(te, tr))).unzip();
+
+    // One learner on both receivers' (features, position) pairs.
+    let x_train = positions(&train);
+    let h_all = Tensor::cat(&h_train, 0);
+    let x_all = Tensor::cat(&[&x_train, &x_train], 0);
+    let mut cfg = SkySenseConfig::default();
+    let d = front_end.feature_len() as i64;
+    cfg.encoder = EncoderConfig { input_dim: d, width: 128, depth: 1, latent_dim: 32, projector_width: 32, projection_dim: 16 };
+    cfg.backbone = BackboneConfig::small(BackboneKind::Mlp);
+    cfg.consistency.objective = Objective::ImprovedCt(IctConfig::default());
+    cfg.consistency.sigma_max = 2.0;
+    cfg.train.encoder = EncoderTraining::Scratch;
+    cfg.train.steps = 4000;
+    cfg.train.log_every = 0;
+    cfg.seed = 3;
+    let mut model = ConsistencyModel::new(&cfg, CoordNormalizer::fit(&x_train).unwrap()).unwrap();
+    let pairs = x_all.size()[0];
+    let mut draw = ChaCha8Rng::seed_from_u64(4);
+    model
+        .fit(std::iter::repeat_with(|| {
+            let idx: Vec<i64> = (0..256).map(|_| draw.random_range(0..pairs)).collect();
+            let idx = Tensor::from_slice(&idx);
+            (h_all.index_select(0, &idx), x_all.index_select(0, &idx))
+        }))
+        .unwrap();
+
+    let (n, steps) = (200, 4);
+    let alone = model.sample_hypotheses(&[Some(h_test[0].shallow_clone()), None], n, steps).unwrap();
+    let both = Views::new(&[Some(h_test[0].shallow_clone()), Some(h_test[1].shallow_clone())]).unwrap();
+    let product = Sampling { steps, fusion: Fusion::Product { probes: n } };
+    let fused = model.sample_hypotheses_with(&both, n, product).unwrap();
+    let mean_fused = model.sample_hypotheses_with(&both, n, Sampling::steps(steps)).unwrap();
+    let truth = positions(&test);
+    let mirror_places: Vec<Vec3> = test.iter().map(|p| Vec3::new(p.x, -p.y, p.z)).collect();
+    let mirror = positions(&mirror_places);
+    // Distances [T, n] of every hypothesis to the true place and to its mirror image.
+    let dist = |h: &Tensor, x: &Tensor| (h - x.unsqueeze(1)).norm_scalaropt_dim(2, [2], false);
+    let mean = |t: &Tensor| t.to_kind(Kind::Float).mean(Kind::Float).double_value(&[]);
+    // A hypothesis is "at" a place when within a quarter of the mirror distance 2|y| of it.
+    let radius = (truth.select(1, 1).abs() * 0.5).unsqueeze(1);
+    let (d_true, d_mirror) = (dist(&alone.samples, &truth), dist(&alone.samples, &mirror));
+    let at_true = mean(&d_true.lt_tensor(&radius));
+    let at_mirror = mean(&d_mirror.lt_tensor(&radius));
+    let alone_error = mean(&d_true);
+    let fused_d = dist(&fused.samples, &truth);
+    let fused_error = mean(&fused_d);
+    let fused_at_mirror = mean(&dist(&fused.samples, &mirror).lt_tensor(&radius));
+    let mean_fused_error = mean(&dist(&mean_fused.samples, &truth));
+    eprintln!(
+        "RX0 alone: {at_true:.3} of hypotheses at the true place, {at_mirror:.3} at its mirror, error {alone_error:.2} m; \
+         RX0+RX1: product fusion error {fused_error:.2} m, {fused_at_mirror:.3} at the mirror; mean fusion error {mean_fused_error:.2} m"
+    );
+    assert!(at_true >= 0.2 && at_mirror >= 0.2, "RX0 alone is not bimodal: {at_true} at the truth, {at_mirror} at the mirror");
+    assert!((at_true - at_mirror).abs() <= 0.15, "a receiver on the symmetry plane favours one side: {at_true} against {at_mirror}");
+    assert!(fused_error * 3.0 <= alone_error, "fusion error {fused_error} m against {alone_error} m for RX0 alone (want 3x less)");
+    assert!(fused_at_mirror <= 0.1, "fusion keeps {fused_at_mirror} of the hypotheses at the mirror");
+}
