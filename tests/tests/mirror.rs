@@ -20,6 +20,7 @@ use skysense_learn::{
     BackboneConfig, BackboneKind, ConsistencyModel, CoordNormalizer, EncoderConfig, EncoderTraining, Fusion, Sampling, SkySenseConfig, Views,
 };
 use skysense_pipeline::frontend::{ClutterKind, FrontEnd, FrontEndConfig, PhaseForm};
+use skysense_pipeline::stress::ambiguity;
 use skysense_sim::{Scene, Simulator, TargetState, Vec3};
 use tch::{Kind, Tensor};
 
@@ -136,4 +137,27 @@ fn on_plane_receiver_is_bimodal_and_fusion_keeps_the_true_mode() {
     assert!((at_true - at_mirror).abs() <= 0.15, "a receiver on the symmetry plane favours one side: {at_true} against {at_mirror}");
     assert!(fused_error * 3.0 <= alone_error, "fusion error {fused_error} m against {alone_error} m for RX0 alone (want 3x less)");
     assert!(fused_at_mirror <= 0.1, "fusion keeps {fused_at_mirror} of the hypotheses at the mirror");
+}
+
+/// The ambiguity score (`stress::ambiguity`) on the same scene: RX0's score is high far from the
+/// symmetry plane, where a mirror twin far away has its features, and low near it; the off-plane
+/// RX1 has no mirror twin and scores low at the same far places.
+#[test]
+fn ambiguity_score_is_high_at_mirrored_positions_only() {
+    let (sim, front_end) = setup();
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let train = places(4000, 0.0, &mut rng);
+    let far = places(60, 18.0, &mut rng);
+    let near: Vec<Vec3> = places(60, 0.0, &mut rng).into_iter().map(|p| Vec3::new(p.x, p.y / 10.0, p.z)).collect();
+    let amplitudes = ambiguity::amplitude_len(front_end.feature_len(), PhaseForm::Sincos);
+    let score = |rx: usize, test: &[Vec3], rng: &mut ChaCha8Rng| {
+        let h_train = features(&sim, &front_end, rx, &train, rng);
+        let h_test = standardize(&features(&sim, &front_end, rx, test, rng), &h_train);
+        let s = ambiguity::scores(&h_test, &standardize(&h_train, &h_train), &positions(test), &positions(&train), amplitudes, 8);
+        s.iter().sum::<f64>() / s.len() as f64
+    };
+    let (rx0_far, rx0_near, rx1_far) = (score(0, &far, &mut rng), score(0, &near, &mut rng), score(1, &far, &mut rng));
+    eprintln!("mean ambiguity score: RX0 far from the plane {rx0_far:.2} m, near it {rx0_near:.2} m; RX1 far {rx1_far:.2} m");
+    assert!(rx0_far >= 2.0 * rx0_near, "RX0: {rx0_far} m far from the plane against {rx0_near} m near it");
+    assert!(rx0_far >= 2.0 * rx1_far, "far from the plane: RX0 {rx0_far} m against RX1 {rx1_far} m");
 }
