@@ -117,7 +117,7 @@ struct StressFile {
 }
 
 fn default_fusions() -> Vec<Fusion> {
-    vec![Fusion::Mean, Fusion::Median, Fusion::InverseSpread { probes: 8 }]
+    vec![Fusion::Mean, Fusion::Median, Fusion::InverseSpread { probes: 8 }, Fusion::Product { probes: 32 }]
 }
 
 /// A checked stress file.
@@ -160,8 +160,13 @@ impl StressConfig {
         if file.fusions.is_empty() {
             return Err(invalid("`fusions` must name at least one fusion".into()));
         }
-        if let Some(Fusion::InverseSpread { probes }) = file.fusions.iter().find(|f| matches!(f, Fusion::InverseSpread { probes } if *probes < 2)) {
-            return Err(invalid(format!("`fusions`: inverse_spread needs probes >= 2, found {probes}")));
+        for fusion in &file.fusions {
+            if let Fusion::InverseSpread { probes } | Fusion::Product { probes } = *fusion {
+                if probes < 2 {
+                    let name = super::evaluate::fusion_name(*fusion);
+                    return Err(invalid(format!("`fusions`: {name} needs probes >= 2, found {probes}")));
+                }
+            }
         }
         let d = file.outlier.direction;
         if !d.iter().all(|v| v.is_finite()) || d.iter().map(|v| v * v).sum::<f64>() < 1e-12 {

@@ -14,6 +14,11 @@
 //!   trained on the surveyed layout, and the classical localizer uses the surveyed position.
 //! - `receivers`: the subset of receivers that take part at test time (`RX0+RX2`; `all` expands
 //!   to every non-empty subset); one training serves every subset.
+//! - `symmetry`: the test flights' distance d (m) from the symmetry plane y = 0 (as in
+//!   `mirror-ambiguity`): the test corpus' flight region is narrowed to y in [d - 1, d + 1];
+//!   the training corpus covers the scene's region.
+//! - `multipath`: the number n of the scene's `[[buildings]]` kept (the first n, in file order),
+//!   so that reflecting facades are added one building at a time; both corpora.
 
 use std::path::Path;
 
@@ -32,6 +37,10 @@ pub enum Knob {
     Outlier,
     /// Receivers taking part at test time.
     Receivers,
+    /// Distance of the test flights from the symmetry plane y = 0 (m), test corpus only.
+    Symmetry,
+    /// Buildings kept (the first n of the scene file), both corpora.
+    Multipath,
 }
 
 impl Knob {
@@ -43,6 +52,8 @@ impl Knob {
             Knob::Geometry => "geometry",
             Knob::Outlier => "outlier",
             Knob::Receivers => "receivers",
+            Knob::Symmetry => "symmetry",
+            Knob::Multipath => "multipath",
         }
     }
 
@@ -54,6 +65,8 @@ impl Knob {
             Knob::Geometry => "receiver spread t (0: collinear, 1: scene)",
             Knob::Outlier => "position error of the outlier receiver (m)",
             Knob::Receivers => "receiver subset (see the table)",
+            Knob::Symmetry => "test flights' distance from the plane y = 0 (m)",
+            Knob::Multipath => "buildings kept",
         }
     }
 }
@@ -84,6 +97,10 @@ pub enum SceneEdit {
     Subcarriers(i64),
     /// Receiver spread t.
     Spread(f64),
+    /// The flight region's y range narrowed to [y - 1, y + 1] (m).
+    FlightBand(f64),
+    /// Only the first n buildings kept.
+    Buildings(usize),
     /// Receiver `index` displaced by `offset` (m).
     Displace {
         /// Scene index of the receiver.
@@ -131,6 +148,15 @@ pub fn settings(knob: Knob, values: &[String], names: &[String], outlier: (usize
                 let (index, u) = outlier;
                 let offset = [d * u[0], d * u[1], d * u[2]];
                 out.push(Setting { label: v.into(), x: d, train_edit: SceneEdit::None, test_edit: SceneEdit::Displace { index, offset }, receivers: all.clone() });
+            }
+            Knob::Symmetry => {
+                let d = number(knob, v)?;
+                let s = Setting { label: v.into(), x: d, train_edit: SceneEdit::None, test_edit: SceneEdit::FlightBand(d), receivers: all.clone() };
+                out.push(s);
+            }
+            Knob::Multipath => {
+                let n: usize = v.parse().map_err(|_| bad(knob, v, "is not a whole number of buildings"))?;
+                out.push(plain(v, n as f64, SceneEdit::Buildings(n)));
             }
             Knob::Receivers => {
                 let subsets: Vec<Vec<usize>> = if v == "all" {
@@ -194,6 +220,22 @@ pub fn edit_scene(text: &str, scene_path: &Path, edit: &SceneEdit) -> Result<Str
             let mut positions = receiver_positions(&doc).map_err(fail)?;
             spread(&mut positions, *t);
             set_receiver_positions(&mut doc, &positions);
+        }
+        SceneEdit::FlightBand(y) => {
+            let flight = doc.get_mut("flight").and_then(|f| f.as_table_mut()).ok_or_else(|| fail("has no [flight] table".into()))?;
+            for (key, bound) in [("min", y - 1.0), ("max", y + 1.0)] {
+                let corner = flight.get_mut(key).and_then(|c| c.as_array_mut()).filter(|c| c.len() == 3).ok_or_else(|| fail(format!("has no 3-element flight.{key}")))?;
+                corner[1] = toml::Value::Float(bound);
+            }
+        }
+        SceneEdit::Buildings(n) => {
+            let count = doc.get("buildings").and_then(|b| b.as_array()).map_or(0, |b| b.len());
+            if *n > count {
+                return Err(fail(format!("has {count} buildings, fewer than the {n} asked for")));
+            }
+            if let Some(buildings) = doc.get_mut("buildings").and_then(|b| b.as_array_mut()) {
+                buildings.truncate(*n);
+            }
         }
         SceneEdit::Displace { index, offset } => {
             let mut positions = receiver_positions(&doc).map_err(fail)?;
@@ -295,5 +337,19 @@ mod tests {
         assert!(settings(Knob::Receivers, &["RX0+RX9".to_string()], &names, (0, [1.0, 0.0, 0.0])).is_err());
         assert!(settings(Knob::Snr, &["loud".to_string()], &names, (0, [1.0, 0.0, 0.0])).is_err());
         assert!(settings(Knob::Bandwidth, &["1".to_string()], &names, (0, [1.0, 0.0, 0.0])).is_err());
+    }
+
+    #[test]
+    fn symmetry_narrows_the_test_flights_and_multipath_drops_buildings() {
+        let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/mirror-ambiguity.toml"));
+        let text = std::fs::read_to_string(path).unwrap();
+        let names = receiver_names(&text, path).unwrap();
+        let set = settings(Knob::Symmetry, &["12".to_string()], &names, (0, [1.0, 0.0, 0.0])).unwrap();
+        assert_eq!((&set[0].train_edit, &set[0].test_edit), (&SceneEdit::None, &SceneEdit::FlightBand(12.0)));
+        let scene = skysense_sim::Scene::from_toml_str(&edit_scene(&text, path, &set[0].test_edit).unwrap(), path).unwrap();
+        assert_eq!((scene.flight.min.y, scene.flight.max.y), (11.0, 13.0));
+        let one = skysense_sim::Scene::from_toml_str(&edit_scene(&text, path, &SceneEdit::Buildings(1)).unwrap(), path).unwrap();
+        assert_eq!(one.buildings.len(), 1);
+        assert!(edit_scene(&text, path, &SceneEdit::Buildings(3)).is_err(), "the scene has two buildings");
     }
 }
