@@ -123,15 +123,8 @@ batch_size = 32
 [eval]
 steps = [1]
 hypotheses = 0
-[model.encoder]
-width = 32
-latent_dim = 8
-projector_width = 32
-projection_dim = 8
-[model.backbone]
-kind = "mlp"
-mlp = {{ width = 32, blocks = 1 }}
-"#
+{model}"#,
+        model = crate::util::tiny_model_toml(32)
     )
 }
 

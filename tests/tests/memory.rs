@@ -69,14 +69,6 @@ batch_size = 64
 [eval]
 steps = [1]
 hypotheses = 4
-[model.encoder]
-width = 32
-latent_dim = 8
-projector_width = 32
-projection_dim = 8
-[model.backbone]
-kind = "mlp"
-mlp = { width = 32, blocks = 1 }
 "#;
 
 fn mb(bytes: u64) -> f64 {
@@ -95,7 +87,7 @@ fn features_and_eval_stay_under_the_documented_bounds() {
     let base = peak_rss(&["skysense", "--help"]);
     let features = peak_rss(&["skysense", "features", "--in", &path(&corpus), "--out", &path(&dir.path().join("f.h5")), "--clutter", "mean"]);
     let config = dir.path().join("run.toml");
-    std::fs::write(&config, RUN).unwrap();
+    std::fs::write(&config, format!("{RUN}{}", crate::util::tiny_model_toml(32))).unwrap();
     let out = path(&dir.path().join("run"));
     peak_rss(&["skysense", "train", "--config", &path(&config), "--out", &out]);
     let eval = peak_rss(&["skysense", "eval", "--config", &path(&config), "--out", &out]);

@@ -48,22 +48,19 @@ steps = [1, 2]
 hypotheses = 4
 [model.train]
 lr_encoder = 1e-3
-[model.encoder]
-width = 64
-latent_dim = 16
-projector_width = 64
-projection_dim = 16
-[model.backbone]
-kind = "mlp"
-mlp = { width = 64, blocks = 1 }
 "#;
+
+/// The run file of these tests: `RUN` with a tiny model.
+fn run_file() -> String {
+    format!("{RUN}{}", crate::util::tiny_model_toml(64))
+}
 
 #[test]
 fn sim2real_writes_a_report_that_beats_the_mean_position() {
     let dir = tempdir();
     corpus(&dir.path().join("sim"), 6, 11);
     corpus(&dir.path().join("target"), 6, 11);
-    std::fs::write(dir.path().join("run.toml"), RUN).unwrap();
+    std::fs::write(dir.path().join("run.toml"), run_file()).unwrap();
     let out = dir.path().join("run");
     let args = RunArgs { config: Some(dir.path().join("run.toml")), out: out.clone(), no_sim: false, label_curve: vec![0.1], table: false, latency: false };
     let evaluation = run_stage(&args, Stage::Sim2Real).unwrap().expect("sim2real evaluates");
@@ -96,7 +93,7 @@ fn sim2real_writes_a_report_that_beats_the_mean_position() {
     assert_eq!(calibrated.steps, Some(1));
 
     // `eval --latency` reloads the learned methods' checkpoints alone and gives the same errors.
-    std::fs::write(dir.path().join("eval.toml"), RUN.replace(r#", "classical"]"#, "]")).unwrap();
+    std::fs::write(dir.path().join("eval.toml"), run_file().replace(r#", "classical"]"#, "]")).unwrap();
     let eval = RunArgs { config: Some(dir.path().join("eval.toml")), latency: true, label_curve: vec![], ..args };
     let again = run_stage(&eval, Stage::Eval).unwrap().expect("eval evaluates");
     let discriminative = |results: &[MethodResult]| results.iter().find(|r| r.method == "discriminative" && r.view == "fusion").unwrap().stats.mean_cm;

@@ -74,3 +74,14 @@ pub fn cli_child(args: &[String]) -> Command {
         .env("SKYSENSE_CLI_CHILD", serde_json::to_string(args).unwrap());
     command
 }
+
+/// The `[model.encoder]` and `[model.backbone]` tables of a tiny run (encoder and MLP backbone
+/// `width` wide, latent and projection width / 4), appended to the run files of tests that
+/// train for real but only need it to be fast.
+pub fn tiny_model_toml(width: usize) -> String {
+    let narrow = width / 4;
+    format!(
+        "[model.encoder]\nwidth = {width}\nlatent_dim = {narrow}\nprojector_width = {width}\nprojection_dim = {narrow}\n\
+         [model.backbone]\nkind = \"mlp\"\nmlp = {{ width = {width}, blocks = 1 }}\n"
+    )
+}
