@@ -97,3 +97,24 @@ fn robust_fusion_beats_the_mean_with_a_displaced_receiver() {
 
 }
 
+
+/// `dropout` 0 is the full layout and `dropout` 1 (the outlier receiver RX0 missing from every
+/// test snapshot) is the subset without it, method by method; at 0.5 the snapshots without RX0
+/// (two ranges for three coordinates) are the unbounded ones.
+#[test]
+fn a_receiver_dropped_from_every_test_snapshot_is_the_subset_without_it() {
+    let dir = tempdir();
+    let (scene, config) = inputs(dir.path(), 60.0, &[("train_flights = 8", "train_flights = 4"), ("test_flights = 3", "test_flights = 2")]);
+    let dropout = stress(&scene, &config, "dropout", "0,0.5,1", &dir.path().join("dropout"));
+    let subsets = stress(&scene, &config, "receivers", "RX0+RX1+RX2,RX1+RX2", &dir.path().join("subsets"));
+    let (d, s) = (dropout["rows"].as_array().unwrap(), subsets["rows"].as_array().unwrap());
+    for (a, b) in [(&d[0], &s[0]), (&d[2], &s[1])] {
+        assert_eq!(rmse(a, "discriminative"), rmse(b, "discriminative"), "{a} against {b}");
+        assert_eq!(rmse(a, "classical"), rmse(b, "classical"), "{a} against {b}");
+        assert_eq!(a["bound"], b["bound"]);
+    }
+    let unbounded = |row: &Value| row["bound"]["unbounded"].as_u64().unwrap();
+    let positions = d[1]["bound"]["positions"].as_u64().unwrap();
+    assert_eq!((unbounded(&d[0]), unbounded(&d[2])), (0, positions));
+    assert!(unbounded(&d[1]) > 0 && unbounded(&d[1]) < positions, "{} of {positions}", unbounded(&d[1]));
+}

@@ -30,7 +30,8 @@ pub struct MethodError {
 }
 
 impl MethodError {
-    fn new(method: String, predicted: &[[f64; 3]], truth: &[[f64; 3]]) -> Result<Self, StressError> {
+    /// The errors of `predicted` against `truth` (m).
+    pub fn new(method: String, predicted: &[[f64; 3]], truth: &[[f64; 3]]) -> Result<Self, StressError> {
         let mut e: Vec<f64> = point_errors(predicted, truth).map_err(crate::run::RunError::from)?.iter().map(|p| p.total_m).collect();
         let n = e.len().max(1) as f64;
         let rmse_m = (e.iter().map(|v| v * v).sum::<f64>() / n).sqrt();
@@ -51,17 +52,16 @@ pub fn fusion_name(fusion: Fusion) -> &'static str {
     }
 }
 
-/// Scores every method of `run` on the snapshots `test` of the target with the receivers
-/// `taking_part` (indices into the target's receivers).
-pub fn score_methods(
+/// Every method's estimates (m), named as in the report, on the snapshots `test` of the target
+/// with the receivers `taking_part` (indices into the target's receivers).
+pub fn predict_methods(
     run: &RunConfig,
     fusions: &[Fusion],
     data: &RunData,
     models: &mut [Trained],
     test: &[usize],
     taking_part: &[usize],
-) -> Result<Vec<MethodError>, StressError> {
-    let truth: Vec<[f64; 3]> = test.iter().map(|&i| data.target.positions_m[i]).collect();
+) -> Result<Vec<(String, Vec<[f64; 3]>)>, StressError> {
     let per_bs: Vec<Option<tch::Tensor>> =
         data.target.features.iter().enumerate().map(|(m, h)| taking_part.contains(&m).then(|| rows(h, test))).collect();
     let mut out = Vec::new();
@@ -73,19 +73,19 @@ pub fn score_methods(
                 let views = Views::new(&per_bs)?;
                 for &fusion in fusions {
                     let estimate = to_points(&model.predict_with(&views, Sampling { steps, fusion })?);
-                    out.push(MethodError::new(format!("skysense-{}", fusion_name(fusion)), &estimate, &truth)?);
+                    out.push((format!("skysense-{}", fusion_name(fusion)), estimate));
                 }
             }
             Trained::Other(_, model) => {
                 let estimate = to_points(&model.predict(&per_bs, steps)?);
-                out.push(MethodError::new(method.name().into(), &estimate, &truth)?);
+                out.push((method.name().into(), estimate));
             }
         }
     }
     if run.methods.contains(&Method::Classical) {
         let (prediction, unresolved) = classical_prediction_with(&run.classical, data, test, taking_part)?;
         eprintln!("[stress] classical: {unresolved} of {} test snapshots without a fix (placed at the mean labelled position)", test.len());
-        out.push(MethodError::new(Method::Classical.name().into(), &prediction.positions, &truth)?);
+        out.push((Method::Classical.name().into(), prediction.positions));
     }
     Ok(out)
 }

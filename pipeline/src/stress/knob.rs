@@ -17,6 +17,9 @@
 //! - `symmetry`: the test flights' distance d (m) from the symmetry plane y = 0 (as in
 //!   `mirror-ambiguity`): the test corpus' flight region is narrowed to y in [d - 1, d + 1];
 //!   the training corpus covers the scene's region.
+//! - `dropout`: the outlier receiver (stress file `[outlier]`) is missing from the earliest share
+//!   f in [0, 1] of every test flight's test snapshots (a stretch of each test segment seen by
+//!   the other receivers only); the methods fuse what is left.
 //! - `multipath`: the number n of the scene's `[[buildings]]` kept (the first n, in file order),
 //!   so that reflecting facades are added one building at a time; both corpora.
 
@@ -41,6 +44,8 @@ pub enum Knob {
     Symmetry,
     /// Buildings kept (the first n of the scene file), both corpora.
     Multipath,
+    /// Share of each test flight's test snapshots the outlier receiver misses.
+    Dropout,
 }
 
 impl Knob {
@@ -54,6 +59,7 @@ impl Knob {
             Knob::Receivers => "receivers",
             Knob::Symmetry => "symmetry",
             Knob::Multipath => "multipath",
+            Knob::Dropout => "dropout",
         }
     }
 
@@ -67,6 +73,7 @@ impl Knob {
             Knob::Receivers => "receiver subset (see the table)",
             Knob::Symmetry => "test flights' distance from the plane y = 0 (m)",
             Knob::Multipath => "buildings kept",
+            Knob::Dropout => "share of test snapshots without the outlier receiver",
         }
     }
 }
@@ -84,6 +91,9 @@ pub struct Setting {
     pub test_edit: SceneEdit,
     /// Receivers (scene indices) that take part at test time.
     pub receivers: Vec<usize>,
+    /// A receiver (scene index) missing from the earliest share of each test flight's test
+    /// snapshots, and that share.
+    pub dropout: Option<(usize, f64)>,
 }
 
 /// An edit of the scene file.
@@ -123,7 +133,7 @@ fn number(knob: Knob, value: &str) -> Result<f64, StressError> {
 /// receivers, `outlier` the displaced receiver's index and unit direction.
 pub fn settings(knob: Knob, values: &[String], names: &[String], outlier: (usize, [f64; 3])) -> Result<Vec<Setting>, StressError> {
     let all: Vec<usize> = (0..names.len()).collect();
-    let plain = |label: &str, x: f64, edit: SceneEdit| Setting { label: label.into(), x, train_edit: edit.clone(), test_edit: edit, receivers: all.clone() };
+    let plain = |label: &str, x: f64, edit: SceneEdit| Setting { label: label.into(), x, train_edit: edit.clone(), test_edit: edit, receivers: all.clone(), dropout: None };
     let mut out = Vec::new();
     for value in values {
         let v = value.trim();
@@ -147,11 +157,20 @@ pub fn settings(knob: Knob, values: &[String], names: &[String], outlier: (usize
                 let d = number(knob, v)?;
                 let (index, u) = outlier;
                 let offset = [d * u[0], d * u[1], d * u[2]];
-                out.push(Setting { label: v.into(), x: d, train_edit: SceneEdit::None, test_edit: SceneEdit::Displace { index, offset }, receivers: all.clone() });
+                out.push(Setting { label: v.into(), x: d, train_edit: SceneEdit::None, test_edit: SceneEdit::Displace { index, offset }, receivers: all.clone(), dropout: None });
             }
             Knob::Symmetry => {
                 let d = number(knob, v)?;
-                let s = Setting { label: v.into(), x: d, train_edit: SceneEdit::None, test_edit: SceneEdit::FlightBand(d), receivers: all.clone() };
+                let s = Setting { label: v.into(), x: d, train_edit: SceneEdit::None, test_edit: SceneEdit::FlightBand(d), receivers: all.clone(), dropout: None };
+                out.push(s);
+            }
+            Knob::Dropout => {
+                let f = number(knob, v)?;
+                if !(0.0..=1.0).contains(&f) {
+                    return Err(bad(knob, v, "the share must lie in [0, 1]"));
+                }
+                let (index, _) = outlier;
+                let s = Setting { label: v.into(), x: f, train_edit: SceneEdit::None, test_edit: SceneEdit::None, receivers: all.clone(), dropout: Some((index, f)) };
                 out.push(s);
             }
             Knob::Multipath => {
@@ -170,7 +189,7 @@ pub fn settings(knob: Knob, values: &[String], names: &[String], outlier: (usize
                 };
                 for subset in subsets {
                     let label = subset.iter().map(|&m| names[m].as_str()).collect::<Vec<_>>().join("+");
-                    out.push(Setting { label, x: (out.len() + 1) as f64, train_edit: SceneEdit::None, test_edit: SceneEdit::None, receivers: subset });
+                    out.push(Setting { label, x: (out.len() + 1) as f64, train_edit: SceneEdit::None, test_edit: SceneEdit::None, receivers: subset, dropout: None });
                 }
             }
         }

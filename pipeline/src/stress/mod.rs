@@ -244,6 +244,25 @@ fn write_ambiguity(s: &StressSettings, dir: &Path, run: &RunConfig, data: &RunDa
     Ok(data.target.receivers.iter().cloned().zip(per_receiver.iter().map(|v| v.iter().sum::<f64>() / v.len().max(1) as f64)).collect())
 }
 
+/// For each of the `test` snapshots (in order), whether the dropped-out receiver misses it: the
+/// earliest `share` of every flight's test snapshots (rounded down); none without a share.
+fn dropped_snapshots(target: &crate::run::corpus::Corpus, test: &[usize], share: Option<f64>) -> Vec<bool> {
+    let mut missing = vec![false; test.len()];
+    let Some(share) = share else { return missing };
+    let mut flights: Vec<i32> = test.iter().map(|&i| target.flights[i]).collect();
+    flights.sort_unstable();
+    flights.dedup();
+    for flight in flights {
+        let mut own: Vec<usize> = (0..test.len()).filter(|&j| target.flights[test[j]] == flight).collect();
+        own.sort_by_key(|&j| target.frame[test[j]]);
+        let count = (share * own.len() as f64).floor() as usize;
+        for &j in &own[..count] {
+            missing[j] = true;
+        }
+    }
+    missing
+}
+
 /// Scores one setting on its prepared data.
 fn score(s: &StressSettings, setting: &Setting, names: &[String], p: &mut Prepared) -> Result<Row, StressError> {
     let taking_part = setting
@@ -258,9 +277,27 @@ fn score(s: &StressSettings, setting: &Setting, names: &[String], p: &mut Prepar
         })
         .collect::<Result<Vec<_>, _>>()?;
     let test = p.data.target.test_indices();
-    let methods = evaluate::score_methods(&p.run, &s.config.fusions, &p.data, &mut p.models, &test, &taking_part)?;
     let truth: Vec<[f64; 3]> = test.iter().map(|&i| p.data.target.positions_m[i]).collect();
-    let bound = bound::bound_over(&p.test_sim, &setting.receivers, &truth)?;
+    let missing = dropped_snapshots(&p.data.target, &test, setting.dropout.map(|(_, f)| f));
+    let mut predicted = evaluate::predict_methods(&p.run, &s.config.fusions, &p.data, &mut p.models, &test, &taking_part)?;
+    if let Some((m, _)) = setting.dropout.filter(|_| missing.iter().any(|&x| x)) {
+        // The snapshots without the dropped receiver, predicted from the others, replace theirs.
+        let dropped = p.data.target.receivers.iter().position(|r| *r == names[m]);
+        let others: Vec<usize> = taking_part.iter().copied().filter(|&r| Some(r) != dropped).collect();
+        let subset: Vec<usize> = test.iter().zip(&missing).filter(|(_, &x)| x).map(|(&i, _)| i).collect();
+        let partial = evaluate::predict_methods(&p.run, &s.config.fusions, &p.data, &mut p.models, &subset, &others)?;
+        for ((_, all), (_, part)) in predicted.iter_mut().zip(partial) {
+            let slots = missing.iter().enumerate().filter(|(_, &x)| x).map(|(j, _)| j);
+            for (j, estimate) in slots.zip(part) {
+                all[j] = estimate;
+            }
+        }
+    }
+    let methods = predicted
+        .iter()
+        .map(|(name, estimate)| evaluate::MethodError::new(name.clone(), estimate, &truth))
+        .collect::<Result<Vec<_>, _>>()?;
+    let bound = bound::bound_over(&p.test_sim, &setting.receivers, &truth, setting.dropout.map(|(m, _)| (m, missing.as_slice())))?;
     eprintln!("[stress] setting folder {}", p.dir.display());
     Ok(Row { value: setting.label.clone(), x: setting.x, test_snapshots: test.len(), bound, methods, ambiguity_m: p.ambiguity.clone() })
 }
