@@ -52,6 +52,9 @@ pub fn fusion_name(fusion: Fusion) -> &'static str {
     }
 }
 
+/// Each method's report name and its estimates (m), one per scored snapshot.
+pub type Estimates = Vec<(String, Vec<[f64; 3]>)>;
+
 /// Every method's estimates (m), named as in the report, on the snapshots `test` of the target
 /// with the receivers `taking_part` (indices into the target's receivers).
 pub fn predict_methods(
@@ -61,7 +64,7 @@ pub fn predict_methods(
     models: &mut [Trained],
     test: &[usize],
     taking_part: &[usize],
-) -> Result<Vec<(String, Vec<[f64; 3]>)>, StressError> {
+) -> Result<Estimates, StressError> {
     let per_bs: Vec<Option<tch::Tensor>> =
         data.target.features.iter().enumerate().map(|(m, h)| taking_part.contains(&m).then(|| rows(h, test))).collect();
     let mut out = Vec::new();
