@@ -329,15 +329,27 @@ fn curve_png(
         let mut chart = chart(root, title, (x_desc, "mean 3D error (cm)"), |_| {
             (x_range.log_scale().with_key_points(xs), 0.0..if y_max > 0.0 { y_max * 1.1 } else { 1.0 })
         })?;
-        for (i, (label, points)) in series.iter().enumerate() {
-            let mut points = points.clone();
-            points.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let c = color(i);
-            legend_line(chart.draw_series(LineSeries::new(points.iter().copied(), c.stroke_width(2)))?, label, i);
-            chart.draw_series(points.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
-        }
+        draw_curves(&mut chart, series)?;
         legend(&mut chart, SeriesLabelPosition::UpperRight)
     })
+}
+
+/// Draws every `(label, points)` series as a line with dots in palette order (points sorted
+/// by x), each with its legend entry.
+pub(crate) fn draw_curves<X, Y, L>(chart: &mut Chart<'_, X, Y>, series: &[(L, Vec<(f64, f64)>)]) -> DrawResult<()>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+    L: AsRef<str>,
+{
+    for (i, (label, points)) in series.iter().enumerate() {
+        let mut points = points.clone();
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let c = color(i);
+        legend_line(chart.draw_series(LineSeries::new(points.iter().copied(), c.stroke_width(2)))?, label.as_ref(), i);
+        chart.draw_series(points.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
+    }
+    Ok(())
 }
 
 /// Ranges around `points` (East, North, m), padded by 5%, widened on one axis so that a metre

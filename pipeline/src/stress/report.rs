@@ -12,7 +12,7 @@ use super::bound::BoundSummary;
 use super::evaluate::MethodError;
 use super::knob::Knob;
 use super::StressError;
-use crate::eval::plots::{chart, check_values, color, legend, legend_line, render};
+use crate::eval::plots::{chart, check_values, draw_curves, legend, render};
 use crate::eval::{PlotError, PlotOptions};
 use crate::run::write_text;
 
@@ -88,13 +88,7 @@ fn curve_png(path: &Path, knob: Knob, series: &[(String, Vec<(f64, f64)>)], opti
     render(path, options, |root| {
         let title = format!("RMSE versus {}", knob.name());
         let mut c = chart(root, &title, (knob.axis(), "3D RMSE (m)"), |_| (x_lo - pad..x_hi + pad, (y_lo / 2.0..y_hi * 2.0).log_scale()))?;
-        for (i, (label, points)) in series.iter().enumerate() {
-            let mut points = points.clone();
-            points.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let col = color(i);
-            legend_line(c.draw_series(LineSeries::new(points.iter().copied(), col.stroke_width(2)))?, label, i);
-            c.draw_series(points.iter().map(|&p| Circle::new(p, 4, col.filled())))?;
-        }
+        draw_curves(&mut c, series)?;
         legend(&mut c, SeriesLabelPosition::UpperRight)
     })
 }
