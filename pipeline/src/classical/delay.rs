@@ -157,7 +157,7 @@ impl DelayEstimator {
         }
         let power = |a: &[Complex64]| a.iter().map(|x| x.norm_sqr()).sum::<f64>();
         let strongest = comps.iter().map(|c| power(&c.1)).fold(0.0, f64::max);
-        let noise_floor = self.noise_test_power(&h);
+        let noise_floor = self.noise_test_power(&taps);
         let (tau, amps) = comps
             .iter()
             .filter(|c| power(&c.1) >= self.config.min_component_fraction * strongest)
@@ -182,9 +182,9 @@ impl DelayEstimator {
     }
 
     /// The tap power a component must exceed to count as a path (see
-    /// [`DelayConfig::false_alarm`]): the median tap power of `h`'s CIR / ln 2 x ln(L / p_fa).
-    fn noise_test_power(&self, h: &[Complex32]) -> f64 {
-        let taps = self.front_end.taps(h);
+    /// [`DelayConfig::false_alarm`]): the median tap power of the CIR `taps` / ln 2 x
+    /// ln(L / p_fa).
+    fn noise_test_power(&self, taps: &[Complex32]) -> f64 {
         let l = self.front_end.config().taps;
         let mut powers: Vec<f64> = (0..l).map(|n| (0..self.ports).map(|p| taps[p * l + n].norm_sqr() as f64).sum()).collect();
         let mid = powers.len() / 2;
