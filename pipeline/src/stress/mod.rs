@@ -279,16 +279,22 @@ fn score(s: &StressSettings, setting: &Setting, names: &[String], p: &mut Prepar
     let test = p.data.target.test_indices();
     let truth: Vec<[f64; 3]> = test.iter().map(|&i| p.data.target.positions_m[i]).collect();
     let missing = dropped_snapshots(&p.data.target, &test, setting.dropout.map(|(_, f)| f));
-    let mut predicted = evaluate::predict_methods(&p.run, &s.config.fusions, &p.data, &mut p.models, &test, &taking_part)?;
-    if let Some((m, _)) = setting.dropout.filter(|_| missing.iter().any(|&x| x)) {
-        // The snapshots without the dropped receiver, predicted from the others, replace theirs.
-        let dropped = p.data.target.receivers.iter().position(|r| *r == names[m]);
-        let others: Vec<usize> = taking_part.iter().copied().filter(|&r| Some(r) != dropped).collect();
-        let subset: Vec<usize> = test.iter().zip(&missing).filter(|(_, &x)| x).map(|(&i, _)| i).collect();
-        let partial = evaluate::predict_methods(&p.run, &s.config.fusions, &p.data, &mut p.models, &subset, &others)?;
-        for ((_, all), (_, part)) in predicted.iter_mut().zip(partial) {
-            let slots = missing.iter().enumerate().filter(|(_, &x)| x).map(|(j, _)| j);
-            for (j, estimate) in slots.zip(part) {
+    // The snapshots the dropped receiver misses are predicted from the others alone.
+    let dropped = setting.dropout.and_then(|(m, _)| p.data.target.receivers.iter().position(|r| *r == names[m]));
+    let others: Vec<usize> = taking_part.iter().copied().filter(|&r| Some(r) != dropped).collect();
+    let mut predicted: evaluate::Estimates = Vec::new();
+    for (without, receivers) in [(false, &taking_part), (true, &others)] {
+        let slots: Vec<usize> = (0..test.len()).filter(|&j| missing[j] == without).collect();
+        if slots.is_empty() {
+            continue;
+        }
+        let subset: Vec<usize> = slots.iter().map(|&j| test[j]).collect();
+        let part = evaluate::predict_methods(&p.run, &s.config.fusions, &p.data, &mut p.models, &subset, receivers)?;
+        if predicted.is_empty() {
+            predicted = part.iter().map(|(name, _)| (name.clone(), vec![[0.0; 3]; test.len()])).collect();
+        }
+        for ((_, all), (_, estimates)) in predicted.iter_mut().zip(part) {
+            for (&j, estimate) in slots.iter().zip(estimates) {
                 all[j] = estimate;
             }
         }
