@@ -24,8 +24,8 @@ fn time(model: &mut dyn Localizer, batch: i64, steps: usize, reps: u32) -> Resul
 }
 
 fn main() -> Result<(), skysense_learn::LearnError> {
-    let threads: i32 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(2);
-    tch::set_num_threads(threads);
+    let threads: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(2);
+    skysense_learn::threads::set_torch_threads(threads).expect("first thread count of the process");
     let mut cfg = SkySenseConfig::default();
     cfg.train.log_every = 0;
     let norm = CoordNormalizer::IDENTITY;

@@ -12,8 +12,8 @@ const BATCH: i64 = 256;
 const TRAIN_STEPS: u32 = 15;
 
 fn main() -> Result<(), skysense_learn::LearnError> {
-    let threads: i32 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(2);
-    tch::set_num_threads(threads);
+    let threads: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(2);
+    skysense_learn::threads::set_torch_threads(threads).expect("first thread count of the process");
     let opts = (Kind::Float, Device::Cpu);
     for kind in BackboneKind::ALL {
         let mut cfg = SkySenseConfig::default();

@@ -10,7 +10,7 @@ use skysense_learn::{BackboneConfig, BackboneKind, ConsistencyModel, CoordNormal
 use tch::{Device, Kind, Tensor};
 
 fn main() -> Result<(), skysense_learn::LearnError> {
-    tch::set_num_threads(1);
+    skysense_learn::threads::set_torch_threads(1).expect("first thread count of the process");
     let modes = Tensor::from_slice(&[10.0f32, 0.0, 5.0, -10.0, 0.0, 5.0]).view([2, 3]);
     let h = Tensor::ones([256, 4], (Kind::Float, Device::Cpu));
     let norm = CoordNormalizer::fit(&modes)?;

@@ -125,6 +125,7 @@ mod progress;
 pub mod rng;
 pub mod schedule;
 pub mod ssl;
+pub mod threads;
 
 pub use checkpoint::CheckpointMeta;
 pub use config::{DeviceChoice, EncoderTraining, SkySenseConfig, TrainConfig};

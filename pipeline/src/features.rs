@@ -149,7 +149,7 @@ pub fn write_features(
             });
         }
         let files = scenario.open_channels()?;
-        let trajectory = dataset::read_trajectory(&scenario.receivers[0].target)?;
+        let trajectory = scenario.read_trajectory()?;
         if trajectory.positions.len() != files[0].shape().snapshots {
             return Err(DatasetError::SnapshotMismatch {
                 what: format!("scenario {}", scenario.name),

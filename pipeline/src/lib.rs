@@ -23,6 +23,7 @@ pub mod eval;
 pub mod features;
 pub mod frontend;
 pub mod run;
+pub mod shipped;
 pub mod split;
 pub mod stress;
 pub mod synth;

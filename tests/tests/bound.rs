@@ -14,6 +14,8 @@ use skysense_sim::bound::echo_snr;
 use skysense_sim::noise::NoiseModel;
 use skysense_sim::{simulator_crb, Axes, Scene, Simulator, TargetState, Vec3};
 
+use crate::util::record;
+
 /// `open-field` with the UAV's one-bounce echoes switched off (the bound is that of the single
 /// direct echo) and the noise set `snr_db` below the full CFR per subcarrier.
 fn open_field(snr_db: f64) -> Simulator {
@@ -42,7 +44,7 @@ fn empirical_and_bound(sim: &Simulator, truth: Vec3, trials: usize, seed: u64) -
         localizer.estimator_mut(m).set_background(sim.cfr_of_paths(m, sim.static_paths(m)).data);
     }
     let clean: Vec<_> = (0..receivers).map(|m| sim.clean_cfr(m, &state)).collect();
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(crate::util::seed(seed));
     let mut squared = 0.0;
     for _ in 0..trials {
         let noisy: Vec<Vec<Complex32>> = clean
@@ -71,6 +73,7 @@ fn classical_localizer_reaches_the_bound_on_open_field_at_high_snr() {
         let (empirical, bound) = empirical_and_bound(&sim, truth, 200, 11 + i as u64);
         let ratio = empirical / bound;
         eprintln!("{truth:?}: empirical RMSE {:.2} cm, bound {:.2} cm, ratio {ratio:.3}", 100.0 * empirical, 100.0 * bound);
+        record(&format!("bound-open-field-point{i}"), &[("empirical_over_bound", ratio)]);
         assert!((0.8..=1.2).contains(&ratio), "{truth:?}: empirical {empirical} m against bound {bound} m (ratio {ratio})");
     }
 }
@@ -85,5 +88,6 @@ fn bound_and_classical_error_scale_with_snr_alike() {
     let expected = 10f64.sqrt();
     assert!((b_low / b_high / expected - 1.0).abs() < 0.01, "bound ratio {}", b_low / b_high);
     let ratio = e_low / e_high / expected;
+    record("bound-snr-scaling", &[("error_ratio_over_sqrt10", ratio)]);
     assert!((0.8..=1.25).contains(&ratio), "empirical error ratio {} for 10 dB (bound: {expected})", e_low / e_high);
 }

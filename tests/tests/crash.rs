@@ -6,7 +6,7 @@
 //! no checkpoint.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
 
 use clap::Parser;
@@ -101,7 +101,8 @@ fn synth_killed_at_seeded_points_resumes_to_the_same_files() {
     assert!(err.contains("`seed` is 9 there, 6 now"), "{err}");
 }
 
-/// A run file for a tiny, fast stage II of two methods on `corpus` (as source and target).
+/// A run file for a tiny, fast stage II of two methods on `corpus` (as source and target), with
+/// the test process's libtorch threads.
 pub(crate) fn tiny_run(corpus: &str, extra_train: &str) -> String {
     format!(
         r#"
@@ -109,7 +110,7 @@ source = ["{corpus}"]
 target = ["{corpus}"]
 label_fraction = 0.2
 seed = 5
-torch_threads = 1
+torch_threads = {threads}
 methods = ["skysense", "discriminative"]
 [frontend]
 taps = 16
@@ -124,7 +125,8 @@ batch_size = 32
 steps = [1]
 hypotheses = 0
 {model}"#,
-        model = crate::util::tiny_model_toml(32)
+        model = crate::util::tiny_model_toml(32),
+        threads = crate::util::torch_threads()
     )
 }
 
@@ -212,30 +214,27 @@ fn train_killed_at_seeded_steps_resumes_to_the_same_checkpoint() {
     }
 }
 
-/// A tmpfs of `size` bytes mounted at a new folder; unmounted when dropped.
-struct Tmpfs(PathBuf);
-
-impl Tmpfs {
-    /// `None` where mounting is not permitted (not root, no CAP_SYS_ADMIN).
-    fn mount(at: PathBuf, size: &str) -> Option<Self> {
-        std::fs::create_dir_all(&at).unwrap();
-        let status = Command::new("mount").args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"]).arg(&at).stderr(Stdio::null()).status();
-        status.is_ok_and(|s| s.success()).then_some(Self(at))
+/// `skysense ARGS` in a child process that may write no file beyond `bytes` (`RLIMIT_FSIZE`,
+/// with `SIGXFSZ` ignored, so that the write past the limit fails with `EFBIG` as on a full
+/// disk, where it would fail with `ENOSPC`); needs no privilege. Returns its stderr; panics if it
+/// succeeds.
+fn error_with_file_limit(args: &[String], bytes: u64) -> String {
+    use std::os::unix::process::CommandExt;
+    let mut command = cli_child(args);
+    // SAFETY: between fork and exec only async-signal-safe calls (signal, setrlimit).
+    unsafe {
+        command.pre_exec(move || {
+            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+            let limit = libc::rlimit { rlim_cur: bytes, rlim_max: bytes };
+            if libc::setrlimit(libc::RLIMIT_FSIZE, &limit) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
     }
-
-    /// Fills the filesystem: writes zeros until the disk is full.
-    fn fill(&self) {
-        use std::io::Write;
-        let mut f = std::fs::File::create(self.0.join("filler")).unwrap();
-        let block = vec![0u8; 4096];
-        while f.write_all(&block).is_ok() {}
-    }
-}
-
-impl Drop for Tmpfs {
-    fn drop(&mut self) {
-        let _ = Command::new("umount").arg(&self.0).status();
-    }
+    let out = command.stdout(Stdio::null()).output().expect("cannot start skysense");
+    assert!(!out.status.success(), "{args:?} succeeded under a {bytes}-byte file limit");
+    String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
 fn error_of(args: &[String]) -> String {
@@ -246,36 +245,34 @@ fn features_args(input: &Path, out: &Path) -> Vec<String> {
     ["skysense", "features", "--in", input.to_str().unwrap(), "--out", out.to_str().unwrap()].map(String::from).to_vec()
 }
 
-/// Disk full needs a full filesystem: a small tmpfs, mounted (we run as root) and filled. Our
-/// writers all write a temporary name and rename it, so a symlink to /dev/full at the final
-/// name would just be replaced; where mounting is not permitted the disk-full half is skipped,
-/// with a message. The run folder's `checkpoints` is a symlink into the full tmpfs, so features
-/// are written and training reaches its first checkpoint before the disk is full.
+/// A write that the file system refuses half-way (as on a full disk) is reported with the path,
+/// and nothing is left under the final name or as a temporary. The refusal comes from a file
+/// size limit of the child process (no mount privilege needed): the features file outgrows it,
+/// and in training (a model wide enough that its checkpoint outgrows the limit while the run's
+/// features fit under it) the first checkpoint does.
 #[test]
-fn full_disk_is_reported_with_the_path() {
+fn a_refused_write_is_reported_with_the_path_and_leaves_no_file() {
     let dir = tempdir();
     let corpus = dir.path().join("corpus");
     tiny_corpus(&corpus);
-    let Some(full) = Tmpfs::mount(dir.path().join("full"), "256k") else {
-        eprintln!("full_disk_is_reported_with_the_path: cannot mount a tmpfs here; disk-full case not run");
-        return;
-    };
-    full.fill();
-    let target = full.0.join("features.h5");
-    let err = error_of(&features_args(&corpus, &target));
-    assert!(err.contains(target.to_str().unwrap()), "{err}");
-    assert_eq!(names_in(&full.0), ["filler"], "no file is left on the full disk");
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    let target = out.join("features.h5");
+    let err = error_with_file_limit(&features_args(&corpus, &target), 16 << 10);
+    assert!(err.contains(target.to_str().unwrap()) && err.contains("File too large"), "{err}");
+    assert!(names_in(&out).is_empty(), "no file, whole or partial: {:?}", names_in(&out));
 
     let config = dir.path().join("run.toml");
-    std::fs::write(&config, tiny_run("corpus", "checkpoint_every = 25")).unwrap();
-    let out = dir.path().join("run");
-    std::fs::create_dir_all(&out).unwrap();
-    std::fs::create_dir(full.0.join("checkpoints")).unwrap();
-    std::os::unix::fs::symlink(full.0.join("checkpoints"), out.join("checkpoints")).unwrap();
-    let err = error_of(&run_args("train", &config, &out));
-    assert!(err.contains(&format!("{}/", out.join("checkpoints").display())) && err.contains("skysense"), "{err}");
-    assert!(err.contains("No space left on device"), "{err}");
-    assert!(names_in(&full.0.join("checkpoints")).is_empty(), "no checkpoint, whole or partial: {:?}", names_in(&full.0.join("checkpoints")));
+    std::fs::write(&config, tiny_run("corpus", "checkpoint_every = 25").replace("width = 32", "width = 512")).unwrap();
+    let run = dir.path().join("run");
+    let err = error_with_file_limit(&run_args("train", &config, &run), 1 << 20);
+    assert!(err.contains(&format!("{}/", run.join("checkpoints").display())) && err.contains("skysense"), "{err}");
+    assert!(err.contains("File too large"), "{err}");
+    let checkpoints = names_in(&run.join("checkpoints"));
+    assert!(checkpoints.iter().all(|name| !name.starts_with('.')), "a temporary is left: {checkpoints:?}");
+    for method in ["skysense", "discriminative"] {
+        assert!(!run.join("checkpoints").join(method).join("weights.safetensors").exists(), "{method}: a checkpoint was written");
+    }
 }
 
 /// Permission errors: we run as root, so `chmod` would not stop a write; a path below a regular

@@ -30,12 +30,17 @@ for rx in ["VGH0", "VGH1"]:
         f["AntennaPositions/PositionTx/Data"] = np.zeros((1, 3))
         f["AntennaPositions/PositionRx/Data"] = np.zeros((1, 3))
     with h5py.File(f"{out}/s_{rx}_target.h5", "w") as f:
-        p = np.zeros((n[rx], 1, 3))
-        if case == "position-nan":
+        m = n[rx] - 1 if case == "vgh1-short-target" and rx == "VGH1" else n[rx]
+        p = np.full((m, 1, 3), 40.0)
+        if case == "position-nan" or (case == "vgh1-position-nan" and rx == "VGH1"):
             p[3, 0, 1] = np.nan; p[7, 0, 2] = np.inf
+        if case == "vgh1-positions-apart" and rx == "VGH1":
+            p[5, 0, 0] *= 1 + 1e-7
+        if case == "vgh1-positions-rounded" and rx == "VGH1":
+            p[5, 0, 0] *= 1 + 1e-12
         f["Positions/Data"] = p
-        f["Velocities/Data"] = np.zeros((n[rx], 1, 3))
-        f["Accelerations/Data"] = np.zeros((n[rx], 1, 3))
+        f["Velocities/Data"] = np.zeros((m, 1, 3))
+        f["Accelerations/Data"] = np.zeros((m, 1, 3))
 "#;
 
 fn bad_corpus(case: &str) -> tempfile::TempDir {
@@ -121,4 +126,21 @@ fn a_channel_file_without_its_target_is_named() {
     std::fs::remove_file(dir.path().join("s_VGH1_target.h5")).unwrap();
     let err = scan_scenarios(dir.path()).unwrap_err().to_string();
     assert_contains(&err, &["s_VGH1_channel.h5", "partner file"]);
+}
+
+/// Every receiver's target file is read: one that is broken, shorter or elsewhere than the first
+/// receiver's is named, while rounding-level differences (1e-12 relative) pass.
+#[test]
+fn every_receivers_target_file_is_read_and_compared() {
+    let dir = bad_corpus("vgh1-position-nan");
+    assert_contains(&features_error(dir.path()), &["s_VGH1_target.h5", "Positions/Data", "2 non-finite values"]);
+    let inspect = skysense_pipeline::cli::describe(dir.path()).unwrap_err().to_string();
+    assert_contains(&inspect, &["s_VGH1_target.h5", "non-finite"]);
+    let dir = bad_corpus("vgh1-short-target");
+    assert_contains(&features_error(dir.path()), &["s_VGH0_target.h5", "has 10 target snapshots", "s_VGH1_target.h5", "has 9"]);
+    let dir = bad_corpus("vgh1-positions-apart");
+    assert_contains(&features_error(dir.path()), &["s_VGH1_target.h5", "Positions/Data", "s_VGH0_target.h5", "snapshot 5"]);
+    let dir = bad_corpus("vgh1-positions-rounded");
+    let trajectory = scan_scenarios(dir.path()).unwrap()[0].read_trajectory().unwrap();
+    assert_eq!(trajectory.positions.len(), 10);
 }

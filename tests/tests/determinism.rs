@@ -11,7 +11,7 @@ use tch::Tensor;
 
 use crate::crash::{assert_same_checkpoint, tiny_corpus, tiny_run};
 use crate::synth::synth_args;
-use crate::util::{cli_child, run_python, tempdir};
+use crate::util::{cli_child, run_python, tempdir, torch_threads};
 
 /// SHA-256 of every dataset's bytes and every attribute of every HDF5 file of a corpus, keyed by
 /// file and object name (file creation times are not data and are left out).
@@ -49,7 +49,7 @@ fn same_seed_gives_the_same_corpus_with_one_and_two_rayon_threads() {
 
 /// Trains the tiny run with `threads` libtorch threads into `out`; returns its log.
 fn train(config: &Path, out: &Path, threads: usize) -> String {
-    let text = std::fs::read_to_string(config).unwrap().replace("torch_threads = 1", &format!("torch_threads = {threads}"));
+    let text = std::fs::read_to_string(config).unwrap().replace(&format!("torch_threads = {}", torch_threads()), &format!("torch_threads = {threads}"));
     let config = out.with_extension("toml");
     std::fs::write(&config, text).unwrap();
     let args = ["skysense", "train", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()].map(String::from);

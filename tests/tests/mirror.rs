@@ -24,11 +24,14 @@ use skysense_pipeline::stress::ambiguity;
 use skysense_sim::{Scene, Simulator, TargetState, Vec3};
 use tch::{Kind, Tensor};
 
+use crate::util::{record, seed, torch_threads};
+
 const HEIGHT_M: f64 = 20.0;
 const TAPS: usize = 64;
 
 /// The scene's simulator and the front end.
 fn setup() -> (Simulator, FrontEnd) {
+    torch_threads();
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/mirror-ambiguity.toml");
     let sim = Simulator::new(&Scene::from_file(&path).unwrap_or_else(|e| panic!("{e}")));
     let config = FrontEndConfig { taps: TAPS, clutter: ClutterKind::None, phase: PhaseForm::Sincos, ..FrontEndConfig::default() };
@@ -75,7 +78,7 @@ fn standardize(x: &Tensor, train: &Tensor) -> Tensor {
 #[test]
 fn on_plane_receiver_is_bimodal_and_fusion_keeps_the_true_mode() {
     let (sim, front_end) = setup();
-    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed(21));
     let train = places(4000, 0.0, &mut rng);
     let test = places(24, 15.0, &mut rng);
     let raw: Vec<(Tensor, Tensor)> =
@@ -95,10 +98,10 @@ fn on_plane_receiver_is_bimodal_and_fusion_keeps_the_true_mode() {
     cfg.train.encoder = EncoderTraining::Scratch;
     cfg.train.steps = 4000;
     cfg.train.log_every = 0;
-    cfg.seed = 3;
+    cfg.seed = seed(3);
     let mut model = ConsistencyModel::new(&cfg, CoordNormalizer::fit(&x_train).unwrap()).unwrap();
     let pairs = x_all.size()[0];
-    let mut draw = ChaCha8Rng::seed_from_u64(4);
+    let mut draw = ChaCha8Rng::seed_from_u64(seed(4));
     model
         .fit(std::iter::repeat_with(|| {
             let idx: Vec<i64> = (0..256).map(|_| draw.random_range(0..pairs)).collect();
@@ -133,6 +136,17 @@ fn on_plane_receiver_is_bimodal_and_fusion_keeps_the_true_mode() {
         "RX0 alone: {at_true:.3} of hypotheses at the true place, {at_mirror:.3} at its mirror, error {alone_error:.2} m; \
          RX0+RX1: product fusion error {fused_error:.2} m, {fused_at_mirror:.3} at the mirror; mean fusion error {mean_fused_error:.2} m"
     );
+    record(
+        "mirror-fusion",
+        &[
+            ("at_true", at_true),
+            ("at_mirror", at_mirror),
+            ("alone_m", alone_error),
+            ("product_m", fused_error),
+            ("mean_fusion_m", mean_fused_error),
+            ("product_at_mirror", fused_at_mirror),
+        ],
+    );
     assert!(at_true >= 0.2 && at_mirror >= 0.2, "RX0 alone is not bimodal: {at_true} at the truth, {at_mirror} at the mirror");
     assert!((at_true - at_mirror).abs() <= 0.15, "a receiver on the symmetry plane favours one side: {at_true} against {at_mirror}");
     assert!(fused_error * 3.0 <= alone_error, "fusion error {fused_error} m against {alone_error} m for RX0 alone (want 3x less)");
@@ -145,7 +159,7 @@ fn on_plane_receiver_is_bimodal_and_fusion_keeps_the_true_mode() {
 #[test]
 fn ambiguity_score_is_high_at_mirrored_positions_only() {
     let (sim, front_end) = setup();
-    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed(31));
     let train = places(4000, 0.0, &mut rng);
     let far = places(60, 18.0, &mut rng);
     let near: Vec<Vec3> = places(60, 0.0, &mut rng).into_iter().map(|p| Vec3::new(p.x, p.y / 10.0, p.z)).collect();
@@ -158,6 +172,7 @@ fn ambiguity_score_is_high_at_mirrored_positions_only() {
     };
     let (rx0_far, rx0_near, rx1_far) = (score(0, &far, &mut rng), score(0, &near, &mut rng), score(1, &far, &mut rng));
     eprintln!("mean ambiguity score: RX0 far from the plane {rx0_far:.2} m, near it {rx0_near:.2} m; RX1 far {rx1_far:.2} m");
+    record("mirror-ambiguity-score", &[("rx0_far_over_near", rx0_far / rx0_near), ("rx0_far_over_rx1_far", rx0_far / rx1_far)]);
     assert!(rx0_far >= 2.0 * rx0_near, "RX0: {rx0_far} m far from the plane against {rx0_near} m near it");
     assert!(rx0_far >= 2.0 * rx1_far, "far from the plane: RX0 {rx0_far} m against RX1 {rx1_far} m");
 }

@@ -6,7 +6,7 @@ use std::path::Path;
 use skysense_pipeline::run::batches::SslSampler;
 use skysense_pipeline::run::{RunConfig, RunData};
 
-use crate::util::{tempdir, write_fixtures};
+use crate::util::{tempdir, torch_threads, write_fixtures};
 
 fn corpus(dir: &Path, receivers: &[&str]) {
     std::fs::create_dir_all(dir).unwrap();
@@ -39,6 +39,7 @@ fn bad_run_files_name_their_problem() {
 
 #[test]
 fn receivers_that_disagree_across_corpora_fail_before_training() {
+    torch_threads();
     let dir = tempdir();
     corpus(&dir.path().join("sim"), &["VGH0", "VGH2"]);
     corpus(&dir.path().join("real"), &["VGH0", "VGH1"]);
@@ -52,6 +53,7 @@ fn receivers_that_disagree_across_corpora_fail_before_training() {
 
 #[test]
 fn no_test_snapshot_reaches_a_training_stage() {
+    torch_threads();
     let dir = tempdir();
     corpus(&dir.path().join("real"), &["VGH0", "VGH1"]);
     let path = dir.path().join("run.toml");

@@ -11,7 +11,7 @@ use skysense_pipeline::eval::MethodResult;
 use skysense_pipeline::synth::{synthesize, SynthSettings};
 use skysense_sim::Realism;
 
-use crate::util::tempdir;
+use crate::util::{record, seed, tempdir, torch_threads};
 
 fn corpus(out: &Path, flights: usize, seed: u64) {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/ilmenau-twin.toml");
@@ -50,16 +50,18 @@ hypotheses = 4
 lr_encoder = 1e-3
 "#;
 
-/// The run file of these tests: `RUN` with a tiny model.
+/// The run file of these tests: `RUN` with a tiny model, the test process's seed offset and
+/// libtorch threads.
 fn run_file() -> String {
-    format!("{RUN}{}", crate::util::tiny_model_toml(64))
+    let run = RUN.replace("seed = 3\n", &format!("seed = {}\ntorch_threads = {}\n", seed(3), torch_threads()));
+    format!("{run}{}", crate::util::tiny_model_toml(64))
 }
 
 #[test]
 fn sim2real_writes_a_report_that_beats_the_mean_position() {
     let dir = tempdir();
-    corpus(&dir.path().join("sim"), 6, 11);
-    corpus(&dir.path().join("target"), 6, 11);
+    corpus(&dir.path().join("sim"), 6, seed(11));
+    corpus(&dir.path().join("target"), 6, seed(11));
     std::fs::write(dir.path().join("run.toml"), run_file()).unwrap();
     let out = dir.path().join("run");
     let args = RunArgs { config: Some(dir.path().join("run.toml")), out: out.clone(), no_sim: false, label_curve: vec![0.1], table: false, latency: false };
@@ -85,6 +87,8 @@ fn sim2real_writes_a_report_that_beats_the_mean_position() {
     for r in &metrics {
         assert!(r.stats.mean_cm.is_finite() && r.stats.p90_cm.is_finite(), "{r:?}");
     }
+    let fused_cm = |method: &str| metrics.iter().find(|r| r.method == method && r.view == "fusion").unwrap().stats.mean_cm;
+    record("sim2real-plumbing", &[("skysense_over_mean", fused_cm("skysense") / reference), ("discriminative_over_mean", fused_cm("discriminative") / reference)]);
     for method in ["skysense", "discriminative"] {
         let fused = metrics.iter().find(|r| r.method == method && r.view == "fusion").unwrap();
         assert!(fused.stats.mean_cm < reference, "{method} fusion {:.1} cm is not below the mean position's {reference:.1} cm", fused.stats.mean_cm);

@@ -10,14 +10,15 @@ use clap::Parser;
 use serde_json::Value;
 use skysense_pipeline::cli::{run, Cli};
 
-use crate::util::tempdir;
+use crate::util::{record, seed, tempdir, torch_threads};
 
 fn repo(path: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(path)
 }
 
 /// Writes the mirror-ambiguity scene at `snr_db` and the shipped stress file with the
-/// `(from, to)` text replacements into `dir`; returns (scene, config).
+/// `(from, to)` text replacements into `dir`; returns (scene, config). The corpus, run and model
+/// seeds are offset by the test process's seed offset, and the run uses its libtorch threads.
 fn inputs(dir: &Path, snr_db: f64, edits: &[(&str, &str)]) -> (PathBuf, PathBuf) {
     let scene = std::fs::read_to_string(repo("scenes/mirror-ambiguity.toml")).unwrap().replace("snr_db = 25.0", &format!("snr_db = {snr_db:.1}"));
     let mut config = std::fs::read_to_string(repo("configs/stress.toml")).unwrap();
@@ -25,6 +26,13 @@ fn inputs(dir: &Path, snr_db: f64, edits: &[(&str, &str)]) -> (PathBuf, PathBuf)
         assert!(config.contains(from), "{from}");
         config = config.replace(from, to);
     }
+    let mut doc: toml::Table = toml::from_str(&config).unwrap();
+    let offset = |v: &mut toml::Value| *v = toml::Value::Integer(seed(v.as_integer().unwrap() as u64) as i64);
+    offset(&mut doc["corpus"]["seed"]);
+    offset(&mut doc["run"]["seed"]);
+    offset(&mut doc["run"]["model"]["seed"]);
+    doc["run"].as_table_mut().unwrap().insert("torch_threads".into(), toml::Value::Integer(torch_threads() as i64));
+    let config = toml::to_string(&doc).unwrap();
     let (s, c) = (dir.join("scene.toml"), dir.join("stress.toml"));
     std::fs::write(&s, scene).unwrap();
     std::fs::write(&c, config).unwrap();
@@ -79,7 +87,8 @@ fn robust_fusion_beats_the_mean_with_a_displaced_receiver() {
     let dir = tempdir();
     // The test corpus re-flies the training flights, so that the displaced receiver is the only
     // thing the models have not seen.
-    let (scene, config) = inputs(dir.path(), 70.0, &[("# test_seed = 11", "test_seed = 11")]);
+    let same_flights = format!("test_seed = {}", seed(11));
+    let (scene, config) = inputs(dir.path(), 70.0, &[("# test_seed = 11", &same_flights)]);
     let out = dir.path().join("outlier");
     let table = stress(&scene, &config, "outlier", "0,20", &out);
     let rows = table["rows"].as_array().unwrap();
@@ -87,6 +96,13 @@ fn robust_fusion_beats_the_mean_with_a_displaced_receiver() {
         eprintln!("outlier {}: {:?}", row["value"], ["skysense-mean", "skysense-median", "skysense-inverse-spread", "discriminative", "classical"].map(|m| rmse(row, m)));
     }
     let (clean, displaced) = (&rows[0], &rows[1]);
+    record(
+        "stress-outlier",
+        &[
+            ("mean_hurt_m", rmse(displaced, "skysense-mean") - rmse(clean, "skysense-mean")),
+            ("median_over_mean", rmse(displaced, "skysense-median") / rmse(displaced, "skysense-mean")),
+        ],
+    );
     assert!(rmse(displaced, "skysense-mean") > rmse(clean, "skysense-mean") + 1.0, "a 20 m position error hurts the mean fusion");
     assert!(
         rmse(displaced, "skysense-median") < rmse(displaced, "skysense-mean"),
@@ -94,7 +110,6 @@ fn robust_fusion_beats_the_mean_with_a_displaced_receiver() {
         rmse(displaced, "skysense-median"),
         rmse(displaced, "skysense-mean")
     );
-
 }
 
 

@@ -4,9 +4,10 @@ use skysense_learn::rng::NoiseRng;
 use skysense_learn::{BackboneKind, ConsistencyModel, CoordNormalizer, SkySenseConfig};
 use tch::{Device, Tensor};
 
-use crate::util::{max_abs_diff, CPU};
+use crate::util::{max_abs_diff, torch_threads, CPU};
 
 fn default_model(kind: BackboneKind) -> ConsistencyModel {
+    torch_threads();
     let mut cfg = SkySenseConfig::default();
     cfg.backbone.kind = kind;
     ConsistencyModel::new(&cfg, CoordNormalizer::IDENTITY).unwrap()

@@ -10,7 +10,7 @@ use skysense_learn::rng::NoiseRng;
 use skysense_learn::{BackboneConfig, BackboneKind, ConsistencyModel, CoordNormalizer, DeviceChoice, EncoderTraining, SkySenseConfig};
 use tch::{Device, Tensor};
 
-use crate::util::{features, max_abs_diff, one_thread, rmse, spread, surface, toy_config};
+use crate::util::{features, max_abs_diff, record, rmse, seed, spread, surface, torch_threads, toy_config};
 
 /// Labelled toy data: (features [n, 8], positions [n, 3] m) for n uniform (u, v).
 fn toy(n: i64, noise: f64, rng: &mut NoiseRng) -> (Tensor, Tensor) {
@@ -22,6 +22,7 @@ fn config(kind: BackboneKind) -> SkySenseConfig {
     let mut cfg = toy_config(kind, 8);
     cfg.train.encoder = EncoderTraining::Scratch;
     cfg.train.lr = 2e-3;
+    cfg.seed = seed(cfg.seed);
     cfg
 }
 
@@ -32,7 +33,7 @@ fn normalizer() -> CoordNormalizer {
 /// Trains `model` for `steps` batches of 128 and returns (mean loss of the first 20 steps, of
 /// the last 20).
 fn train(model: &mut dyn Localizer, steps: usize, seed: u64) -> (f64, f64) {
-    let mut data = NoiseRng::new(seed);
+    let mut data = NoiseRng::new(crate::util::seed(seed));
     let losses: Vec<f64> = (0..steps)
         .map(|_| {
             let (h, x) = toy(128, 0.0, &mut data);
@@ -45,19 +46,20 @@ fn train(model: &mut dyn Localizer, steps: usize, seed: u64) -> (f64, f64) {
 
 /// (RMSE, spread) of `model` on 256 fresh noise-free test snapshots, one station.
 fn test_error(model: &mut dyn Localizer, steps: usize) -> (f64, f64) {
-    let (h, x) = toy(256, 0.0, &mut NoiseRng::new(99));
+    let (h, x) = toy(256, 0.0, &mut NoiseRng::new(seed(99)));
     (rmse(&model.predict(&[Some(h)], steps).unwrap(), &x), spread(&x))
 }
 
 fn assert_beats_mean(name: &str, (first, last): (f64, f64), (err, s): (f64, f64)) {
     println!("{name}: loss {first:.4} -> {last:.4}, RMSE {err:.2} m, predicting the mean {s:.2} m");
+    record(&format!("baseline-{name}"), &[("loss_last_over_first", last / first), ("rmse_over_spread", err / s)]);
     assert!(last < 0.5 * first, "{name}: loss did not fall ({first} -> {last})");
     assert!(err * 5.0 < s, "{name}: RMSE {err} m is not 5x below the mean predictor's {s} m");
 }
 
 #[test]
 fn discriminative_regression_beats_the_mean_by_5x() {
-    one_thread();
+    torch_threads();
     let mut model = Discriminative::new(&config(BackboneKind::Mlp), normalizer()).unwrap();
     let losses = train(&mut model, 200, 2);
     assert_beats_mean(&model.name(), losses, test_error(&mut model, 0));
@@ -65,17 +67,18 @@ fn discriminative_regression_beats_the_mean_by_5x() {
 
 #[test]
 fn sslul_pretrains_by_reconstruction_then_beats_the_mean_by_5x() {
-    one_thread();
+    torch_threads();
     let mut cfg = config(BackboneKind::Mlp);
     cfg.train.encoder = EncoderTraining::FineTune;
     cfg.train.lr_encoder = 2e-4;
     let ae = AutoencoderConfig { lr: 2e-3, log_every: 0 };
     let mut model = Sslul::new(&cfg, &ae, normalizer()).unwrap();
-    let mut data = NoiseRng::new(3);
+    let mut data = NoiseRng::new(seed(3));
     let unlabelled: Vec<Tensor> = (0..150).map(|_| toy(128, 0.0, &mut data).0).collect();
     let first = model.autoencoder().reconstruction_loss(&unlabelled[0]).unwrap().double_value(&[]);
     let last = model.pretrain(unlabelled, 150).unwrap();
     println!("sslul reconstruction loss {first:.4} -> {last:.4}");
+    record("baseline-sslul-reconstruction", &[("loss_last_over_first", last / first)]);
     assert!(last < 0.2 * first, "reconstruction did not improve: {first} -> {last}");
     let losses = train(&mut model, 200, 4);
     assert_beats_mean(&model.name(), losses, test_error(&mut model, 0));
@@ -83,11 +86,11 @@ fn sslul_pretrains_by_reconstruction_then_beats_the_mean_by_5x() {
 
 #[test]
 fn fc_ae_gpr_beats_the_mean_by_5x() {
-    one_thread();
+    torch_threads();
     let ae = AutoencoderConfig { lr: 2e-3, log_every: 0 };
     let gp = GpConfig { steps: 40, ..GpConfig::default() };
     let mut model = FcAeGpr::new(&config(BackboneKind::Mlp), &ae, &gp, normalizer()).unwrap();
-    let (h, x) = toy(256, 0.0, &mut NoiseRng::new(5));
+    let (h, x) = toy(256, 0.0, &mut NoiseRng::new(seed(5)));
     let losses: Vec<f64> = (0..150).map(|_| model.train_step(&h, &x).unwrap()).collect();
     let err = model.predict(&[Some(h.shallow_clone())], 0).unwrap_err();
     assert!(err.to_string().contains("not fitted"), "{err}");
@@ -101,7 +104,7 @@ fn fc_ae_gpr_beats_the_mean_by_5x() {
 
 #[test]
 fn ddpm_reaches_low_error_with_t_steps_and_degrades_with_fewer() {
-    one_thread();
+    torch_threads();
     let mut model = Ddpm::new(&config(BackboneKind::Mlp), &DdpmConfig::default(), normalizer()).unwrap();
     let losses = train(&mut model, 400, 6);
     let t = model.schedule().len();
@@ -113,6 +116,7 @@ fn ddpm_reaches_low_error_with_t_steps_and_degrades_with_fewer() {
     }
     println!("ddpm RMSE by DDIM steps: {by_steps:?}, T steps: {:.2} m", full.0);
     let one = by_steps[0].1;
+    record("baseline-ddpm-steps", &[("one_step_over_t_steps", one / full.0)]);
     assert!(one > 2.0 * full.0, "1-step RMSE {one} m not above twice the T-step {} m", full.0);
 }
 
@@ -148,7 +152,7 @@ fn reference_posterior(x: &[f64], y: &[f64], xs: &[f64], l: f64, sf: f64, sn: f6
 
 #[test]
 fn gp_matches_closed_form_posterior_and_fit_raises_marginal_likelihood() {
-    one_thread();
+    torch_threads();
     let x: Vec<f64> = (0..40).map(|i| -3.0 + 6.0 * i as f64 / 39.0).collect();
     let y: Vec<f64> = x.iter().map(|v| (1.3 * v).sin() + 0.05 * (7.0 * v).cos()).collect();
     let xs: Vec<f64> = (0..25).map(|i| -3.2 + 6.4 * i as f64 / 24.0).collect();
@@ -174,7 +178,7 @@ fn gp_matches_closed_form_posterior_and_fit_raises_marginal_likelihood() {
 
 #[test]
 fn fusion_averages_per_station_estimates_and_respects_absent_stations() {
-    one_thread();
+    torch_threads();
     let mut model = Discriminative::new(&config(BackboneKind::Cnn), normalizer()).unwrap();
     train(&mut model, 20, 7);
     let mut rng = NoiseRng::new(8);
@@ -189,7 +193,7 @@ fn fusion_averages_per_station_estimates_and_respects_absent_stations() {
 
 #[test]
 fn every_method_round_trips_its_checkpoint_through_the_common_interface() {
-    one_thread();
+    torch_threads();
     let cfg = config(BackboneKind::Unet);
     let norm = normalizer();
     let ae = AutoencoderConfig { lr: 1e-3, log_every: 0 };
@@ -230,7 +234,7 @@ fn every_method_round_trips_its_checkpoint_through_the_common_interface() {
 
 #[test]
 fn default_heads_have_about_1_9_m_parameters() {
-    one_thread();
+    torch_threads();
     for kind in BackboneKind::ALL {
         let mut cfg = SkySenseConfig::default();
         cfg.backbone = BackboneConfig { kind, ..BackboneConfig::default() };

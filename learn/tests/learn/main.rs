@@ -3,6 +3,8 @@
 mod backbones;
 mod baselines;
 mod checkpoint;
+#[path = "../../../tests/src/experiment.rs"]
+mod experiment;
 mod mean_collapse;
 mod ssl;
 mod toy;

@@ -9,7 +9,7 @@ use skysense_learn::{BackboneKind, ConsistencyModel, CoordNormalizer, EncoderTra
 use tch::nn::{self, Module, OptimizerConfig};
 use tch::{Device, Kind, Tensor};
 
-use crate::util::{toy_config, CPU};
+use crate::util::{record, seed, toy_config, torch_threads, CPU};
 
 const MODES: [f32; 6] = [10.0, 0.0, 5.0, -10.0, 0.0, 5.0];
 const MODE_DISTANCE: f64 = 20.0;
@@ -34,8 +34,9 @@ fn train(objective: Objective, sigma_max: f64, steps: u64, batch: i64) -> Consis
     cfg.consistency.sigma_max = sigma_max;
     cfg.train.encoder = EncoderTraining::Frozen;
     cfg.train.steps = steps;
+    cfg.seed = seed(cfg.seed);
     let mut model = ConsistencyModel::new(&cfg, CoordNormalizer::fit(&modes()).unwrap()).unwrap();
-    model.fit(batches(batch, 5)).unwrap();
+    model.fit(batches(batch, seed(5))).unwrap();
     model
 }
 
@@ -52,18 +53,20 @@ fn mode_shares(model: &mut ConsistencyModel, steps: usize) -> (f64, f64) {
 
 #[test]
 fn mse_regression_returns_the_midpoint() {
+    torch_threads();
     let vs = nn::VarStore::new(Device::Cpu);
-    let net = with_seed(1, || {
+    let net = with_seed(seed(1), || {
         let p = vs.root();
         nn::seq().add(nn::linear(&p / "fc1", 4, 32, Default::default())).add_fn(|x| x.gelu("none")).add(nn::linear(&p / "fc2", 32, 3, Default::default()))
     });
     let mut opt = nn::Adam::default().build(&vs, 1e-2).unwrap();
-    for (h, x0) in batches(256, 9).take(400) {
+    for (h, x0) in batches(256, seed(9)).take(400) {
         opt.backward_step(&(net.forward(&h) - x0).square().mean(Kind::Float));
     }
     let pred = net.forward(&Tensor::ones([1, 4], CPU));
     let midpoint = Tensor::from_slice(&[0.0f32, 0.0, 5.0]).view([1, 3]);
     let off = (pred - midpoint).norm().double_value(&[]);
+    record("mean-collapse-mse", &[("midpoint_offset_m", off)]);
     assert!(off < 0.1 * MODE_DISTANCE, "regression is {off} m from the midpoint");
 }
 
@@ -73,6 +76,7 @@ fn paper_objective_one_step_from_sigma_max_is_the_posterior_mean() {
     let (_, near) = mode_shares(&mut model, 1);
     let mean = model.predict(&[Some(Tensor::ones([1000, 4], CPU))], 1).unwrap().mean_dim(0, false, Kind::Float);
     let off = (mean - Tensor::from_slice(&[0.0f32, 0.0, 5.0])).norm().double_value(&[]);
+    record("mean-collapse-paper", &[("near_a_mode", near), ("midpoint_offset_m", off)]);
     assert!(near < 0.1 && off < 0.1 * MODE_DISTANCE, "near a mode {near}, mean {off} m from the midpoint");
 }
 
@@ -82,6 +86,7 @@ fn consistency_training_puts_hypotheses_on_both_modes() {
     for steps in [4] {
         let (at_a, near) = mode_shares(&mut model, steps);
         println!("iCT, S = {steps}: mode A {at_a:.3}, within 10% of the mode distance {near:.3}");
+        record("mean-collapse-ict", &[("mode_a_share", at_a), ("near_a_mode", near)]);
         assert!((0.3..=0.7).contains(&at_a), "S = {steps}: mode A gets {at_a}");
         assert!(near >= 0.9, "S = {steps}: only {near} near a mode");
     }

@@ -4,7 +4,7 @@ use skysense_learn::rng::NoiseRng;
 use skysense_learn::{ssl_loss, SkySenseConfig, SslBatch, SslModel};
 use tch::{Device, Kind, Tensor};
 
-use crate::util::{tensor, toy_config};
+use crate::util::{tensor, torch_threads, toy_config};
 
 /// Four frames: 0, 1, 2 of one segment at snapshots 0, 1, 3; frame 3 alone in another segment.
 /// Projections (1, 0), (0, 2), (-3, 0), (0, -1): cosines c02 = c13 = -1, all others 0.
@@ -17,6 +17,7 @@ fn four_frames() -> (Tensor, Tensor, Tensor) {
 
 #[test]
 fn hand_made_batch_gives_the_hand_computed_loss() {
+    torch_threads();
     // tau = 0.5, rho_t = 1. Every row's denominator over k != i is e^0 + e^0 + e^-2 = 2.135335,
     // ln = 0.758624, so ln Q = -0.758624 for cosine 0 and -2.758624 for cosine -1.
     // Row 0: w01 = e^-0.5, w02 = e^-4.5 -> P = 0.982014, 0.017986;
@@ -33,6 +34,7 @@ fn hand_made_batch_gives_the_hand_computed_loss() {
 
 #[test]
 fn gradient_through_the_loss_is_finite_and_nonzero() {
+    torch_threads();
     let (zp, segment, time) = four_frames();
     let zp = zp.set_requires_grad(true);
     ssl_loss(&zp, &segment, &time, 0.5, 1.0).backward();
@@ -60,6 +62,7 @@ fn info_nce(z: &[[f64; 3]], segment: &[i64], time: &[i64], tau: f64) -> f64 {
 
 #[test]
 fn vanishing_rho_t_reduces_to_info_nce_with_temporal_neighbours() {
+    torch_threads();
     // Two segments of three consecutive snapshots; frame pairs two snapshots apart must drop out.
     let z = [[1.0, 0.2, -0.3], [0.5, 1.0, 0.1], [-0.2, 0.4, 1.0], [0.3, -1.0, 0.2], [1.0, 1.0, 1.0], [-0.6, 0.1, 0.2]];
     let segment = [0i64, 0, 0, 1, 1, 1];
@@ -72,6 +75,7 @@ fn vanishing_rho_t_reduces_to_info_nce_with_temporal_neighbours() {
 
 #[test]
 fn pretraining_lowers_the_loss_on_contiguous_segments() {
+    torch_threads();
     // Frames of a smooth 1-D trajectory seen through a fixed random linear map plus noise.
     let cfg: SkySenseConfig = toy_config(skysense_learn::BackboneKind::Mlp, 16);
     let mut ssl = SslModel::new(&cfg).unwrap();

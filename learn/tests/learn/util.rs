@@ -4,8 +4,13 @@ use skysense_learn::rng::NoiseRng;
 use skysense_learn::{BackboneConfig, BackboneKind, EncoderConfig, SkySenseConfig};
 use tch::{Device, Kind, Tensor};
 
-/// A small CPU configuration for toy problems: features of `input_dim`, a small backbone.
+pub use crate::experiment::{record, seed, torch_threads};
+
+/// A small CPU configuration for toy problems: features of `input_dim`, a small backbone. Sets
+/// libtorch's thread count of the test process first ([`torch_threads`]), since every caller
+/// runs libtorch next.
 pub fn toy_config(kind: BackboneKind, input_dim: i64) -> SkySenseConfig {
+    torch_threads();
     let mut cfg = SkySenseConfig::default();
     cfg.encoder = EncoderConfig { input_dim, width: 64, depth: 1, latent_dim: 16, projector_width: 32, projection_dim: 16 };
     cfg.backbone = BackboneConfig::small(kind);
@@ -53,9 +58,3 @@ pub fn rmse(a: &Tensor, b: &Tensor) -> f64 {
     (a - b).square().sum_dim_intlist(1, false, None).mean(Kind::Float).sqrt().double_value(&[])
 }
 
-/// Runs libtorch's CPU kernels on one intra-op thread. On a shared, loaded 2-core machine the
-/// default pool spins against the other processes and small models run up to 20x slower
-/// (measured on the DDPM toy test: 49 s with the default pool, 2.6 s with one thread).
-pub fn one_thread() {
-    tch::set_num_threads(1);
-}

@@ -1,5 +1,6 @@
-//! `skysense demo`, the README's main job: the whole sim-to-real protocol on an embedded default,
-//! in a few minutes on 2 CPU cores. It synthesizes a small `ideal` corpus from
+//! `skysense demo`, the README's main job: the whole sim-to-real protocol on the shipped scenes
+//! and run file ([`crate::shipped`]), from any folder, in a few minutes on 2 CPU cores. It
+//! synthesizes a small `ideal` corpus from
 //! `scenes/ilmenau-twin.toml` (the source) and a small `measured-like` corpus from
 //! `scenes/ilmenau-twin-perturbed.toml` (a stand-in for the measured target), inspects the
 //! target, runs `sim2real` with `configs/demo.toml` (SkySense, the discriminative baseline and
@@ -16,8 +17,6 @@ use crate::run::{write_text, RunConfig};
 use crate::synth::{synthesize, SynthSettings};
 use skysense_sim::Realism;
 
-/// The demo's run file (corpus paths relative to the demo folder).
-const DEMO_RUN: &str = include_str!("../../../configs/demo.toml");
 
 /// Arguments of `skysense demo`.
 #[derive(Debug, clap::Args)]
@@ -25,9 +24,10 @@ pub struct DemoArgs {
     /// Output folder (what an earlier demo left there is replaced).
     #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
-    /// Folder of the shipped scenes.
-    #[arg(long, default_value = "scenes")]
-    pub scenes: PathBuf,
+    /// Folder holding `ilmenau-twin.toml` and `ilmenau-twin-perturbed.toml` (default: the
+    /// shipped scenes, written into `OUT/scenes/` so that the outputs keep what made them).
+    #[arg(long)]
+    pub scenes: Option<PathBuf>,
     /// Flights of the simulated source corpus (the target has half as many).
     #[arg(long, default_value_t = 16)]
     pub flights: usize,
@@ -37,13 +37,15 @@ pub struct DemoArgs {
     /// Keep every N-th radio snapshot, so that the UAV moves between kept snapshots.
     #[arg(long, default_value_t = 64)]
     pub decimate: usize,
+    /// Added to the seeds of both corpora (source 7, target 1007), for a demo on other flights.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
     /// Label fractions of the label curve.
     #[arg(long, value_delimiter = ',', default_value = "0.002,0.005,0.01,0.02")]
     pub label_curve: Vec<f64>,
 }
 
-fn synth(args: &DemoArgs, scene: &str, out: &Path, flights: usize, seed: u64, realism: Realism, name: &str) -> anyhow::Result<()> {
-    let scene = args.scenes.join(scene);
+fn synth(args: &DemoArgs, scene: &Path, out: &Path, flights: usize, seed: u64, realism: Realism, name: &str) -> anyhow::Result<()> {
     println!(
         "[demo] skysense synth --scene {} --flights {flights} --seed {seed} --realism {name} --decimate {} --max-snapshots {} --out {}",
         scene.display(),
@@ -60,7 +62,7 @@ fn synth(args: &DemoArgs, scene: &str, out: &Path, flights: usize, seed: u64, re
         realism,
         decimate: args.decimate,
         max_snapshots: Some(args.snapshots),
-        ..SynthSettings::new(&scene, out)
+        ..SynthSettings::new(scene, out)
     };
     let summary = synthesize(&settings, &progress_bar(false))?;
     println!("[demo]   {} flights x {} receivers", summary.flights, summary.receivers);
@@ -71,14 +73,20 @@ fn synth(args: &DemoArgs, scene: &str, out: &Path, flights: usize, seed: u64, re
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     std::fs::create_dir_all(&args.out)?;
+    let scenes = match &args.scenes {
+        Some(folder) => folder.clone(),
+        None => crate::shipped::extract_into(&args.out)?.join("scenes"),
+    };
     let corpora = args.out.join("corpora");
-    synth(args, "ilmenau-twin.toml", &corpora.join("sim"), args.flights, 7, Realism::ideal(), "ideal")?;
-    synth(args, "ilmenau-twin-perturbed.toml", &corpora.join("target"), (args.flights / 2).max(2), 1007, Realism::measured_like(), "measured-like")?;
+    synth(args, &scenes.join("ilmenau-twin.toml"), &corpora.join("sim"), args.flights, 7 + args.seed, Realism::ideal(), "ideal")?;
+    let target_flights = (args.flights / 2).max(2);
+    synth(args, &scenes.join("ilmenau-twin-perturbed.toml"), &corpora.join("target"), target_flights, 1007 + args.seed, Realism::measured_like(), "measured-like")?;
     println!("[demo] skysense inspect {}:", corpora.join("target").display());
     print!("{}", super::inspect::describe(&corpora.join("target"))?);
 
     let run_file = args.out.join("run.toml");
-    write_text(&run_file, DEMO_RUN)?;
+    let demo_run = crate::shipped::text(crate::shipped::Kind::Config, "demo").expect("configs/demo.toml is shipped");
+    write_text(&run_file, demo_run)?;
     let config = RunConfig::from_file(&run_file)?;
     let with_sim = args.out.join("run");
     println!("[demo] skysense sim2real --config {} --out {} --label-curve {:?}", run_file.display(), with_sim.display(), args.label_curve);

@@ -90,7 +90,7 @@ pub fn describe(path: &Path) -> anyhow::Result<String> {
                 out.push_str(&describe_channel(channel)?);
             }
             let target = &scenario.receivers[0].target;
-            out.push_str(&describe_trajectory(target, &dataset::read_trajectory(target)?));
+            out.push_str(&describe_trajectory(target, &scenario.read_trajectory()?));
         }
         return Ok(out);
     }

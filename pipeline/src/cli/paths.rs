@@ -9,7 +9,8 @@ use skysense_sim::{Scene, SionnaPaths, Simulator, TargetState, Vec3};
 /// Arguments of `skysense paths`.
 #[derive(Debug, clap::Args)]
 pub struct PathsArgs {
-    /// Scene file (TOML; `scene = "file.xml"` in it loads a Sionna RT / Mitsuba 3 scene).
+    /// Scene file (TOML; `scene = "file.xml"` in it loads a Sionna RT / Mitsuba 3 scene), or
+    /// the name of a shipped scene (`open-field`).
     #[arg(long)]
     pub scene: PathBuf,
     /// UAV position X,Y,Z in metres (ENU).
@@ -45,7 +46,7 @@ pub fn parse_xyz(flag: &str, text: &str) -> anyhow::Result<Vec3> {
 /// (max_depth, P, 3), with `"none"` and zeros past a path's last interaction.
 pub fn run(args: &PathsArgs) -> anyhow::Result<()> {
     let state = TargetState { position: parse_xyz("target", &args.target)?, velocity: parse_xyz("velocity", &args.velocity)? };
-    let scene = Scene::from_file(&args.scene)?;
+    let scene = Scene::from_file(crate::shipped::resolve(crate::shipped::Kind::Scene, &args.scene)?)?;
     let sim = Simulator::new(&scene);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&SionnaPaths::new(&sim, &state))?);

@@ -8,7 +8,7 @@ use crate::run::{self, labels::select_labels, report, RunConfig, RunData};
 /// Arguments shared by the run commands.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// The run file (TOML).
+    /// The run file (TOML), or the name of a shipped one (`demo`, `benchmark`).
     #[arg(long, required_unless_present = "table")]
     pub config: Option<PathBuf>,
     /// The run folder (created; earlier outputs of the same names are replaced). With `--table`,
@@ -54,11 +54,12 @@ pub fn run_stage(args: &RunArgs, stage: Stage) -> anyhow::Result<Option<report::
         println!("{}", run::table::merge_tables(&args.out)?);
         return Ok(None);
     }
-    let config = RunConfig::from_file(args.config.as_deref().expect("clap requires --config without --table"))?;
+    let config = args.config.as_deref().expect("clap requires --config without --table");
+    let config = RunConfig::from_file(&crate::shipped::resolve(crate::shipped::Kind::Config, config)?)?;
     if let Some(bad) = args.label_curve.iter().find(|f| !(**f > 0.0 && **f <= 1.0)) {
         anyhow::bail!("--label-curve {bad}: label fractions must lie in (0, 1]");
     }
-    tch::set_num_threads(config.torch_threads as i32);
+    skysense_learn::threads::set_torch_threads(config.torch_threads)?;
     let use_sources = !args.no_sim;
     run::write_run_header(&config, &args.out, use_sources)?;
     let mut data = RunData::load(&config, &args.out, use_sources)?;

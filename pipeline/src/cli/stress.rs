@@ -2,12 +2,13 @@
 
 use std::path::PathBuf;
 
+use crate::shipped::{self, Kind};
 use crate::stress::{run_stress, Knob, StressConfig, StressSettings};
 
 /// Arguments of `skysense stress`.
 #[derive(Debug, clap::Args)]
 pub struct StressArgs {
-    /// Scene file (TOML) whose knob is swept.
+    /// Scene file (TOML) whose knob is swept, or the name of a shipped scene (`ilmenau-twin`).
     #[arg(long)]
     pub scene: PathBuf,
     /// The knob: snr (dB), bandwidth (used subcarriers), geometry (receiver spread t, 0
@@ -19,7 +20,7 @@ pub struct StressArgs {
     #[arg(long, value_delimiter = ',', required = true, allow_hyphen_values = true)]
     pub values: Vec<String>,
     /// Stress file: corpus sizes, fusions, outlier and ambiguity settings, and the [run] table
-    /// (see configs/stress.toml).
+    /// (see configs/stress.toml), or the name of a shipped one (`stress`).
     #[arg(long)]
     pub config: PathBuf,
     /// Output folder (must be new or empty).
@@ -29,8 +30,9 @@ pub struct StressArgs {
 
 /// Runs `skysense stress`.
 pub fn run(args: &StressArgs) -> anyhow::Result<()> {
-    let config = StressConfig::from_file(&args.config)?;
-    let settings = StressSettings { scene: args.scene.clone(), knob: args.knob, values: args.values.clone(), config, out: args.out.clone() };
+    let config = StressConfig::from_file(&shipped::resolve(Kind::Config, &args.config)?)?;
+    let scene = shipped::resolve(Kind::Scene, &args.scene)?;
+    let settings = StressSettings { scene, knob: args.knob, values: args.values.clone(), config, out: args.out.clone() };
     let (_, table) = run_stress(&settings)?;
     print!("{table}");
     println!("report: {}", args.out.display());

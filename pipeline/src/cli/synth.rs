@@ -12,7 +12,7 @@ use crate::synth::{merge, synthesize, Shard, SynthSettings};
 /// Arguments of `skysense synth`.
 #[derive(Debug, clap::Args)]
 pub struct SynthArgs {
-    /// Scene file (TOML); required unless --merge.
+    /// Scene file (TOML) or the name of a shipped scene (`ilmenau-twin`); required unless --merge.
     #[arg(long, required_unless_present = "merge")]
     pub scene: Option<PathBuf>,
     /// Flights of the whole corpus (all shards).
@@ -93,7 +93,7 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let scene = args.scene.clone().context("--scene is required")?;
-    let settings = args.settings(scene)?;
+    let settings = args.settings(crate::shipped::resolve(crate::shipped::Kind::Scene, &scene)?)?;
     let bar = progress_bar(args.quiet);
     let summary = synthesize(&settings, &bar)?;
     println!(

@@ -116,6 +116,22 @@ pub enum DatasetError {
         /// Each member with its count.
         details: String,
     },
+    /// Two receivers' target files of one flight describe different trajectories.
+    #[error("{file}: `{dataset}` disagrees with {reference} at snapshot {snapshot}: {found:?} against {expected:?} (receivers of one flight share one trajectory, to 1e-9 relative)")]
+    TrajectoryMismatch {
+        /// The disagreeing target file.
+        file: PathBuf,
+        /// The dataset path inside the file.
+        dataset: String,
+        /// The first receiver's target file, which the others are compared with.
+        reference: PathBuf,
+        /// The first snapshot where they disagree.
+        snapshot: usize,
+        /// The value in `file`, m.
+        found: [f64; 3],
+        /// The value in `reference`, m.
+        expected: [f64; 3],
+    },
     /// A scenario directory holds no channel/target pair, or a file without its partner.
     #[error("{path}: {problem}")]
     Scenario {

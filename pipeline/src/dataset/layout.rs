@@ -1,4 +1,5 @@
-//! Names of the ISAC UAV layout (`ISAC_UAV_FORMAT.md`): dataset paths, file names, scenario names.
+//! Names of the ISAC UAV layout (`docs/isac-uav-format.md`): dataset paths, file names, scenario
+//! names.
 
 /// CFR, complex (N, N_tx, N_rx, K) as a compound of `r`/`i`.
 pub const CFR: &str = "Channel/FrequencyResponses/Data";

@@ -1,5 +1,5 @@
 //! Readers of the two files of one scenario and receiver, accepting every stored form that
-//! `ISAC_UAV_FORMAT.md` lists: unit axes present or squeezed, complex compounds named `r`/`i` or
+//! `docs/isac-uav-format.md` lists: unit axes present or squeezed, complex compounds named `r`/`i` or
 //! `real`/`imag` with float32 or float64 members, positions as float arrays or as a compound of
 //! three floats. The CFR is read in chunks of snapshots so large files stream in bounded memory.
 

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use super::error::DatasetError;
 use super::layout::{self, FileKind};
-use super::read::ChannelFile;
+use super::read::{read_trajectory, ChannelFile, Trajectory};
 
 /// The two files of one scenario and receiver.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -47,11 +47,60 @@ impl Scenario {
         Ok(files)
     }
 
+    /// Reads every receiver's target file and checks that all describe the flight's one
+    /// trajectory: each file valid on its own ([`read_trajectory`]: matching lengths, finite
+    /// values), every file as long as the first receiver's, and every position within
+    /// [`TRAJECTORY_TOLERANCE`] (relative) of the first receiver's. Returns the first receiver's
+    /// trajectory; an error names the file that disagrees.
+    pub fn read_trajectory(&self) -> Result<Trajectory, DatasetError> {
+        let (first, rest) = self.receivers.split_first().ok_or_else(|| DatasetError::Scenario {
+            path: PathBuf::from(&self.name),
+            problem: "the scenario has no receiver".into(),
+        })?;
+        let reference = read_trajectory(&first.target)?;
+        for other in rest {
+            let trajectory = read_trajectory(&other.target)?;
+            if trajectory.positions.len() != reference.positions.len() {
+                return Err(DatasetError::SnapshotMismatch {
+                    what: format!("scenario {}", self.name),
+                    details: format!(
+                        "{} has {} target snapshots, {} has {}",
+                        first.target.display(),
+                        reference.positions.len(),
+                        other.target.display(),
+                        trajectory.positions.len()
+                    ),
+                });
+            }
+            let apart = |a: &[f64; 3], b: &[f64; 3]| {
+                let norm = |v: &[f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+                let diff = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+                norm(&diff) > TRAJECTORY_TOLERANCE * norm(a).max(norm(b)).max(1.0)
+            };
+            let pairs = trajectory.positions.iter().zip(&reference.positions);
+            if let Some((snapshot, (found, expected))) = pairs.enumerate().find(|(_, (a, b))| apart(a, b)) {
+                return Err(DatasetError::TrajectoryMismatch {
+                    file: other.target.clone(),
+                    dataset: layout::POSITIONS.into(),
+                    reference: first.target.clone(),
+                    snapshot,
+                    found: *found,
+                    expected: *expected,
+                });
+            }
+        }
+        Ok(reference)
+    }
+
     /// The receiver names, in order.
     pub fn receiver_names(&self) -> Vec<String> {
         self.receivers.iter().map(|r| r.receiver.clone()).collect()
     }
 }
+
+/// How far apart two receivers' positions of one snapshot may lie, relative to the larger
+/// distance from the origin (at least 1 m): 1e-9, rounding in a writer, nothing more.
+pub const TRAJECTORY_TOLERANCE: f64 = 1e-9;
 
 /// Lists the scenarios of `dir`, sorted by name; every channel file needs its target file and
 /// vice versa. Files whose names do not follow the layout are ignored.

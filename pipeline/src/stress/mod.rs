@@ -68,6 +68,9 @@ pub enum StressError {
     /// A run stage failed.
     #[error(transparent)]
     Run(Box<RunError>),
+    /// libtorch's thread count differs from the one this process set.
+    #[error(transparent)]
+    Threads(#[from] skysense_learn::threads::ThreadsError),
     /// The bound could not be computed.
     #[error("bound: {0}")]
     Bound(String),
@@ -196,7 +199,7 @@ fn prepare(s: &StressSettings, scene_text: &str, i: usize, setting: &Setting, ke
         corpora.push((scene, corpus));
     }
     let run = s.config.run_config(&corpora[0].1, &corpora[1].1)?;
-    tch::set_num_threads(run.torch_threads as i32);
+    skysense_learn::threads::set_torch_threads(run.torch_threads)?;
     let mut data = RunData::load(&run, &dir, true)?;
     let ssl = crate::run::run_pretrain(&run, &data, &dir)?;
     let models = crate::run::run_train(&run, &data, ssl.as_ref(), &dir)?;

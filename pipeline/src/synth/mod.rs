@@ -3,8 +3,9 @@
 //! [`synthesize`] plans the whole corpus from the scene and the seed
 //! ([`skysense_sim::flight::plan_corpus`]), keeps the flights of its [`Shard`], and writes per
 //! flight and receiver `<scenario>_<RX>_channel.h5` and `<scenario>_<RX>_target.h5`
-//! (`ISAC_UAV_FORMAT.md`; extras in [`writer`]), flight after flight, each flight's snapshots in
-//! parallel chunks. `TargetParameters` hold the direct bistatic echo's delay and Doppler.
+//! (`docs/isac-uav-format.md`; extras in [`writer`]), flight after flight, each flight's
+//! snapshots in parallel chunks. `TargetParameters` hold the direct bistatic echo's delay and
+//! Doppler.
 //!
 //! Resume: the manifest ([`manifest`]) is written before the first flight and rewritten after
 //! each finished one. A rerun with the same settings keeps every flight the manifest lists

@@ -1,8 +1,10 @@
 //! Helpers shared by the end-to-end tests: the project's Python environment (h5py, numpy), raw
-//! binary exchange with it, temporary folders, and `skysense` in a child process (to kill it).
+//! binary exchange with it, temporary folders, and the `skysense` binary in a child process.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+pub use skysense_tests::experiment::{record, seed, torch_threads};
 
 /// The project's Python: `SKYSENSE_PYTHON` (set by `scripts/run`) or `<workspace>/.venv/bin/python`.
 pub fn python() -> PathBuf {
@@ -54,24 +56,17 @@ pub fn tempdir() -> tempfile::TempDir {
     tempfile::tempdir().expect("temporary folder")
 }
 
-/// Run in a child process by [`cli_child`]: the `skysense` command line from
-/// `SKYSENSE_CLI_CHILD` (a JSON list); does nothing otherwise.
-#[test]
-fn child_cli_process() {
-    use clap::Parser;
-    let Some(args) = std::env::var_os("SKYSENSE_CLI_CHILD") else { return };
-    let args: Vec<String> = serde_json::from_str(args.to_str().unwrap()).unwrap();
-    skysense_pipeline::cli::run(skysense_pipeline::cli::Cli::parse_from(args)).unwrap();
+/// The `skysense` binary, built from `pipeline/src/main.rs` by this package
+/// (`skysense-under-test`), so that it is always built from the current sources.
+pub fn skysense() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_skysense-under-test"))
 }
 
 /// A command that runs the `skysense` command line `args` (starting with `skysense`) in a child
-/// process: this test binary, running only [`child_cli_process`], so the child is always built
-/// from the current sources. Kill it with `Child::kill` (SIGKILL).
+/// process of the real binary ([`skysense`]). Kill it with `Child::kill` (SIGKILL).
 pub fn cli_child(args: &[String]) -> Command {
-    let mut command = Command::new(std::env::current_exe().unwrap());
-    command
-        .args(["util::child_cli_process", "--exact", "--nocapture", "--test-threads=1"])
-        .env("SKYSENSE_CLI_CHILD", serde_json::to_string(args).unwrap());
+    let mut command = skysense();
+    command.args(&args[1..]);
     command
 }
 
