@@ -24,6 +24,8 @@ def write(out, case):
     n_channel = 100 if case == "cfr-nan-3-of-100" else 10
     n_target = 12 if case == "target-count-mismatch" else n_channel
     rng = np.random.default_rng(7)
+    # One flight, one trajectory: every receiver's target file holds the same positions.
+    track = np.cumsum(np.random.default_rng(8).normal(0, 0.1, size=(n_target, 1, 3)), axis=0) + 20.0
     for rx in ["VGH0", "VGH1"]:
         k = 16 if (case == "subcarrier-mismatch" and rx == "VGH1") else 8
         with h5py.File(f"{out}/s_{rx}_channel.h5", "w") as f:
@@ -41,7 +43,7 @@ def write(out, case):
             f["AntennaPositions/PositionTx/Data"] = np.array([[0.0, 0.0, 10.0]])
             f["AntennaPositions/PositionRx/Data"] = np.array([[30.0, 0.0, 5.0]])
         with h5py.File(f"{out}/s_{rx}_target.h5", "w") as f:
-            p = np.cumsum(rng.normal(0, 0.1, size=(n_target, 1, 3)), axis=0) + 20.0
+            p = track
             if case == "positions-int" and rx == "VGH0":
                 f["Positions/Data"] = p.astype(np.int64)
             elif case == "huge-declared-shape" and rx == "VGH0":
