@@ -6,7 +6,9 @@
 //!
 //! `cargo run --release -p skysense-learn --example bench_baselines -- THREADS`
 
-use skysense_learn::baselines::{AutoencoderConfig, Ddpm, DdpmConfig, Discriminative, FcAeGpr, GpConfig, Localizer, Sslul};
+use skysense_learn::baselines::{
+    AutoencoderConfig, Ddpm, DdpmConfig, Discriminative, FcAeGpr, GpConfig, Localizer, Sslul,
+};
 use skysense_learn::{ConsistencyModel, CoordNormalizer, SkySenseConfig};
 use std::time::Instant;
 use tch::{Device, Kind, Tensor};

@@ -6,7 +6,9 @@
 //! `cargo run --release -p skysense-learn --example mean_collapse_study`
 
 use skysense_learn::consistency::{IctConfig, Objective};
-use skysense_learn::{BackboneConfig, BackboneKind, ConsistencyModel, CoordNormalizer, EncoderTraining, SkySenseConfig};
+use skysense_learn::{
+    BackboneConfig, BackboneKind, ConsistencyModel, CoordNormalizer, EncoderTraining, SkySenseConfig,
+};
 use tch::{Device, Kind, Tensor};
 
 fn main() -> Result<(), skysense_learn::LearnError> {
@@ -16,7 +18,8 @@ fn main() -> Result<(), skysense_learn::LearnError> {
     let norm = CoordNormalizer::fit(&modes)?;
     let steps: u64 = std::env::var("STUDY_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(5000);
     let ict = Objective::ImprovedCt(IctConfig::default());
-    let ict_image = Objective::ImprovedCt(IctConfig { s1: 1280, huber_c: 0.00054 * 3f64.sqrt(), ..IctConfig::default() });
+    let ict_image =
+        Objective::ImprovedCt(IctConfig { s1: 1280, huber_c: 0.00054 * 3f64.sqrt(), ..IctConfig::default() });
     for (name, objective, sigma_max) in [
         ("paper", Objective::Paper, 80.0),
         ("paper", Objective::Paper, 2.0),

@@ -134,7 +134,12 @@ pub(crate) fn read_weights(dir: &Path, vs: &mut nn::VarStore, opt: &mut Adam) ->
 impl ConsistencyModel {
     /// Writes the checkpoint folder `dir` atomically (a previous checkpoint there is replaced).
     pub fn save(&self, dir: &Path) -> Result<()> {
-        let meta = CheckpointMeta { config: self.cfg.clone(), normalizer: self.normalizer, step: self.step, rng: self.rng.state() };
+        let meta = CheckpointMeta {
+            config: self.cfg.clone(),
+            normalizer: self.normalizer,
+            step: self.step,
+            rng: self.rng.state(),
+        };
         write_checkpoint(dir, &self.vs, &self.opt, &meta)
     }
 

@@ -62,7 +62,14 @@ pub struct TrainConfig {
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        Self { lr: 1e-3, lr_encoder: 1e-5, encoder: EncoderTraining::FineTune, steps: 10_000, batch_size: 256, log_every: 500 }
+        Self {
+            lr: 1e-3,
+            lr_encoder: 1e-5,
+            encoder: EncoderTraining::FineTune,
+            steps: 10_000,
+            batch_size: 256,
+            log_every: 500,
+        }
     }
 }
 

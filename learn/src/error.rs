@@ -72,13 +72,11 @@ pub type Result<T, E = LearnError> = std::result::Result<T, E>;
 /// Checks that `t` has exactly `expected` dimensions, `-1` meaning "any".
 pub(crate) fn check_shape(what: &'static str, t: &tch::Tensor, expected: &[i64]) -> Result<()> {
     let found = t.size();
-    let ok = found.len() == expected.len()
-        && found.iter().zip(expected).all(|(f, e)| *e < 0 || f == e);
+    let ok = found.len() == expected.len() && found.iter().zip(expected).all(|(f, e)| *e < 0 || f == e);
     if ok {
         Ok(())
     } else {
-        let dims: Vec<String> =
-            expected.iter().map(|e| if *e < 0 { "_".into() } else { e.to_string() }).collect();
+        let dims: Vec<String> = expected.iter().map(|e| if *e < 0 { "_".into() } else { e.to_string() }).collect();
         Err(LearnError::Shape { what, expected: format!("[{}]", dims.join(", ")), found })
     }
 }

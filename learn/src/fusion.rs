@@ -88,7 +88,10 @@ impl Views {
     /// Station `m` alone on every snapshot (its spread is estimated even where it is masked
     /// out; the mask then zeroes its weight).
     pub(crate) fn station(&self, m: usize) -> Views {
-        Views { features: vec![self.features[m].shallow_clone()], present: self.present.narrow(0, m as i64, 1).ones_like() }
+        Views {
+            features: vec![self.features[m].shallow_clone()],
+            present: self.present.narrow(0, m as i64, 1).ones_like(),
+        }
     }
 
     /// Every snapshot repeated `n` times in a row (N -> N n), for hypotheses.
@@ -127,14 +130,16 @@ pub(crate) fn median(proposals: &Tensor, present: &Tensor) -> Tensor {
     let seen = present.gt(0.0).unsqueeze(-1).expand_as(proposals);
     let sorted = proposals.where_self(&seen, &proposals.full_like(f64::INFINITY)).sort(0, false).0;
     let count = present.gt(0.0).sum_dim_intlist(0, false, Kind::Int64);
-    let pick = |index: Tensor| sorted.gather(0, &index.view([1, -1, 1]).expand([1, -1, 3], false), false).squeeze_dim(0);
+    let pick =
+        |index: Tensor| sorted.gather(0, &index.view([1, -1, 1]).expand([1, -1, 3], false), false).squeeze_dim(0);
     (pick((&count - 1).divide_scalar_mode(2, "floor")) + pick(count.divide_scalar_mode(2, "floor"))) * 0.5
 }
 
 /// Weighted mean of `proposals` [M, N, 3] with `weights` [M, N] (zero for a missing station)
 /// -> [N, 3].
 pub(crate) fn fuse(proposals: &Tensor, weights: &Tensor) -> Tensor {
-    (proposals * weights.unsqueeze(-1)).sum_dim_intlist(0, false, None) / weights.sum_dim_intlist(0, false, None).unsqueeze(-1)
+    (proposals * weights.unsqueeze(-1)).sum_dim_intlist(0, false, None)
+        / weights.sum_dim_intlist(0, false, None).unsqueeze(-1)
 }
 
 #[cfg(test)]
@@ -144,7 +149,8 @@ mod tests {
     #[test]
     fn missing_station_is_left_out_of_the_mean() {
         // Two stations, two snapshots; station 1 misses snapshot 0.
-        let p = Tensor::from_slice(&[1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0, 100.0, 100.0, 100.0, 7.0, 8.0, 9.0]).view([2, 2, 3]);
+        let p =
+            Tensor::from_slice(&[1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0, 100.0, 100.0, 100.0, 7.0, 8.0, 9.0]).view([2, 2, 3]);
         let w = Tensor::from_slice(&[1.0f32, 1.0, 0.0, 1.0]).view([2, 2]);
         let f = fuse(&p, &w);
         let want = Tensor::from_slice(&[1.0f32, 2.0, 3.0, 5.5, 6.5, 7.5]).view([2, 3]);
@@ -158,7 +164,8 @@ mod tests {
         // Snapshot 1: station 0 missing (its 1000 is ignored) -> mean of 4 and 6 = 5.
         // Snapshot 2: only station 1 present -> its own 7.
         let per_station = [[1.0f32, 1000.0, -50.0], [2.0, 4.0, 7.0], [102.0, 6.0, 9.0]];
-        let p = Tensor::from_slice(&per_station.iter().flatten().flat_map(|&v| [v; 3]).collect::<Vec<f32>>()).view([3, 3, 3]);
+        let p = Tensor::from_slice(&per_station.iter().flatten().flat_map(|&v| [v; 3]).collect::<Vec<f32>>())
+            .view([3, 3, 3]);
         let present = Tensor::from_slice(&[1.0f32, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0]).view([3, 3]);
         let got = Combine::Median(present.shallow_clone()).apply(&p);
         let want = Tensor::from_slice(&[2.0f32, 5.0, 7.0]).view([3, 1]).expand([3, 3], false);

@@ -50,7 +50,13 @@ impl Hypotheses {
 /// by `combine` (a weighted mean or the median over the stations present); if i < S the fused state is re-perturbed, x_{i+1} = fused +
 /// sigma_{i+1} eps. `zs` holds M conditions [N, latent_dim]. Returns the last fused state
 /// [N, 3].
-pub(crate) fn sample(net: &ConsistencyNet, zs: &[Tensor], combine: &Combine, steps: usize, rng: &mut NoiseRng) -> Tensor {
+pub(crate) fn sample(
+    net: &ConsistencyNet,
+    zs: &[Tensor],
+    combine: &Combine,
+    steps: usize,
+    rng: &mut NoiseRng,
+) -> Tensor {
     let m = zs.len() as i64;
     let n = zs[0].size()[0];
     let dev = zs[0].device();

@@ -9,10 +9,10 @@ use crate::consistency::ConsistencyNet;
 use crate::encoder::{copy_encoder, Encoder};
 use crate::error::{check_shape, Result};
 use crate::fusion::{Combine, Fusion, Views};
-use crate::product;
 use crate::inference::{sample, Hypotheses, Sampling};
 use crate::normalizer::CoordNormalizer;
 use crate::optim::Adam;
+use crate::product;
 use crate::progress::Progress;
 use crate::rng::{with_seed, NoiseRng};
 use crate::ssl::SslModel;
@@ -57,7 +57,8 @@ impl ConsistencyModel {
         let (encoder, net) = with_seed(cfg.seed, || {
             let root = vs.root();
             let encoder = Encoder::new(&(&root / "encoder"), &cfg.encoder);
-            let net = ConsistencyNet::new(&(&root / "consistency"), &cfg.backbone, &cfg.consistency, cfg.encoder.latent_dim);
+            let net =
+                ConsistencyNet::new(&(&root / "consistency"), &cfg.backbone, &cfg.consistency, cfg.encoder.latent_dim);
             (encoder, net)
         });
         let opt = Adam::stage_two(&vs, "consistency.", &cfg.train);
@@ -91,7 +92,9 @@ impl ConsistencyModel {
 
     /// Parameter counts of encoder and backbone.
     pub fn parameter_count(&self) -> ParameterCount {
-        let count = |prefix: &str| self.vs.variables().iter().filter(|(n, _)| n.starts_with(prefix)).map(|(_, t)| t.numel() as i64).sum();
+        let count = |prefix: &str| {
+            self.vs.variables().iter().filter(|(n, _)| n.starts_with(prefix)).map(|(_, t)| t.numel() as i64).sum()
+        };
         ParameterCount { encoder: count("encoder."), backbone: count("consistency.") }
     }
 
@@ -113,7 +116,8 @@ impl ConsistencyModel {
         check_shape("positions", x0, &[h.size()[0], 3])?;
         let x0 = self.normalizer.normalize(&x0.to_device(self.vs.device()));
         let z = self.encoder.condition(&h, self.cfg.train.encoder);
-        let loss = self.cfg.consistency.objective.loss(&self.net, &x0, &z, &mut self.rng, self.step, self.cfg.train.steps);
+        let loss =
+            self.cfg.consistency.objective.loss(&self.net, &x0, &z, &mut self.rng, self.step, self.cfg.train.steps);
         self.opt.zero_grad();
         loss.backward();
         self.opt.step();
@@ -157,12 +161,18 @@ impl ConsistencyModel {
             Fusion::InverseSpread { probes } => {
                 let spreads = (0..views.stations())
                     .map(|m| {
-                        let h = self.sample_hypotheses_with(&views.station(m), probes.max(2), Sampling::steps(sampling.steps))?;
+                        let h = self.sample_hypotheses_with(
+                            &views.station(m),
+                            probes.max(2),
+                            Sampling::steps(sampling.steps),
+                        )?;
                         let var: Tensor = h.covariance.diagonal(0, 1, 2).sum_dim_intlist(1, false, None);
                         Ok(var)
                     })
                     .collect::<Result<Vec<_>>>()?;
-                Combine::Weighted(present * (Tensor::stack(&spreads, 0).to_device(self.vs.device()) + 1e-6).reciprocal())
+                Combine::Weighted(
+                    present * (Tensor::stack(&spreads, 0).to_device(self.vs.device()) + 1e-6).reciprocal(),
+                )
             }
         };
         let x = tch::no_grad(|| sample(&self.net, &zs, &combine, sampling.steps, &mut self.rng));

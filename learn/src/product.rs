@@ -37,7 +37,9 @@ fn chunk_weights(per_station: &[Tensor], present: &Tensor) -> Tensor {
         .map(|s| {
             let bandwidth = neighbour_bandwidth(s, p).view([-1, 1]);
             let d2 = squared_distances(&pool, s);
-            (d2 / (bandwidth.square() * -2.0).unsqueeze(-1)).logsumexp(2, false) - (p as f64).ln() - bandwidth.log() * 3.0
+            (d2 / (bandwidth.square() * -2.0).unsqueeze(-1)).logsumexp(2, false)
+                - (p as f64).ln()
+                - bandwidth.log() * 3.0
         })
         .collect();
     let log_density = Tensor::stack(&log_density, 0);
@@ -46,13 +48,15 @@ fn chunk_weights(per_station: &[Tensor], present: &Tensor) -> Tensor {
     let mixture = log_density.where_self(&seen, &log_density.full_like(f64::NEG_INFINITY)).logsumexp(0, false);
     // Hypotheses of a station that did not observe the snapshot are not in the pool.
     let owner_seen = present.gt(0.0).transpose(0, 1).repeat_interleave_self_int(p, 1, None);
-    let log_w = (product - mixture).where_self(&owner_seen, &Tensor::full([1], f64::NEG_INFINITY, (Kind::Float, pool.device())));
+    let log_w = (product - mixture)
+        .where_self(&owner_seen, &Tensor::full([1], f64::NEG_INFINITY, (Kind::Float, pool.device())));
     log_w.softmax(1, Kind::Float)
 }
 
 /// Squared distances [N, Q, P] between the points `a` [N, Q, 3] and `b` [N, P, 3].
 fn squared_distances(a: &Tensor, b: &Tensor) -> Tensor {
-    (a.square().sum_dim_intlist(-1, true, None) + b.square().sum_dim_intlist(-1, false, None).unsqueeze(1) - a.bmm(&b.transpose(1, 2)) * 2.0)
+    (a.square().sum_dim_intlist(-1, true, None) + b.square().sum_dim_intlist(-1, false, None).unsqueeze(1)
+        - a.bmm(&b.transpose(1, 2)) * 2.0)
         .clamp_min(0.0)
 }
 
@@ -72,7 +76,8 @@ pub(crate) fn resample(pool: &Tensor, weights: &Tensor, u: &Tensor) -> Tensor {
     let q = pool.size()[1];
     let cdf = weights.cumsum(1, Kind::Float);
     let total = cdf.narrow(1, q - 1, 1);
-    let index = (u * total).contiguous().searchsorted(&cdf.contiguous(), false, false, "left", None::<Tensor>).clamp_max(q - 1);
+    let index =
+        (u * total).contiguous().searchsorted(&cdf.contiguous(), false, false, "left", None::<Tensor>).clamp_max(q - 1);
     pool.gather(1, &index.unsqueeze(-1).expand([-1, -1, 3], false), false)
 }
 
@@ -89,7 +94,8 @@ mod tests {
     /// through the +10 mode only: the product keeps A's +10 mode and drops the mirror.
     #[test]
     fn the_mode_one_station_alone_supports_loses_its_weight() {
-        let a: Vec<[f32; 3]> = (0..40).map(|i| [0.1 * (i % 5) as f32, if i % 2 == 0 { 10.0 } else { -10.0 }, 20.0]).collect();
+        let a: Vec<[f32; 3]> =
+            (0..40).map(|i| [0.1 * (i % 5) as f32, if i % 2 == 0 { 10.0 } else { -10.0 }, 20.0]).collect();
         let b: Vec<[f32; 3]> = (0..40).map(|i| [-20.0 + i as f32, 10.0 + 0.05 * (i % 3) as f32, 20.0]).collect();
         let present = Tensor::ones([2, 1], (Kind::Float, tch::Device::Cpu));
         let w = product_weights(&[points(&a), points(&b)], &present);
@@ -110,7 +116,10 @@ mod tests {
         let present = Tensor::from_slice(&[1.0f32, 0.0]).view([2, 1]);
         let w = product_weights(&[a.shallow_clone(), b.shallow_clone()], &present);
         let got: Vec<f32> = Vec::try_from(w.view([-1])).unwrap();
-        assert!((got[0] - 0.5).abs() < 1e-5 && (got[1] - 0.5).abs() < 1e-5 && got[2] == 0.0 && got[3] == 0.0, "{got:?}");
+        assert!(
+            (got[0] - 0.5).abs() < 1e-5 && (got[1] - 0.5).abs() < 1e-5 && got[2] == 0.0 && got[3] == 0.0,
+            "{got:?}"
+        );
         let u = Tensor::from_slice(&[0.1f32, 0.6, 0.99]).view([1, 3]);
         let draws = resample(&Tensor::cat(&[a, b], 1), &w, &u);
         let x: Vec<f32> = Vec::try_from(draws.select(2, 0).view([-1])).unwrap();

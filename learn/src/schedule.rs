@@ -62,8 +62,7 @@ impl NoiseSchedule for Karras {
             return vec![self.sigma_max];
         }
         let (a, b) = (self.sigma_max.powf(1.0 / self.rho), self.sigma_min.powf(1.0 / self.rho));
-        let mut g: Vec<f64> =
-            (0..n).map(|i| (a + i as f64 / (n - 1) as f64 * (b - a)).powf(self.rho)).collect();
+        let mut g: Vec<f64> = (0..n).map(|i| (a + i as f64 / (n - 1) as f64 * (b - a)).powf(self.rho)).collect();
         // Pin the ends exactly, whatever the rounding of the powers.
         g[0] = self.sigma_max;
         g[n - 1] = self.sigma_min;
@@ -117,7 +116,13 @@ impl DdpmSchedule {
         let t_max = timesteps.max(1);
         let betas: Vec<f64> = match kind {
             BetaSchedule::Linear { beta_start, beta_end } => (0..t_max)
-                .map(|i| if t_max == 1 { beta_start } else { beta_start + (beta_end - beta_start) * i as f64 / (t_max - 1) as f64 })
+                .map(|i| {
+                    if t_max == 1 {
+                        beta_start
+                    } else {
+                        beta_start + (beta_end - beta_start) * i as f64 / (t_max - 1) as f64
+                    }
+                })
                 .collect(),
             BetaSchedule::Cosine { s } => {
                 let f = |t: f64| ((t / t_max as f64 + s) / (1.0 + s) * std::f64::consts::FRAC_PI_2).cos().powi(2);

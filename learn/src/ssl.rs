@@ -69,10 +69,8 @@ pub fn ssl_loss(zp: &Tensor, segment: &Tensor, time: &Tensor, tau: f64, rho_t: f
     let dev = zp.device();
     let eye = Tensor::eye(b, (Kind::Bool, dev));
     let zn = zp / zp.norm_scalaropt_dim(2, [1], true).clamp_min(1e-12);
-    let log_q = (zn.mm(&zn.tr()) / tau)
-        .masked_fill(&eye, f64::NEG_INFINITY)
-        .log_softmax(1, Kind::Float)
-        .masked_fill(&eye, 0.0);
+    let log_q =
+        (zn.mm(&zn.tr()) / tau).masked_fill(&eye, f64::NEG_INFINITY).log_softmax(1, Kind::Float).masked_fill(&eye, 0.0);
     let partner = segment.unsqueeze(1).eq_tensor(&segment.unsqueeze(0)).logical_and(&eye.logical_not());
     let t = time.to_kind(Kind::Double);
     let d2 = (t.unsqueeze(1) - t.unsqueeze(0)).square().masked_fill(&partner.logical_not(), f64::INFINITY);
@@ -120,7 +118,13 @@ impl SslModel {
         check_shape("ssl time", &batch.time, &[b])?;
         let dev = self.vs.device();
         let zp = self.projector.forward(&self.encoder.forward(&batch.features.to_device(dev).to_kind(Kind::Float)));
-        let loss = ssl_loss(&zp, &batch.segment.to_device(dev), &batch.time.to_device(dev), self.cfg.ssl.tau, self.cfg.ssl.rho_t);
+        let loss = ssl_loss(
+            &zp,
+            &batch.segment.to_device(dev),
+            &batch.time.to_device(dev),
+            self.cfg.ssl.tau,
+            self.cfg.ssl.rho_t,
+        );
         if loss.isnan().int64_value(&[]) != 0 {
             return Err(LearnError::Batch("no frame has a partner in its own segment"));
         }

@@ -45,7 +45,8 @@ fn main() {
     };
     let rust_1 = time_rust(1);
     let rust_2 = time_rust(2);
-    let python = std::env::var("SKYSENSE_PYTHON").unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../.venv/bin/python").into());
+    let python = std::env::var("SKYSENSE_PYTHON")
+        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../.venv/bin/python").into());
     let out = std::process::Command::new(&python)
         .args(["-c", NUMPY, &n.to_string(), &k.to_string(), &taps.to_string()])
         .output()
@@ -58,6 +59,16 @@ fn main() {
     println!("front end, K = {k}, L = {taps}, {n} snapshots (best of 3)");
     println!("  numpy {} ifft only:          {:>12.0} CFR/s", fields[2], rate(np_fft));
     println!("  numpy ifft+taps+abs+angle:    {:>12.0} CFR/s", rate(np_all));
-    println!("  skysense, 1 thread:           {:>12.0} CFR/s  ({:.2}x numpy ifft, {:.2}x numpy front end)", rate(rust_1), np_fft / rust_1, np_all / rust_1);
-    println!("  skysense, 2 threads:          {:>12.0} CFR/s  ({:.2}x numpy ifft, {:.2}x numpy front end)", rate(rust_2), np_fft / rust_2, np_all / rust_2);
+    println!(
+        "  skysense, 1 thread:           {:>12.0} CFR/s  ({:.2}x numpy ifft, {:.2}x numpy front end)",
+        rate(rust_1),
+        np_fft / rust_1,
+        np_all / rust_1
+    );
+    println!(
+        "  skysense, 2 threads:          {:>12.0} CFR/s  ({:.2}x numpy ifft, {:.2}x numpy front end)",
+        rate(rust_2),
+        np_fft / rust_2,
+        np_all / rust_2
+    );
 }

@@ -75,6 +75,12 @@ fn main() {
     let bytes = e2e.0 as f64 * sim.radio().num_subcarriers as f64 * 8.0;
     println!("scene ilmenau-twin, {flights} flights x {snapshots} kept snapshots (decimate {decimate}) x {m} receivers = {} CFRs, realism {realism_name}, {} rayon threads", mem.0, rayon::current_num_threads());
     println!("in memory : {:.3} s = {:.0} CFRs/s", mem.1, mem.0 as f64 / mem.1);
-    println!("end to end: {:.3} s = {:.0} CFRs/s ({:.0} MB of CFR written, {:.0} MB/s)", e2e.1, e2e.0 as f64 / e2e.1, bytes / 1e6, bytes / 1e6 / e2e.1);
+    println!(
+        "end to end: {:.3} s = {:.0} CFRs/s ({:.0} MB of CFR written, {:.0} MB/s)",
+        e2e.1,
+        e2e.0 as f64 / e2e.1,
+        bytes / 1e6,
+        bytes / 1e6 / e2e.1
+    );
     println!("writing share of end-to-end time: {:.1} %", 100.0 * (e2e.1 - mem.1).max(0.0) / e2e.1);
 }

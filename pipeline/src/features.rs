@@ -88,7 +88,8 @@ impl Moments {
 
     fn add(&mut self, receiver: usize, rows: &[f32]) {
         let d = self.d;
-        let (sum, sum_sq) = (&mut self.sum[receiver * d..(receiver + 1) * d], &mut self.sum_sq[receiver * d..(receiver + 1) * d]);
+        let (sum, sum_sq) =
+            (&mut self.sum[receiver * d..(receiver + 1) * d], &mut self.sum_sq[receiver * d..(receiver + 1) * d]);
         for row in rows.chunks_exact(d) {
             for ((s, q), &x) in sum.iter_mut().zip(sum_sq.iter_mut()).zip(row) {
                 *s += x as f64;
@@ -118,9 +119,11 @@ impl Moments {
 fn progress_bar(total: u64) -> ProgressBar {
     let bar = ProgressBar::new(total);
     bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} snapshots x receivers ({per_sec}, {eta} left)")
-            .expect("valid template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} snapshots x receivers ({per_sec}, {eta} left)",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     bar
 }
@@ -145,7 +148,12 @@ pub fn write_features(
         if scenario.receiver_names() != receivers {
             return Err(FeaturesError::Inconsistent {
                 path: input.join(&scenario.name),
-                problem: format!("receivers {:?} differ from {:?} of scenario {}", scenario.receiver_names(), receivers, scenarios[0].name),
+                problem: format!(
+                    "receivers {:?} differ from {:?} of scenario {}",
+                    scenario.receiver_names(),
+                    receivers,
+                    scenarios[0].name
+                ),
             });
         }
         let files = scenario.open_channels()?;
@@ -153,7 +161,12 @@ pub fn write_features(
         if trajectory.positions.len() != files[0].shape().snapshots {
             return Err(DatasetError::SnapshotMismatch {
                 what: format!("scenario {}", scenario.name),
-                details: format!("channel files have {}, {} has {}", files[0].shape().snapshots, scenario.receivers[0].target.display(), trajectory.positions.len()),
+                details: format!(
+                    "channel files have {}, {} has {}",
+                    files[0].shape().snapshots,
+                    scenario.receivers[0].target.display(),
+                    trajectory.positions.len()
+                ),
             }
             .into());
         }
@@ -168,7 +181,12 @@ pub fn write_features(
                 path: file.path().to_path_buf(),
                 problem: format!(
                     "CFR ports/subcarriers ({}, {}, {}) differ from ({}, {}, {}) of {}",
-                    other.tx_ports, other.rx_ports, other.subcarriers, shape.tx_ports, shape.rx_ports, shape.subcarriers,
+                    other.tx_ports,
+                    other.rx_ports,
+                    other.subcarriers,
+                    shape.tx_ports,
+                    shape.rx_ports,
+                    shape.subcarriers,
                     channels[0][0].path().display()
                 ),
             });

@@ -97,7 +97,11 @@ pub fn resolve(kind: Kind, arg: &Path) -> Result<PathBuf, ShippedError> {
             Kind::Scene => "scene",
             Kind::Config => "config",
         };
-        return Err(ShippedError::Unknown { arg: arg.display().to_string(), kind: kind_name, known: names(kind).join(", ") });
+        return Err(ShippedError::Unknown {
+            arg: arg.display().to_string(),
+            kind: kind_name,
+            known: names(kind).join(", "),
+        });
     }
     let file = if name.ends_with(".toml") { name } else { format!("{name}.toml") };
     Ok(extracted()?.join(kind.folder()).join(file))
@@ -143,7 +147,8 @@ fn extracted() -> Result<PathBuf, ShippedError> {
     let digest: String = hash.finalize().iter().take(8).map(|b| format!("{b:02x}")).collect();
     let tmp = std::env::temp_dir();
     let dir = tmp.join(format!("skysense-shipped-{digest}"));
-    let intact = |dir: &Path| files.iter().all(|(path, bytes)| std::fs::read(dir.join(path)).is_ok_and(|b| b == *bytes));
+    let intact =
+        |dir: &Path| files.iter().all(|(path, bytes)| std::fs::read(dir.join(path)).is_ok_and(|b| b == *bytes));
     if intact(&dir) {
         return Ok(dir);
     }

@@ -27,7 +27,8 @@ fn flight(sim: &Simulator, snapshots: usize) -> Vec<TargetState> {
             let travelled = speed * dt * i as f64;
             let leg = (travelled / span) as usize;
             let along = travelled % span;
-            let (x, vx) = if leg.is_multiple_of(2) { (region.min.x + along, speed) } else { (region.max.x - along, -speed) };
+            let (x, vx) =
+                if leg.is_multiple_of(2) { (region.min.x + along, speed) } else { (region.max.x - along, -speed) };
             let z = if leg % 4 < 2 { 15.0 } else { 30.0 };
             let y = 0.5 * (region.min.y + region.max.y);
             TargetState { position: Vec3::new(x, y, z), velocity: Vec3::new(vx, 0.0, 0.0) }
@@ -107,12 +108,22 @@ fn main() {
 
     println!("scene ilmenau-twin: {m} receivers, K = {k}, {snapshots} snapshots = {cfrs} CFRs");
     println!("setup (world + order-{} static paths + static CFRs): {:.3} s", sim.radio().reflection_order, setup_s);
-    println!("paths per CFR: {:.2} static (cached as one CFR per receiver) + {:.2} target = {paths_per_cfr:.2}",
-        static_paths as f64 / m as f64, target_paths as f64 / cfrs);
+    println!(
+        "paths per CFR: {:.2} static (cached as one CFR per receiver) + {:.2} target = {paths_per_cfr:.2}",
+        static_paths as f64 / m as f64,
+        target_paths as f64 / cfrs
+    );
     println!("throughput, {} rayon threads: {:.0} CFRs/s", rayon::current_num_threads(), cfrs / parallel_s);
     println!("single thread: {:.2} us/CFR ({:.0} CFRs/s)", serial_per_cfr * 1e6, 1.0 / serial_per_cfr);
-    println!("  path finding {:.1}%, CFR synthesis {:.1}%, noise {:.1}%",
-        100.0 * find_s / serial_s, 100.0 * synth_s / serial_s, 100.0 * noise_s / serial_s);
-    println!("compute floor ({floor_paths} paths x {k} complex MACs + {k} complex normals): {:.2} us/CFR", floor_per_cfr * 1e6);
+    println!(
+        "  path finding {:.1}%, CFR synthesis {:.1}%, noise {:.1}%",
+        100.0 * find_s / serial_s,
+        100.0 * synth_s / serial_s,
+        100.0 * noise_s / serial_s
+    );
+    println!(
+        "compute floor ({floor_paths} paths x {k} complex MACs + {k} complex normals): {:.2} us/CFR",
+        floor_per_cfr * 1e6
+    );
     println!("measured / floor (single thread): {:.2}", serial_per_cfr / floor_per_cfr);
 }

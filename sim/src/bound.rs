@@ -297,11 +297,12 @@ pub fn position_crb(
             (e.eigenvalues.iter().copied().collect(), vs.collect())
         }
     };
-    let (imin, lmin) = eigenvalues
-        .iter()
-        .copied()
-        .enumerate()
-        .fold((0, f64::INFINITY), |acc, (i, l)| if l < acc.1 { (i, l) } else { acc });
+    let (imin, lmin) =
+        eigenvalues
+            .iter()
+            .copied()
+            .enumerate()
+            .fold((0, f64::INFINITY), |acc, (i, l)| if l < acc.1 { (i, l) } else { acc });
     let lmax = eigenvalues.iter().copied().fold(0.0_f64, f64::max);
     let rcond = if lmax > 0.0 { (lmin / lmax).max(0.0) } else { 0.0 };
     let unbounded = || {
@@ -338,9 +339,8 @@ pub fn position_crb(
         fisher,
         covariance_m2: covariance,
     };
-    let finite = bound.rmse_m.is_finite()
-        && bound.gdop.is_finite()
-        && bound.covariance_m2.iter().all(|v| v.is_finite());
+    let finite =
+        bound.rmse_m.is_finite() && bound.gdop.is_finite() && bound.covariance_m2.iter().all(|v| v.is_finite());
     Ok(if finite { CrbOutcome::Bounded(bound) } else { unbounded() })
 }
 

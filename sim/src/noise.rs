@@ -35,8 +35,7 @@ impl NoiseModel {
         match *self {
             NoiseModel::None => 0.0,
             NoiseModel::Thermal { noise_figure, temperature_k, tx_power_w } => {
-                BOLTZMANN * temperature_k * noise_figure * spacing_hz * num_subcarriers as f64
-                    / tx_power_w
+                BOLTZMANN * temperature_k * noise_figure * spacing_hz * num_subcarriers as f64 / tx_power_w
             }
             NoiseModel::Snr { snr } => {
                 let power: f64 = clean.iter().map(|h| h.norm_sqr() as f64).sum();

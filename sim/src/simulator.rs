@@ -31,9 +31,8 @@ pub struct Simulator {
 /// (SplitMix64 finalizer over the three), so that every CFR's noise is independent of thread
 /// scheduling.
 pub fn snapshot_seed(seed: u64, snapshot: u64, rx: u64) -> u64 {
-    let mut z = seed
-        ^ snapshot.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ rx.wrapping_mul(0xC2B2_AE3D_27D4_EB4F).rotate_left(31);
+    let mut z =
+        seed ^ snapshot.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ rx.wrapping_mul(0xC2B2_AE3D_27D4_EB4F).rotate_left(31);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
@@ -45,24 +44,17 @@ impl Simulator {
     pub fn new(scene: &Scene) -> Simulator {
         let scene = scene.clone();
         let carrier = scene.radio.carrier_hz;
-        let facet_permittivity: Vec<Complex64> = scene
-            .world
-            .facets()
-            .iter()
-            .map(|f| scene.material(f.material).complex_permittivity(carrier))
-            .collect();
-        let scatter: Vec<ScatterPoint> = scene
-            .diffuse
-            .as_ref()
-            .map_or_else(Vec::new, |d| diffuse::sample(&scene.world, d));
+        let facet_permittivity: Vec<Complex64> =
+            scene.world.facets().iter().map(|f| scene.material(f.material).complex_permittivity(carrier)).collect();
+        let scatter: Vec<ScatterPoint> =
+            scene.diffuse.as_ref().map_or_else(Vec::new, |d| diffuse::sample(&scene.world, d));
         let static_paths: Vec<Vec<Path>> = (0..scene.receivers.len())
             .map(|rx| {
                 let tracer = Tracer::new(&scene, &facet_permittivity, rx);
                 static_paths(&tracer, scene.radio.reflection_order, &scatter)
             })
             .collect();
-        let mut sim =
-            Simulator { scene, facet_permittivity, static_paths, static_cfrs: Vec::new() };
+        let mut sim = Simulator { scene, facet_permittivity, static_paths, static_cfrs: Vec::new() };
         sim.static_cfrs = (0..sim.scene.receivers.len())
             .map(|rx| sim.synthesize(rx, &sim.static_paths[rx], sim.empty_cfr(rx)))
             .collect();
@@ -123,9 +115,8 @@ impl Simulator {
 
     /// The per-receiver path listing for `skysense paths`; print it with `Display`.
     pub fn report(&self, state: &TargetState) -> PathReport {
-        let receivers = (0..self.receivers().len())
-            .map(|rx| (self.receivers()[rx].name.clone(), self.paths(rx, state)))
-            .collect();
+        let receivers =
+            (0..self.receivers().len()).map(|rx| (self.receivers()[rx].name.clone(), self.paths(rx, state))).collect();
         PathReport::new(&self.scene.name, state, receivers)
     }
 
@@ -162,8 +153,7 @@ impl Simulator {
     /// Adds the scene's noise to `cfr`, drawing from `rng`.
     pub fn add_noise(&self, cfr: &mut Cfr, rng: &mut impl Rng) {
         let radio = &self.scene.radio;
-        let variance =
-            self.scene.noise.variance(&cfr.data, radio.subcarrier_spacing_hz, radio.num_subcarriers);
+        let variance = self.scene.noise.variance(&cfr.data, radio.subcarrier_spacing_hz, radio.num_subcarriers);
         add_complex_gaussian(&mut cfr.data, variance, rng);
     }
 

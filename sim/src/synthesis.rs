@@ -137,7 +137,8 @@ impl<'a> FlightSynthesis<'a> {
         impairments.apply_channel(j, &mut cfr, &mut rng);
         add_complex_gaussian(&mut cfr.data, variance, &mut rng);
         impairments.quantize(&mut cfr);
-        let echo = bistatic_echo(sim.transmitter().position, sim.receivers()[rx].position, &state, radio.wavelength_m());
+        let echo =
+            bistatic_echo(sim.transmitter().position, sim.receivers()[rx].position, &state, radio.wavelength_m());
         SnapshotOutput { cfr, uav_paths, snr_db: 10.0 * (power / variance).log10(), echo }
     }
 
@@ -166,7 +167,10 @@ mod tests {
         let flight = Flight::new(&planned[0], &scene, &limits).unwrap();
         let sampling = Sampling { interval_s: scene.radio.snapshot_interval_s, decimate: 100, max_snapshots: Some(20) };
         let ideal = Realism::ideal();
-        let busy = Realism { clutter: ClutterConfig { pedestrians: 2, cars: 2, ..ClutterConfig::default() }, ..Realism::ideal() };
+        let busy = Realism {
+            clutter: ClutterConfig { pedestrians: 2, cars: 2, ..ClutterConfig::default() },
+            ..Realism::ideal()
+        };
         let quiet = FlightSynthesis::new(&sim, &flight, &ideal, sampling, 4, planned[0].seed).unwrap();
         let crowded = FlightSynthesis::new(&sim, &flight, &busy, sampling, 4, planned[0].seed).unwrap();
         assert!(quiet.movers().is_empty());
@@ -181,11 +185,8 @@ mod tests {
         let (a, b) = (quiet.snapshot(j, rx), crowded.snapshot(j, rx));
         // Same seeds: the difference is the movers' echoes alone, synthesized by another route.
         let t = sampling.time_s(j);
-        let echoes: Vec<Path> = crowded
-            .movers()
-            .iter()
-            .flat_map(|m| sim.scatterer_paths(rx, &m.state_at(t), m.rcs_m2, false))
-            .collect();
+        let echoes: Vec<Path> =
+            crowded.movers().iter().flat_map(|m| sim.scatterer_paths(rx, &m.state_at(t), m.rcs_m2, false)).collect();
         assert!(!echoes.is_empty());
         let expected = sim.cfr_of_paths(rx, &echoes);
         let scale = expected.data.iter().map(|h| h.norm()).fold(0.0, f32::max);

@@ -45,7 +45,10 @@ fn hdf5_error(name: &str, case: &toml::Table) -> String {
         "features" => {
             let out = dir.path().join("out/features.h5");
             let err = write_features(dir.path(), &out, &FrontEndConfig { taps: 8, ..Default::default() }, false).err();
-            assert!(!dir.path().join("out").exists() || std::fs::read_dir(dir.path().join("out")).unwrap().next().is_none(), "{name}: a failed features run left files");
+            assert!(
+                !dir.path().join("out").exists() || std::fs::read_dir(dir.path().join("out")).unwrap().next().is_none(),
+                "{name}: a failed features run left files"
+            );
             err.map(|e| e.to_string())
         }
         other => panic!("{name}: unknown reader `{other}`"),

@@ -37,9 +37,13 @@ fn empirical_and_bound(sim: &Simulator, truth: Vec3, trials: usize, seed: u64) -
     let state = TargetState { position: truth, velocity: Vec3::ZERO };
     let receivers = sim.receivers().len();
     let radio = sim.radio();
-    let geometry = Geometry { tx: vector(sim.transmitter().position), rxs: sim.receivers().iter().map(|s| vector(s.position)).collect() };
+    let geometry = Geometry {
+        tx: vector(sim.transmitter().position),
+        rxs: sim.receivers().iter().map(|s| vector(s.position)).collect(),
+    };
     let config = ClassicalConfig { clutter: ClutterKind::None, ..ClassicalConfig::default() };
-    let mut localizer = ClassicalLocalizer::new(&config, geometry, 1, radio.num_subcarriers, radio.subcarrier_spacing_hz).unwrap();
+    let mut localizer =
+        ClassicalLocalizer::new(&config, geometry, 1, radio.num_subcarriers, radio.subcarrier_spacing_hz).unwrap();
     for m in 0..receivers {
         localizer.estimator_mut(m).set_background(sim.cfr_of_paths(m, sim.static_paths(m)).data);
     }
@@ -69,12 +73,22 @@ fn empirical_and_bound(sim: &Simulator, truth: Vec3, trials: usize, seed: u64) -
 #[test]
 fn classical_localizer_reaches_the_bound_on_open_field_at_high_snr() {
     let sim = open_field(60.0);
-    for (i, truth) in [Vec3::new(10.0, 20.0, 30.0), Vec3::new(-30.0, 40.0, 45.0), Vec3::new(40.0, -30.0, 25.0)].into_iter().enumerate() {
+    for (i, truth) in [Vec3::new(10.0, 20.0, 30.0), Vec3::new(-30.0, 40.0, 45.0), Vec3::new(40.0, -30.0, 25.0)]
+        .into_iter()
+        .enumerate()
+    {
         let (empirical, bound) = empirical_and_bound(&sim, truth, 200, 11 + i as u64);
         let ratio = empirical / bound;
-        eprintln!("{truth:?}: empirical RMSE {:.2} cm, bound {:.2} cm, ratio {ratio:.3}", 100.0 * empirical, 100.0 * bound);
+        eprintln!(
+            "{truth:?}: empirical RMSE {:.2} cm, bound {:.2} cm, ratio {ratio:.3}",
+            100.0 * empirical,
+            100.0 * bound
+        );
         record(&format!("bound-open-field-point{i}"), &[("empirical_over_bound", ratio)]);
-        assert!((0.8..=1.2).contains(&ratio), "{truth:?}: empirical {empirical} m against bound {bound} m (ratio {ratio})");
+        assert!(
+            (0.8..=1.2).contains(&ratio),
+            "{truth:?}: empirical {empirical} m against bound {bound} m (ratio {ratio})"
+        );
     }
 }
 

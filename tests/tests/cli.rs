@@ -39,7 +39,10 @@ fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
 fn paths_json_on_open_field_matches_the_closed_form() {
     let dir = tempdir();
     let (p, v) = ([12.0, 25.0, 30.0], [3.0, -4.0, 1.5]);
-    let text = skysense_in(dir.path(), &["paths", "--scene", "open-field", "--target", "12,25,30", "--velocity", "3,-4,1.5", "--json"]);
+    let text = skysense_in(
+        dir.path(),
+        &["paths", "--scene", "open-field", "--target", "12,25,30", "--velocity", "3,-4,1.5", "--json"],
+    );
     let json: Value = serde_json::from_str(&text).unwrap();
     let lambda = C / json["frequency_hz"].as_f64().unwrap();
     let tx = xyz(&json["transmitter"]["position"]);
@@ -50,24 +53,39 @@ fn paths_json_on_open_field_matches_the_closed_form() {
     for rx in receivers {
         let r = xyz(&rx["position"]);
         let kinds: Vec<&str> = rx["kind"].as_array().unwrap().iter().map(|k| k.as_str().unwrap()).collect();
-        let path = |kind: &str| kinds.iter().position(|k| *k == kind).unwrap_or_else(|| panic!("no {kind} path in {kinds:?}"));
+        let path =
+            |kind: &str| kinds.iter().position(|k| *k == kind).unwrap_or_else(|| panic!("no {kind} path in {kinds:?}"));
         let tau = |i: usize| rx["tau"][i].as_f64().unwrap();
         let gain = |i: usize| rx["a"][i][0].as_f64().unwrap().hypot(rx["a"][i][1].as_f64().unwrap());
         let (los, ground, target) = (path("los"), path("ground"), path("target"));
         let d = distance(tx, r);
         assert!((tau(los) - d / C).abs() < 1e-15, "{}: LoS delay {} s, closed form {} s", rx["name"], tau(los), d / C);
-        assert!((gain(los) / (lambda / (4.0 * std::f64::consts::PI * d)) - 1.0).abs() < 1e-9, "{}: LoS gain {}", rx["name"], gain(los));
+        assert!(
+            (gain(los) / (lambda / (4.0 * std::f64::consts::PI * d)) - 1.0).abs() < 1e-9,
+            "{}: LoS gain {}",
+            rx["name"],
+            gain(los)
+        );
         assert!((tau(ground) - distance(image, r) / C).abs() < 1e-15, "{}: ground delay {} s", rx["name"], tau(ground));
         let (r1, r2) = (distance(tx, p), distance(p, r));
         assert!((tau(target) - (r1 + r2) / C).abs() < 1e-15, "{}: target delay {} s", rx["name"], tau(target));
         let radar = rcs.sqrt() * lambda / (4.0 * std::f64::consts::PI).powf(1.5) / (r1 * r2);
-        assert!((gain(target) / radar - 1.0).abs() < 1e-9, "{}: target gain {} against {radar}", rx["name"], gain(target));
+        assert!(
+            (gain(target) / radar - 1.0).abs() < 1e-9,
+            "{}: target gain {} against {radar}",
+            rx["name"],
+            gain(target)
+        );
         // f_D = -(1/lambda) d(r1 + r2)/dt = -v . (u_tx->p + u_rx->p) / lambda.
         let u = |a: [f64; 3], b: f64| [0, 1, 2].map(|i| (p[i] - a[i]) / b);
         let (u1, u2) = (u(tx, r1), u(r, r2));
         let doppler = -(0..3).map(|i| v[i] * (u1[i] + u2[i])).sum::<f64>() / lambda;
         let found = rx["doppler"][target].as_f64().unwrap();
-        assert!((found - doppler).abs() < 1e-9 * doppler.abs().max(1.0), "{}: Doppler {found} Hz, closed form {doppler} Hz", rx["name"]);
+        assert!(
+            (found - doppler).abs() < 1e-9 * doppler.abs().max(1.0),
+            "{}: Doppler {found} Hz, closed form {doppler} Hz",
+            rx["name"]
+        );
         assert_eq!(rx["doppler"][los].as_f64(), Some(0.0));
     }
 }
@@ -80,8 +98,23 @@ fn paths_json_on_open_field_matches_the_closed_form() {
 fn synth_by_scene_name_inspect_and_resume_over_a_corrupted_file() {
     let dir = tempdir();
     let args = |out: &str| {
-        ["synth", "--scene", "ilmenau-twin", "--flights", "2", "--seed", "5", "--decimate", "64", "--max-snapshots", "40", "--quiet", "--out", out]
-            .map(String::from)
+        [
+            "synth",
+            "--scene",
+            "ilmenau-twin",
+            "--flights",
+            "2",
+            "--seed",
+            "5",
+            "--decimate",
+            "64",
+            "--max-snapshots",
+            "40",
+            "--quiet",
+            "--out",
+            out,
+        ]
+        .map(String::from)
     };
     let run = |out: &str| skysense_in(dir.path(), &args(out).iter().map(String::as_str).collect::<Vec<_>>());
     run("whole");
@@ -155,28 +188,56 @@ fn metrics(run: &Path) -> Vec<Value> {
 #[test]
 fn every_method_and_backbone_runs_through_sim2real_with_label_curve_and_no_sim() {
     let dir = tempdir();
-    skysense_in(dir.path(), &["synth", "--scene", "ilmenau-twin", "--flights", "2", "--seed", "4", "--decimate", "64", "--max-snapshots", "80", "--quiet", "--out", "corpus"]);
+    skysense_in(
+        dir.path(),
+        &[
+            "synth",
+            "--scene",
+            "ilmenau-twin",
+            "--flights",
+            "2",
+            "--seed",
+            "4",
+            "--decimate",
+            "64",
+            "--max-snapshots",
+            "80",
+            "--quiet",
+            "--out",
+            "corpus",
+        ],
+    );
     let methods = r#""skysense", "discriminative", "ddpm", "fc-ae-gpr", "sslul""#;
     std::fs::write(dir.path().join("cnn.toml"), tiny_run(methods, "cnn")).unwrap();
     skysense_in(dir.path(), &["sim2real", "--config", "cnn.toml", "--out", "cnn", "--label-curve", "0.2,0.5"]);
     let cnn = metrics(&dir.path().join("cnn"));
     for method in ["skysense", "discriminative", "ddpm", "fc-ae-gpr", "sslul"] {
-        let fused = cnn.iter().find(|r| r["method"] == method && r["view"] == "fusion").unwrap_or_else(|| panic!("no fused {method} row"));
+        let fused = cnn
+            .iter()
+            .find(|r| r["method"] == method && r["view"] == "fusion")
+            .unwrap_or_else(|| panic!("no fused {method} row"));
         assert!(fused["stats"]["mean_cm"].as_f64().unwrap().is_finite(), "{fused}");
         if method != "fc-ae-gpr" {
             assert_eq!(fused["backbone"], "cnn", "{fused}");
         }
     }
     for fraction in ["0.2", "0.5"] {
-        assert!(dir.path().join(format!("cnn/labels-{fraction}/report/metrics.json")).is_file(), "label curve point {fraction}");
+        assert!(
+            dir.path().join(format!("cnn/labels-{fraction}/report/metrics.json")).is_file(),
+            "label curve point {fraction}"
+        );
     }
     assert!(std::fs::read(dir.path().join("cnn/report/label_curve.png")).unwrap().starts_with(b"\x89PNG"));
 
     std::fs::write(dir.path().join("unet.toml"), tiny_run(r#""skysense""#, "unet")).unwrap();
     skysense_in(dir.path(), &["sim2real", "--config", "unet.toml", "--out", "unet", "--no-sim"]);
     let unet = metrics(&dir.path().join("unet"));
-    assert!(unet.iter().any(|r| r["method"] == "skysense" && r["backbone"] == "unet" && r["view"] == "fusion"), "{unet:?}");
-    let versions: Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("unet/versions.json")).unwrap()).unwrap();
+    assert!(
+        unet.iter().any(|r| r["method"] == "skysense" && r["backbone"] == "unet" && r["view"] == "fusion"),
+        "{unet:?}"
+    );
+    let versions: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("unet/versions.json")).unwrap()).unwrap();
     assert_eq!(versions["sim_pretraining"], false, "{versions}");
     assert!(std::fs::read_to_string(dir.path().join("unet/run.toml")).unwrap().contains("source = []"));
 }
@@ -196,9 +257,27 @@ fn report_cm(report: &str, label: &str) -> f64 {
 fn demo_at_reduced_size_from_any_folder_beats_the_mean_and_gains_from_simulation() {
     let dir = tempdir();
     let demo_seed = seed(0).to_string();
-    skysense_in(dir.path(), &["demo", "--out", "demo", "--flights", "6", "--snapshots", "300", "--label-curve", "0.02", "--seed", &demo_seed]);
+    skysense_in(
+        dir.path(),
+        &[
+            "demo",
+            "--out",
+            "demo",
+            "--flights",
+            "6",
+            "--snapshots",
+            "300",
+            "--label-curve",
+            "0.02",
+            "--seed",
+            &demo_seed,
+        ],
+    );
     let out = dir.path().join("demo");
-    assert!(out.join("scenes/ilmenau-twin.toml").is_file() && out.join("scenes/meshes/tower.obj").is_file(), "the demo keeps the scenes it used");
+    assert!(
+        out.join("scenes/ilmenau-twin.toml").is_file() && out.join("scenes/meshes/tower.obj").is_file(),
+        "the demo keeps the scenes it used"
+    );
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     let rows: Vec<Vec<&str>> = report
         .lines()

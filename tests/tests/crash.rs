@@ -75,7 +75,9 @@ fn synth_killed_at_seeded_points_resumes_to_the_same_files() {
         let killed = dir.path().join(format!("killed-{seed}"));
         let manifest = killed.join("manifest.json");
         let mut child = cli_child(&synth_args(&killed, &common)).stdout(Stdio::null()).spawn().unwrap();
-        kill_when(&mut child, "a flight finished", delay, || flights == 0 || finished_flights(&manifest) >= flights as usize);
+        kill_when(&mut child, "a flight finished", delay, || {
+            flights == 0 || finished_flights(&manifest) >= flights as usize
+        });
         let done = if manifest.exists() { Manifest::read(&manifest).unwrap().flights } else { Vec::new() };
         assert!(done.len() < 5, "seed {seed}: the run finished before it could be killed");
         // Every file under a final name is complete (readable); temporaries are hidden.
@@ -136,7 +138,9 @@ pub(crate) fn tiny_corpus(out: &Path) {
 }
 
 fn run_args(command: &str, config: &Path, out: &Path) -> Vec<String> {
-    ["skysense", command, "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()].map(String::from).to_vec()
+    ["skysense", command, "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()]
+        .map(String::from)
+        .to_vec()
 }
 
 /// A checkpoint file's tensors, sorted by name (the byte order of safetensors headers follows a
@@ -157,7 +161,9 @@ pub(crate) fn assert_same_checkpoint(a: &Path, b: &Path) {
             assert!(x.equal(y), "{}: {file} {name} differs from {}", a.display(), b.display());
         }
     }
-    let meta = |d: &Path| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(d.join("meta.json")).unwrap()).unwrap() };
+    let meta = |d: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("meta.json")).unwrap()).unwrap()
+    };
     assert_eq!(meta(a), meta(b), "meta.json");
 }
 
@@ -177,7 +183,10 @@ fn train_killed_at_seeded_steps_resumes_to_the_same_checkpoint() {
     let checkpoints = |out: &Path, m: Method| out.join("checkpoints").join(m.name());
     let methods = [Method::Skysense, Method::Discriminative];
     for m in methods {
-        assert!(!whole.join(format!("checkpoints/{}-resume", m.name())).exists(), "a finished run keeps no resume state");
+        assert!(
+            !whole.join(format!("checkpoints/{}-resume", m.name())).exists(),
+            "a finished run keeps no resume state"
+        );
     }
 
     for seed in [1u64, 2, 3] {
@@ -188,13 +197,18 @@ fn train_killed_at_seeded_steps_resumes_to_the_same_checkpoint() {
         let delay = Duration::from_micros(splitmix(&mut rng) % 4000);
         let killed = dir.path().join(format!("killed-{seed}"));
         let resume = killed.join(format!("checkpoints/{}-resume", method.name()));
-        let mut child = cli_child(&run_args("train", &config, &killed)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+        let mut child = cli_child(&run_args("train", &config, &killed))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
         kill_when(&mut child, "the resume checkpoint", delay, || resume_step(&resume).is_some_and(|s| s >= at));
         // Whatever stands under a final name is whole.
         for m in methods {
             for folder in [checkpoints(&killed, m), killed.join(format!("checkpoints/{}-resume", m.name()))] {
                 if folder.exists() {
-                    Trained::load(m, &folder, DeviceChoice::Cpu).unwrap_or_else(|e| panic!("seed {seed}: {}: {e}", folder.display()));
+                    Trained::load(m, &folder, DeviceChoice::Cpu)
+                        .unwrap_or_else(|e| panic!("seed {seed}: {}: {e}", folder.display()));
                 }
             }
         }
@@ -205,7 +219,10 @@ fn train_killed_at_seeded_steps_resumes_to_the_same_checkpoint() {
         let log = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "seed {seed}: the resumed run failed:\n{log}");
         if let Some(step) = saved {
-            assert!(log.contains(&format!("[run] {}: resuming stage II after step {step}", method.name())), "seed {seed}: {log}");
+            assert!(
+                log.contains(&format!("[run] {}: resuming stage II after step {step}", method.name())),
+                "seed {seed}: {log}"
+            );
         }
         for m in methods {
             assert_same_checkpoint(&checkpoints(&killed, m), &checkpoints(&whole, m));
@@ -271,7 +288,10 @@ fn a_refused_write_is_reported_with_the_path_and_leaves_no_file() {
     let checkpoints = names_in(&run.join("checkpoints"));
     assert!(checkpoints.iter().all(|name| !name.starts_with('.')), "a temporary is left: {checkpoints:?}");
     for method in ["skysense", "discriminative"] {
-        assert!(!run.join("checkpoints").join(method).join("weights.safetensors").exists(), "{method}: a checkpoint was written");
+        assert!(
+            !run.join("checkpoints").join(method).join("weights.safetensors").exists(),
+            "{method}: a checkpoint was written"
+        );
     }
 }
 
@@ -300,15 +320,20 @@ fn diverging_training_stops_naming_step_and_batch_and_saves_nothing() {
     let dir = tempdir();
     tiny_corpus(&dir.path().join("corpus"));
     let config = dir.path().join("run.toml");
-    let text = tiny_run("corpus", "checkpoint_every = 0").replace("[model.encoder]", "[model.train]\nlr = 1e30\n[model.encoder]");
+    let text = tiny_run("corpus", "checkpoint_every = 0")
+        .replace("[model.encoder]", "[model.train]\nlr = 1e30\n[model.encoder]");
     std::fs::write(&config, text).unwrap();
     let out = dir.path().join("run");
     let err = error_of(&run_args("train", &config, &out));
-    let re_step = err.split("at stage II step ").nth(1).and_then(|r| r.split(' ').next()).and_then(|s| s.parse::<u64>().ok());
+    let re_step =
+        err.split("at stage II step ").nth(1).and_then(|r| r.split(' ').next()).and_then(|s| s.parse::<u64>().ok());
     let re_batch = err.split("(batch ").nth(1).and_then(|r| r.split(' ').next()).and_then(|s| s.parse::<u64>().ok());
     assert!(err.starts_with("skysense: the loss became ") && err.contains(" of simulated corpora)"), "{err}");
     assert!(err.ends_with("no checkpoint was written for it"), "{err}");
     let (step, batch) = (re_step.expect("a step"), re_batch.expect("a batch"));
     assert!(step >= 2 && step == batch, "{err}: the first phase's batch is its step; step 1 is finite");
-    assert!(!out.join("checkpoints/skysense").exists() && !out.join("checkpoints/skysense-resume").exists(), "a checkpoint was written");
+    assert!(
+        !out.join("checkpoints/skysense").exists() && !out.join("checkpoints/skysense-resume").exists(),
+        "a checkpoint was written"
+    );
 }

@@ -52,7 +52,8 @@ fn bad_corpus(case: &str) -> tempfile::TempDir {
 fn features_error(dir: &Path) -> String {
     let out = dir.join("out").join("features.h5");
     let err = write_features(dir, &out, &Default::default(), false).unwrap_err().to_string();
-    let left: Vec<_> = std::fs::read_dir(dir.join("out")).map(|d| d.map(|e| e.unwrap().path()).collect()).unwrap_or_default();
+    let left: Vec<_> =
+        std::fs::read_dir(dir.join("out")).map(|d| d.map(|e| e.unwrap().path()).collect()).unwrap_or_default();
     assert!(left.is_empty(), "a failed features run left {left:?}");
     err
 }
@@ -67,7 +68,10 @@ fn assert_contains(err: &str, parts: &[&str]) {
 fn wrong_cfr_dtype_is_named() {
     let dir = bad_corpus("dtype");
     let err = ChannelFile::open(&dir.path().join("s_VGH0_channel.h5")).unwrap_err().to_string();
-    assert_contains(&err, &["s_VGH0_channel.h5", "Channel/FrequencyResponses/Data", "expected a complex compound", "float"]);
+    assert_contains(
+        &err,
+        &["s_VGH0_channel.h5", "Channel/FrequencyResponses/Data", "expected a complex compound", "float"],
+    );
     assert_contains(&features_error(dir.path()), &["Channel/FrequencyResponses/Data"]);
 }
 
@@ -75,7 +79,10 @@ fn wrong_cfr_dtype_is_named() {
 fn wrong_cfr_rank_is_named() {
     let dir = bad_corpus("rank");
     let err = ChannelFile::open(&dir.path().join("s_VGH0_channel.h5")).unwrap_err().to_string();
-    assert_contains(&err, &["s_VGH0_channel.h5", "Channel/FrequencyResponses/Data", "shape [10, 2, 8]", "expected (N, N_tx, N_rx, K)"]);
+    assert_contains(
+        &err,
+        &["s_VGH0_channel.h5", "Channel/FrequencyResponses/Data", "shape [10, 2, 8]", "expected (N, N_tx, N_rx, K)"],
+    );
 }
 
 #[test]
@@ -103,8 +110,17 @@ fn non_finite_positions_and_cfrs_are_counted() {
     assert_contains(&err, &["s_VGH0_target.h5", "Positions/Data", "2 non-finite values", "first at snapshot 3"]);
     assert_contains(&features_error(dir.path()), &["Positions/Data"]);
     let dir = bad_corpus("cfr-nan");
-    let err = ChannelFile::open(&dir.path().join("s_VGH0_channel.h5")).unwrap().read_cfr(0..10).unwrap_err().to_string();
-    assert_contains(&err, &["s_VGH0_channel.h5", "1 of 10 snapshots hold NaN/Inf CFR values", "Channel/FrequencyResponses/Data", "first at snapshot 4"]);
+    let err =
+        ChannelFile::open(&dir.path().join("s_VGH0_channel.h5")).unwrap().read_cfr(0..10).unwrap_err().to_string();
+    assert_contains(
+        &err,
+        &[
+            "s_VGH0_channel.h5",
+            "1 of 10 snapshots hold NaN/Inf CFR values",
+            "Channel/FrequencyResponses/Data",
+            "first at snapshot 4",
+        ],
+    );
 }
 
 #[test]
@@ -137,9 +153,15 @@ fn every_receivers_target_file_is_read_and_compared() {
     let inspect = skysense_pipeline::cli::describe(dir.path()).unwrap_err().to_string();
     assert_contains(&inspect, &["s_VGH1_target.h5", "non-finite"]);
     let dir = bad_corpus("vgh1-short-target");
-    assert_contains(&features_error(dir.path()), &["s_VGH0_target.h5", "has 10 target snapshots", "s_VGH1_target.h5", "has 9"]);
+    assert_contains(
+        &features_error(dir.path()),
+        &["s_VGH0_target.h5", "has 10 target snapshots", "s_VGH1_target.h5", "has 9"],
+    );
     let dir = bad_corpus("vgh1-positions-apart");
-    assert_contains(&features_error(dir.path()), &["s_VGH1_target.h5", "Positions/Data", "s_VGH0_target.h5", "snapshot 5"]);
+    assert_contains(
+        &features_error(dir.path()),
+        &["s_VGH1_target.h5", "Positions/Data", "s_VGH0_target.h5", "snapshot 5"],
+    );
     let dir = bad_corpus("vgh1-positions-rounded");
     let trajectory = scan_scenarios(dir.path()).unwrap()[0].read_trajectory().unwrap();
     assert_eq!(trajectory.positions.len(), 10);

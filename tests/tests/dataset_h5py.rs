@@ -3,8 +3,8 @@
 
 use num_complex::Complex32;
 use skysense_pipeline::dataset::{
-    read_trajectory, scan_scenarios, CfrShape, ChannelFile, ChannelWriter, EchoTruth, ExtraDataset, ExtraValue,
-    Extras, Trajectory, WriteOptions, write_target_file,
+    read_trajectory, scan_scenarios, write_target_file, CfrShape, ChannelFile, ChannelWriter, EchoTruth, ExtraDataset,
+    ExtraValue, Extras, Trajectory, WriteOptions,
 };
 
 use crate::util::{read_f32, read_f64, run_python, tempdir, write_fixtures};
@@ -30,13 +30,19 @@ fn check_form(form: &str) {
         assert!(got == want, "{form} {rx}: CFR differs from numpy's bits");
         assert_eq!(channel.delays().unwrap(), read_f64(&dir.path().join(format!("expected_delay_{rx}.bin"))), "{form}");
         assert_eq!(channel.dopplers().unwrap().len(), n);
-        assert_eq!(channel.rx_position().unwrap().to_vec(), read_f64(&dir.path().join(format!("expected_rx_{rx}.bin"))));
+        assert_eq!(
+            channel.rx_position().unwrap().to_vec(),
+            read_f64(&dir.path().join(format!("expected_rx_{rx}.bin")))
+        );
         assert_eq!(channel.tx_position().unwrap(), [-125.0, 1240.0, 16.0]);
         assert_eq!(channel.snapshot_interval_s(), 320e-6, "undocumented timestamps fall back to 320 us");
     }
     let trajectory = read_trajectory(&scenarios[0].receivers[0].target).unwrap();
     let flat: Vec<f64> = trajectory.positions.iter().flatten().copied().collect();
-    assert!(flat.iter().zip(read_f64(&dir.path().join("expected_positions.bin"))).all(|(a, b)| a.to_bits() == b.to_bits()), "{form}: positions");
+    assert!(
+        flat.iter().zip(read_f64(&dir.path().join("expected_positions.bin"))).all(|(a, b)| a.to_bits() == b.to_bits()),
+        "{form}: positions"
+    );
     let flat: Vec<f64> = trajectory.velocities.iter().flatten().copied().collect();
     assert_eq!(flat, read_f64(&dir.path().join("expected_velocities.bin")), "{form}: velocities");
 }
@@ -74,15 +80,30 @@ fn our_writer_round_trips_through_h5py_and_our_reader() {
     let delays: Vec<f64> = (0..n).map(|i| 1e-7 + i as f64 * 1e-10).collect();
     let dopplers: Vec<f64> = (0..n).map(|i| i as f64 - 40.0).collect();
     let extras = Extras {
-        attributes: vec![("scene".into(), ExtraValue::Text("open-field".into())), ("seed".into(), ExtraValue::Number(7.0))],
-        datasets: vec![ExtraDataset { name: "Snr/Data".into(), shape: vec![n], values: (0..n).map(|i| i as f64).collect() }],
+        attributes: vec![
+            ("scene".into(), ExtraValue::Text("open-field".into())),
+            ("seed".into(), ExtraValue::Number(7.0)),
+        ],
+        datasets: vec![ExtraDataset {
+            name: "Snr/Data".into(),
+            shape: vec![n],
+            values: (0..n).map(|i| i as f64).collect(),
+        }],
     };
     let channel_path = dir.path().join("s_VGH0_channel.h5");
     let options = WriteOptions { chunk_snapshots: 16, deflate: Some(4), overwrite: false };
-    let mut writer = ChannelWriter::create(&channel_path, CfrShape { snapshots: n, tx_ports: 1, rx_ports: 1, subcarriers: k }, 640e-6, &options).unwrap();
+    let mut writer = ChannelWriter::create(
+        &channel_path,
+        CfrShape { snapshots: n, tx_ports: 1, rx_ports: 1, subcarriers: k },
+        640e-6,
+        &options,
+    )
+    .unwrap();
     writer.append(&cfr[..40 * k]).unwrap();
     writer.append(&cfr[40 * k..]).unwrap();
-    writer.finish(EchoTruth { delays: &delays, dopplers: &dopplers }, [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], &extras).unwrap();
+    writer
+        .finish(EchoTruth { delays: &delays, dopplers: &dopplers }, [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], &extras)
+        .unwrap();
     let trajectory = Trajectory {
         positions: (0..n).map(|i| [i as f64, 2.0 * i as f64, 15.0]).collect(),
         velocities: vec![[1.0, 2.0, 0.0]; n],
@@ -118,7 +139,8 @@ with h5py.File(sys.argv[2], "r") as f:
     print(p.shape, p[-1].tolist(), rx.tolist())
 "#;
     let bin = dir.path().join("h.bin");
-    let out = run_python(script, &[channel_path.to_str().unwrap(), target_path.to_str().unwrap(), bin.to_str().unwrap()]);
+    let out =
+        run_python(script, &[channel_path.to_str().unwrap(), target_path.to_str().unwrap(), bin.to_str().unwrap()]);
     let lines: Vec<&str> = out.lines().collect();
     assert_eq!(lines[0], format!("({n}, {k}) complex64 ['r', 'i'] gzip"));
     assert_eq!(lines[1], format!("open-field 7.0 {}.0", (0..n).sum::<usize>()));
@@ -142,8 +164,11 @@ fn existing_files_are_kept_unless_overwrite_is_asked() {
     let fresh = dir.path().join("t_VGH0_channel.h5");
     let mut writer = ChannelWriter::create(&fresh, shape, 320e-6, &WriteOptions::default()).unwrap();
     writer.append(&sample_cfr(1, 4)).unwrap();
-    let err = writer.finish(EchoTruth { delays: &[0.0; 2], dopplers: &[0.0; 2] }, [0.0; 3], [0.0; 3], &Extras::default()).unwrap_err();
+    let err = writer
+        .finish(EchoTruth { delays: &[0.0; 2], dopplers: &[0.0; 2] }, [0.0; 3], [0.0; 3], &Extras::default())
+        .unwrap_err();
     assert!(err.to_string().contains("CFR written 1"), "{err}");
-    let names: Vec<String> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let names: Vec<String> =
+        std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert_eq!(names, ["s_VGH0_channel.h5"]);
 }

@@ -38,9 +38,14 @@ fn same_seed_gives_the_same_corpus_with_one_and_two_rayon_threads() {
     let mut digests = Vec::new();
     for threads in ["1", "2"] {
         let out = dir.path().join(format!("threads-{threads}"));
-        let status = cli_child(&synth_args(&out, &common)).env("RAYON_NUM_THREADS", threads).stdout(Stdio::null()).status().unwrap();
+        let status = cli_child(&synth_args(&out, &common))
+            .env("RAYON_NUM_THREADS", threads)
+            .stdout(Stdio::null())
+            .status()
+            .unwrap();
         assert!(status.success());
-        let digest: serde_json::Value = serde_json::from_str(run_python(DIGEST, &[out.to_str().unwrap()]).trim()).unwrap();
+        let digest: serde_json::Value =
+            serde_json::from_str(run_python(DIGEST, &[out.to_str().unwrap()]).trim()).unwrap();
         assert!(digest.as_object().unwrap().len() > 12 * 5, "too few datasets: {digest}");
         digests.push(digest);
     }
@@ -49,10 +54,13 @@ fn same_seed_gives_the_same_corpus_with_one_and_two_rayon_threads() {
 
 /// Trains the tiny run with `threads` libtorch threads into `out`; returns its log.
 fn train(config: &Path, out: &Path, threads: usize) -> String {
-    let text = std::fs::read_to_string(config).unwrap().replace(&format!("torch_threads = {}", torch_threads()), &format!("torch_threads = {threads}"));
+    let text = std::fs::read_to_string(config)
+        .unwrap()
+        .replace(&format!("torch_threads = {}", torch_threads()), &format!("torch_threads = {threads}"));
     let config = out.with_extension("toml");
     std::fs::write(&config, text).unwrap();
-    let args = ["skysense", "train", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()].map(String::from);
+    let args =
+        ["skysense", "train", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()].map(String::from);
     let run = cli_child(&args).stdout(Stdio::null()).output().unwrap();
     let log = String::from_utf8_lossy(&run.stderr).into_owned();
     assert!(run.status.success(), "{log}");
@@ -91,7 +99,10 @@ fn same_seed_gives_the_same_training_with_one_and_two_torch_threads() {
     tiny_corpus(&dir.path().join("corpus"));
     let config = dir.path().join("run.toml");
     std::fs::write(&config, tiny_run("corpus", "checkpoint_every = 0")).unwrap();
-    let logs: Vec<String> = [("one", 1), ("one-again", 1), ("two", 2)].iter().map(|(name, t)| train(&config, &dir.path().join(name), *t)).collect();
+    let logs: Vec<String> = [("one", 1), ("one-again", 1), ("two", 2)]
+        .iter()
+        .map(|(name, t)| train(&config, &dir.path().join(name), *t))
+        .collect();
     assert_eq!(losses(&logs[0]).len(), 20, "{}", logs[0]);
     for m in [Method::Skysense, Method::Discriminative] {
         let folder = |name: &str| dir.path().join(name).join("checkpoints").join(m.name());

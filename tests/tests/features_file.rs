@@ -52,7 +52,20 @@ fn features_command_writes_the_documented_contract() {
     std::fs::create_dir(&corpus).unwrap();
     write_fixtures(&corpus, "canonical", 300, 64, &[]);
     let out = dir.path().join("features.h5");
-    let args = ["skysense", "features", "--in", corpus.to_str().unwrap(), "--out", out.to_str().unwrap(), "--taps", "16", "--clutter", "mean", "--window", "8"];
+    let args = [
+        "skysense",
+        "features",
+        "--in",
+        corpus.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--taps",
+        "16",
+        "--clutter",
+        "mean",
+        "--window",
+        "8",
+    ];
     cli::run(Cli::parse_from(args)).unwrap();
     assert_eq!(run_python(CHECK_FEATURES, &[corpus.to_str().unwrap(), out.to_str().unwrap(), "16", "8"]).trim(), "ok");
 

@@ -5,7 +5,7 @@
 
 use skysense_pipeline::features::write_features;
 use skysense_pipeline::frontend::FrontEndConfig;
-use skysense_sim::{subcarrier_frequencies, Scene, SionnaPaths, Simulator, TargetState, Vec3};
+use skysense_sim::{subcarrier_frequencies, Scene, Simulator, SionnaPaths, TargetState, Vec3};
 
 use crate::util::{run_python, tempdir, write_fixtures};
 

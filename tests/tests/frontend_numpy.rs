@@ -30,7 +30,15 @@ fn compare_with_numpy(clutter: ClutterKind, phase: PhaseForm) {
     let (n, k, taps, window) = (200, 1280, 64, 16);
     run_python(
         NUMPY_FRONT_END,
-        &[dir.path().to_str().unwrap(), &n.to_string(), &k.to_string(), &taps.to_string(), clutter.name(), &window.to_string(), phase.name()],
+        &[
+            dir.path().to_str().unwrap(),
+            &n.to_string(),
+            &k.to_string(),
+            &taps.to_string(),
+            clutter.name(),
+            &window.to_string(),
+            phase.name(),
+        ],
     );
     let raw = read_f32(&dir.path().join("cfr.bin"));
     let mut cfr: Vec<Complex32> = raw.chunks_exact(2).map(|c| Complex32::new(c[0], c[1])).collect();

@@ -56,8 +56,13 @@ fn runner(cases: u32, seed: u8) -> TestRunner {
 /// if any case panics or fails; prints the executions and time for BENCHMARKS.md. With
 /// `SKYSENSE_FUZZ_TRACE` set, each case's edits are printed before it runs (to find the case that
 /// crashes the process).
-fn fuzz<S: Strategy>(name: &str, cases: u32, seed: u8, strategy: S, test: impl Fn(S::Value) -> Result<bool, TestCaseError>)
-where
+fn fuzz<S: Strategy>(
+    name: &str,
+    cases: u32,
+    seed: u8,
+    strategy: S,
+    test: impl Fn(S::Value) -> Result<bool, TestCaseError>,
+) where
     S::Value: std::fmt::Debug,
 {
     let start = Instant::now();

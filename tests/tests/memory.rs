@@ -24,7 +24,10 @@ print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024)
 fn peak_rss(args: &[&str]) -> u64 {
     let args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
     let command: Command = cli_child(&args);
-    let argv: Vec<String> = std::iter::once(command.get_program()).chain(command.get_args()).map(|s| s.to_string_lossy().into_owned()).collect();
+    let argv: Vec<String> = std::iter::once(command.get_program())
+        .chain(command.get_args())
+        .map(|s| s.to_string_lossy().into_owned())
+        .collect();
     let env: serde_json::Map<String, serde_json::Value> = command
         .get_envs()
         .filter_map(|(k, v)| Some((k.to_string_lossy().into_owned(), v?.to_string_lossy().into_owned().into())))
@@ -80,12 +83,24 @@ fn features_and_eval_stay_under_the_documented_bounds() {
     let n = 20_000u64;
     let dir = tempdir();
     let corpus = dir.path().join("corpus");
-    let synth: Vec<String> = synth_args(&corpus, &["--flights", "1", "--decimate", "1", "--max-snapshots", &n.to_string(), "--realism", "ideal"]);
+    let synth: Vec<String> = synth_args(
+        &corpus,
+        &["--flights", "1", "--decimate", "1", "--max-snapshots", &n.to_string(), "--realism", "ideal"],
+    );
     assert!(cli_child(&synth).stdout(std::process::Stdio::null()).status().unwrap().success());
     let path = |p: &Path| p.to_str().unwrap().to_string();
 
     let base = peak_rss(&["skysense", "--help"]);
-    let features = peak_rss(&["skysense", "features", "--in", &path(&corpus), "--out", &path(&dir.path().join("f.h5")), "--clutter", "mean"]);
+    let features = peak_rss(&[
+        "skysense",
+        "features",
+        "--in",
+        &path(&corpus),
+        "--out",
+        &path(&dir.path().join("f.h5")),
+        "--clutter",
+        "mean",
+    ]);
     let config = dir.path().join("run.toml");
     std::fs::write(&config, format!("{RUN}{}", crate::util::tiny_model_toml(32))).unwrap();
     let out = path(&dir.path().join("run"));
@@ -102,6 +117,11 @@ fn features_and_eval_stay_under_the_documented_bounds() {
     );
     // The bounds are far below holding the corpus' CFRs, so a non-streaming reader fails them.
     assert!(eval_bound(base, n) - base < n * M * CFR_ROW / 2);
-    assert!(features <= features_bound(base, n), "features: {:.0} MB over its bound {:.0} MB", mb(features), mb(features_bound(base, n)));
+    assert!(
+        features <= features_bound(base, n),
+        "features: {:.0} MB over its bound {:.0} MB",
+        mb(features),
+        mb(features_bound(base, n))
+    );
     assert!(eval <= eval_bound(base, n), "eval: {:.0} MB over its bound {:.0} MB", mb(eval), mb(eval_bound(base, n)));
 }

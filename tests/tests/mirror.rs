@@ -17,7 +17,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use skysense_learn::consistency::{IctConfig, Objective};
 use skysense_learn::{
-    BackboneConfig, BackboneKind, ConsistencyModel, CoordNormalizer, EncoderConfig, EncoderTraining, Fusion, Sampling, SkySenseConfig, Views,
+    BackboneConfig, BackboneKind, ConsistencyModel, CoordNormalizer, EncoderConfig, EncoderTraining, Fusion, Sampling,
+    SkySenseConfig, Views,
 };
 use skysense_pipeline::frontend::{ClutterKind, FrontEnd, FrontEndConfig, PhaseForm};
 use skysense_pipeline::stress::ambiguity;
@@ -34,7 +35,12 @@ fn setup() -> (Simulator, FrontEnd) {
     torch_threads();
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/mirror-ambiguity.toml");
     let sim = Simulator::new(&Scene::from_file(&path).unwrap_or_else(|e| panic!("{e}")));
-    let config = FrontEndConfig { taps: TAPS, clutter: ClutterKind::None, phase: PhaseForm::Sincos, ..FrontEndConfig::default() };
+    let config = FrontEndConfig {
+        taps: TAPS,
+        clutter: ClutterKind::None,
+        phase: PhaseForm::Sincos,
+        ..FrontEndConfig::default()
+    };
     let front_end = FrontEnd::new(config, 1, sim.radio().num_subcarriers).unwrap();
     (sim, front_end)
 }
@@ -81,9 +87,11 @@ fn on_plane_receiver_is_bimodal_and_fusion_keeps_the_true_mode() {
     let mut rng = ChaCha8Rng::seed_from_u64(seed(21));
     let train = places(4000, 0.0, &mut rng);
     let test = places(24, 15.0, &mut rng);
-    let raw: Vec<(Tensor, Tensor)> =
-        (0..2).map(|rx| (features(&sim, &front_end, rx, &train, &mut rng), features(&sim, &front_end, rx, &test, &mut rng))).collect();
-    let (h_train, h_test): (Vec<Tensor>, Vec<Tensor>) = raw.iter().map(|(tr, te)| (standardize(tr, tr), standardize(te, tr))).unzip();
+    let raw: Vec<(Tensor, Tensor)> = (0..2)
+        .map(|rx| (features(&sim, &front_end, rx, &train, &mut rng), features(&sim, &front_end, rx, &test, &mut rng)))
+        .collect();
+    let (h_train, h_test): (Vec<Tensor>, Vec<Tensor>) =
+        raw.iter().map(|(tr, te)| (standardize(tr, tr), standardize(te, tr))).unzip();
 
     // One learner on both receivers' (features, position) pairs.
     let x_train = positions(&train);
@@ -91,7 +99,8 @@ fn on_plane_receiver_is_bimodal_and_fusion_keeps_the_true_mode() {
     let x_all = Tensor::cat(&[&x_train, &x_train], 0);
     let mut cfg = SkySenseConfig::default();
     let d = front_end.feature_len() as i64;
-    cfg.encoder = EncoderConfig { input_dim: d, width: 128, depth: 1, latent_dim: 32, projector_width: 32, projection_dim: 16 };
+    cfg.encoder =
+        EncoderConfig { input_dim: d, width: 128, depth: 1, latent_dim: 32, projector_width: 32, projection_dim: 16 };
     cfg.backbone = BackboneConfig::small(BackboneKind::Mlp);
     cfg.consistency.objective = Objective::ImprovedCt(IctConfig::default());
     cfg.consistency.sigma_max = 2.0;
@@ -147,9 +156,18 @@ fn on_plane_receiver_is_bimodal_and_fusion_keeps_the_true_mode() {
             ("product_at_mirror", fused_at_mirror),
         ],
     );
-    assert!(at_true >= 0.2 && at_mirror >= 0.2, "RX0 alone is not bimodal: {at_true} at the truth, {at_mirror} at the mirror");
-    assert!((at_true - at_mirror).abs() <= 0.15, "a receiver on the symmetry plane favours one side: {at_true} against {at_mirror}");
-    assert!(fused_error * 3.0 <= alone_error, "fusion error {fused_error} m against {alone_error} m for RX0 alone (want 3x less)");
+    assert!(
+        at_true >= 0.2 && at_mirror >= 0.2,
+        "RX0 alone is not bimodal: {at_true} at the truth, {at_mirror} at the mirror"
+    );
+    assert!(
+        (at_true - at_mirror).abs() <= 0.15,
+        "a receiver on the symmetry plane favours one side: {at_true} against {at_mirror}"
+    );
+    assert!(
+        fused_error * 3.0 <= alone_error,
+        "fusion error {fused_error} m against {alone_error} m for RX0 alone (want 3x less)"
+    );
     assert!(fused_at_mirror <= 0.1, "fusion keeps {fused_at_mirror} of the hypotheses at the mirror");
 }
 
@@ -167,12 +185,24 @@ fn ambiguity_score_is_high_at_mirrored_positions_only() {
     let score = |rx: usize, test: &[Vec3], rng: &mut ChaCha8Rng| {
         let h_train = features(&sim, &front_end, rx, &train, rng);
         let h_test = standardize(&features(&sim, &front_end, rx, test, rng), &h_train);
-        let s = ambiguity::scores(&h_test, &standardize(&h_train, &h_train), &positions(test), &positions(&train), amplitudes, 8);
+        let s = ambiguity::scores(
+            &h_test,
+            &standardize(&h_train, &h_train),
+            &positions(test),
+            &positions(&train),
+            amplitudes,
+            8,
+        );
         s.iter().sum::<f64>() / s.len() as f64
     };
     let (rx0_far, rx0_near, rx1_far) = (score(0, &far, &mut rng), score(0, &near, &mut rng), score(1, &far, &mut rng));
-    eprintln!("mean ambiguity score: RX0 far from the plane {rx0_far:.2} m, near it {rx0_near:.2} m; RX1 far {rx1_far:.2} m");
-    record("mirror-ambiguity-score", &[("rx0_far_over_near", rx0_far / rx0_near), ("rx0_far_over_rx1_far", rx0_far / rx1_far)]);
+    eprintln!(
+        "mean ambiguity score: RX0 far from the plane {rx0_far:.2} m, near it {rx0_near:.2} m; RX1 far {rx1_far:.2} m"
+    );
+    record(
+        "mirror-ambiguity-score",
+        &[("rx0_far_over_near", rx0_far / rx0_near), ("rx0_far_over_rx1_far", rx0_far / rx1_far)],
+    );
     assert!(rx0_far >= 2.0 * rx0_near, "RX0: {rx0_far} m far from the plane against {rx0_near} m near it");
     assert!(rx0_far >= 2.0 * rx1_far, "far from the plane: RX0 {rx0_far} m against RX1 {rx1_far} m");
 }

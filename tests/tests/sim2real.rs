@@ -15,13 +15,8 @@ use crate::util::{record, seed, tempdir, torch_threads};
 
 fn corpus(out: &Path, flights: usize, seed: u64) {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/ilmenau-twin.toml");
-    let settings = SynthSettings {
-        flights,
-        seed,
-        realism: Realism::ideal(),
-        decimate: 128,
-        ..SynthSettings::new(scene, out)
-    };
+    let settings =
+        SynthSettings { flights, seed, realism: Realism::ideal(), decimate: 128, ..SynthSettings::new(scene, out) };
     synthesize(&settings, &indicatif::ProgressBar::hidden()).unwrap();
 }
 
@@ -64,14 +59,27 @@ fn sim2real_writes_a_report_that_beats_the_mean_position() {
     corpus(&dir.path().join("target"), 6, seed(11));
     std::fs::write(dir.path().join("run.toml"), run_file()).unwrap();
     let out = dir.path().join("run");
-    let args = RunArgs { config: Some(dir.path().join("run.toml")), out: out.clone(), no_sim: false, label_curve: vec![0.1], table: false, latency: false };
+    let args = RunArgs {
+        config: Some(dir.path().join("run.toml")),
+        out: out.clone(),
+        no_sim: false,
+        label_curve: vec![0.1],
+        table: false,
+        latency: false,
+    };
     let evaluation = run_stage(&args, Stage::Sim2Real).unwrap().expect("sim2real evaluates");
     eprintln!("{}", evaluation.summary);
 
     let report = out.join("report");
-    let metrics: Vec<MethodResult> = serde_json::from_str(&std::fs::read_to_string(report.join("metrics.json")).unwrap()).unwrap();
-    assert_eq!(metrics.len(), 4 * 2 + 4 + 1, "skysense: 4 views x 2 step counts; discriminative: 4 views; classical: fusion");
-    let table: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(report.join("table.json")).unwrap()).unwrap();
+    let metrics: Vec<MethodResult> =
+        serde_json::from_str(&std::fs::read_to_string(report.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(
+        metrics.len(),
+        4 * 2 + 4 + 1,
+        "skysense: 4 views x 2 step counts; discriminative: 4 views; classical: fusion"
+    );
+    let table: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report.join("table.json")).unwrap()).unwrap();
     assert_eq!(table["rows"].as_array().unwrap().len(), 3);
     let classical = metrics.iter().find(|r| r.method == "classical").unwrap();
     assert_eq!((classical.view.as_str(), classical.backbone.as_str()), ("fusion", "-"));
@@ -80,34 +88,67 @@ fn sim2real_writes_a_report_that_beats_the_mean_position() {
         let bytes = std::fs::read(report.join(png)).unwrap();
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{png}");
     }
-    for file in ["run.toml", "versions.json", "labels.json", "checkpoints/ssl.safetensors", "checkpoints/skysense/meta.json", "checkpoints/discriminative/meta.json"] {
+    for file in [
+        "run.toml",
+        "versions.json",
+        "labels.json",
+        "checkpoints/ssl.safetensors",
+        "checkpoints/skysense/meta.json",
+        "checkpoints/discriminative/meta.json",
+    ] {
         assert!(out.join(file).exists(), "{file} is missing");
     }
     let reference = evaluation.mean_predictor.mean_cm;
     for r in &metrics {
         assert!(r.stats.mean_cm.is_finite() && r.stats.p90_cm.is_finite(), "{r:?}");
     }
-    let fused_cm = |method: &str| metrics.iter().find(|r| r.method == method && r.view == "fusion").unwrap().stats.mean_cm;
-    record("sim2real-plumbing", &[("skysense_over_mean", fused_cm("skysense") / reference), ("discriminative_over_mean", fused_cm("discriminative") / reference)]);
+    let fused_cm =
+        |method: &str| metrics.iter().find(|r| r.method == method && r.view == "fusion").unwrap().stats.mean_cm;
+    record(
+        "sim2real-plumbing",
+        &[
+            ("skysense_over_mean", fused_cm("skysense") / reference),
+            ("discriminative_over_mean", fused_cm("discriminative") / reference),
+        ],
+    );
     for method in ["skysense", "discriminative"] {
         let fused = metrics.iter().find(|r| r.method == method && r.view == "fusion").unwrap();
-        assert!(fused.stats.mean_cm < reference, "{method} fusion {:.1} cm is not below the mean position's {reference:.1} cm", fused.stats.mean_cm);
+        assert!(
+            fused.stats.mean_cm < reference,
+            "{method} fusion {:.1} cm is not below the mean position's {reference:.1} cm",
+            fused.stats.mean_cm
+        );
     }
-    let calibrated = metrics.iter().find(|r| r.calibration.is_some()).expect("SkySense's headline carries a calibration");
+    let calibrated =
+        metrics.iter().find(|r| r.calibration.is_some()).expect("SkySense's headline carries a calibration");
     assert_eq!(calibrated.steps, Some(1));
 
     // `eval --latency` reloads the learned methods' checkpoints alone and gives the same errors.
     std::fs::write(dir.path().join("eval.toml"), run_file().replace(r#", "classical"]"#, "]")).unwrap();
     let eval = RunArgs { config: Some(dir.path().join("eval.toml")), latency: true, label_curve: vec![], ..args };
     let again = run_stage(&eval, Stage::Eval).unwrap().expect("eval evaluates");
-    let discriminative = |results: &[MethodResult]| results.iter().find(|r| r.method == "discriminative" && r.view == "fusion").unwrap().stats.mean_cm;
-    assert_eq!(discriminative(&again.results), discriminative(&metrics), "a regression's estimates do not depend on sampling noise");
-    let latency: Vec<serde_json::Value> = serde_json::from_str(&std::fs::read_to_string(report.join("latency.json")).unwrap()).unwrap();
+    let discriminative = |results: &[MethodResult]| {
+        results.iter().find(|r| r.method == "discriminative" && r.view == "fusion").unwrap().stats.mean_cm
+    };
+    assert_eq!(
+        discriminative(&again.results),
+        discriminative(&metrics),
+        "a regression's estimates do not depend on sampling noise"
+    );
+    let latency: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(report.join("latency.json")).unwrap()).unwrap();
     assert_eq!(latency.len(), 2 * 2 * (2 + 1), "batches x views x (skysense steps + discriminative)");
     assert!(latency.iter().all(|r| r["latency_us_per_sample"].as_f64().unwrap() > 0.0));
 
     // `eval --table` gathers the run folders below a parent into one table.
-    let table = RunArgs { config: None, out: dir.path().to_path_buf(), no_sim: false, label_curve: vec![], table: true, latency: false };
+    let table = RunArgs {
+        config: None,
+        out: dir.path().to_path_buf(),
+        no_sim: false,
+        label_curve: vec![],
+        table: true,
+        latency: false,
+    };
     assert!(run_stage(&table, Stage::Eval).unwrap().is_none());
     let merged = std::fs::read_to_string(dir.path().join("table.md")).unwrap();
     // The eval above rewrote the run's report without the classical method.

@@ -20,7 +20,9 @@ fn repo(path: &str) -> PathBuf {
 /// `(from, to)` text replacements into `dir`; returns (scene, config). The corpus, run and model
 /// seeds are offset by the test process's seed offset, and the run uses its libtorch threads.
 fn inputs(dir: &Path, snr_db: f64, edits: &[(&str, &str)]) -> (PathBuf, PathBuf) {
-    let scene = std::fs::read_to_string(repo("scenes/mirror-ambiguity.toml")).unwrap().replace("snr_db = 25.0", &format!("snr_db = {snr_db:.1}"));
+    let scene = std::fs::read_to_string(repo("scenes/mirror-ambiguity.toml"))
+        .unwrap()
+        .replace("snr_db = 25.0", &format!("snr_db = {snr_db:.1}"));
     let mut config = std::fs::read_to_string(repo("configs/stress.toml")).unwrap();
     for (from, to) in edits {
         assert!(config.contains(from), "{from}");
@@ -40,13 +42,33 @@ fn inputs(dir: &Path, snr_db: f64, edits: &[(&str, &str)]) -> (PathBuf, PathBuf)
 }
 
 fn stress(scene: &Path, config: &Path, knob: &str, values: &str, out: &Path) -> Value {
-    let args = ["skysense", "stress", "--scene", scene.to_str().unwrap(), "--knob", knob, "--values", values, "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    let args = [
+        "skysense",
+        "stress",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--knob",
+        knob,
+        "--values",
+        values,
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
     run(Cli::try_parse_from(args).unwrap()).unwrap();
     serde_json::from_str(&std::fs::read_to_string(out.join("table.json")).unwrap()).unwrap()
 }
 
 fn rmse(row: &Value, method: &str) -> f64 {
-    row["methods"].as_array().unwrap().iter().find(|m| m["method"] == method).unwrap_or_else(|| panic!("{method} in {row}"))["rmse_m"].as_f64().unwrap()
+    row["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["method"] == method)
+        .unwrap_or_else(|| panic!("{method} in {row}"))["rmse_m"]
+        .as_f64()
+        .unwrap()
 }
 
 fn is_png(path: &Path) {
@@ -57,7 +79,11 @@ fn is_png(path: &Path) {
 #[test]
 fn cli_sweep_writes_table_and_curves_and_the_bound_falls_with_snr() {
     let dir = tempdir();
-    let (scene, config) = inputs(dir.path(), 25.0, &[("train_flights = 8", "train_flights = 4"), ("test_flights = 3", "test_flights = 2")]);
+    let (scene, config) = inputs(
+        dir.path(),
+        25.0,
+        &[("train_flights = 8", "train_flights = 4"), ("test_flights = 3", "test_flights = 2")],
+    );
     let out = dir.path().join("sweep");
     let table = stress(&scene, &config, "snr", "40,60", &out);
     let rows = table["rows"].as_array().unwrap();
@@ -71,13 +97,31 @@ fn cli_sweep_writes_table_and_curves_and_the_bound_falls_with_snr() {
         }
     }
     let bound = |i: usize| rows[i]["bound"]["rmse_m"].as_f64().unwrap();
-    assert!(bound(0).is_finite() && bound(1) < 0.5 * bound(0), "20 dB more SNR: the bound falls by about 10x, {} -> {}", bound(0), bound(1));
+    assert!(
+        bound(0).is_finite() && bound(1) < 0.5 * bound(0),
+        "20 dB more SNR: the bound falls by about 10x, {} -> {}",
+        bound(0),
+        bound(1)
+    );
     let md = std::fs::read_to_string(out.join("table.md")).unwrap();
     assert!(md.contains("| snr | bound RMSE (m) |") && md.contains("| 60 |"), "{md}");
     is_png(&out.join("errors.png"));
     is_png(&out.join("00-snr-40/ambiguity.png"));
     // The output folder is never silently overwritten.
-    let args = ["skysense", "stress", "--scene", scene.to_str().unwrap(), "--knob", "snr", "--values", "40", "--config", config.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    let args = [
+        "skysense",
+        "stress",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--knob",
+        "snr",
+        "--values",
+        "40",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
     let err = run(Cli::try_parse_from(args).unwrap()).unwrap_err().to_string();
     assert!(err.contains("not empty"), "{err}");
 }
@@ -93,7 +137,12 @@ fn robust_fusion_beats_the_mean_with_a_displaced_receiver() {
     let table = stress(&scene, &config, "outlier", "0,20", &out);
     let rows = table["rows"].as_array().unwrap();
     for row in rows {
-        eprintln!("outlier {}: {:?}", row["value"], ["skysense-mean", "skysense-median", "skysense-inverse-spread", "discriminative", "classical"].map(|m| rmse(row, m)));
+        eprintln!(
+            "outlier {}: {:?}",
+            row["value"],
+            ["skysense-mean", "skysense-median", "skysense-inverse-spread", "discriminative", "classical"]
+                .map(|m| rmse(row, m))
+        );
     }
     let (clean, displaced) = (&rows[0], &rows[1]);
     record(
@@ -103,7 +152,10 @@ fn robust_fusion_beats_the_mean_with_a_displaced_receiver() {
             ("median_over_mean", rmse(displaced, "skysense-median") / rmse(displaced, "skysense-mean")),
         ],
     );
-    assert!(rmse(displaced, "skysense-mean") > rmse(clean, "skysense-mean") + 1.0, "a 20 m position error hurts the mean fusion");
+    assert!(
+        rmse(displaced, "skysense-mean") > rmse(clean, "skysense-mean") + 1.0,
+        "a 20 m position error hurts the mean fusion"
+    );
     assert!(
         rmse(displaced, "skysense-median") < rmse(displaced, "skysense-mean"),
         "median {:.2} m vs mean {:.2} m",
@@ -112,14 +164,17 @@ fn robust_fusion_beats_the_mean_with_a_displaced_receiver() {
     );
 }
 
-
 /// `dropout` 0 is the full layout and `dropout` 1 (the outlier receiver RX0 missing from every
 /// test snapshot) is the subset without it, method by method; at 0.5 the snapshots without RX0
 /// (two ranges for three coordinates) are the unbounded ones.
 #[test]
 fn a_receiver_dropped_from_every_test_snapshot_is_the_subset_without_it() {
     let dir = tempdir();
-    let (scene, config) = inputs(dir.path(), 60.0, &[("train_flights = 8", "train_flights = 4"), ("test_flights = 3", "test_flights = 2")]);
+    let (scene, config) = inputs(
+        dir.path(),
+        60.0,
+        &[("train_flights = 8", "train_flights = 4"), ("test_flights = 3", "test_flights = 2")],
+    );
     let dropout = stress(&scene, &config, "dropout", "0,0.5,1", &dir.path().join("dropout"));
     let subsets = stress(&scene, &config, "receivers", "RX0+RX1+RX2,RX1+RX2", &dir.path().join("subsets"));
     let (d, s) = (dropout["rows"].as_array().unwrap(), subsets["rows"].as_array().unwrap());

@@ -17,8 +17,9 @@ fn scene() -> String {
 }
 
 pub(crate) fn synth_args(out: &Path, extra: &[&str]) -> Vec<String> {
-    let mut args: Vec<String> =
-        ["skysense", "synth", "--scene", &scene(), "--out", out.to_str().unwrap(), "--quiet"].map(String::from).to_vec();
+    let mut args: Vec<String> = ["skysense", "synth", "--scene", &scene(), "--out", out.to_str().unwrap(), "--quiet"]
+        .map(String::from)
+        .to_vec();
     args.extend(extra.iter().map(|s| s.to_string()));
     args
 }
@@ -117,7 +118,12 @@ fn h5py_reads_the_corpus_and_the_truth_matches_geometry_and_cir() {
         for i in 1..t.positions.len() - 1 {
             for a in 0..3 {
                 let fd = (t.positions[i + 1][a] - t.positions[i - 1][a]) / (2.0 * dt);
-                assert!((fd - t.velocities[i][a]).abs() < 1e-3, "{} snapshot {i}: {fd} vs {}", entry.scenario, t.velocities[i][a]);
+                assert!(
+                    (fd - t.velocities[i][a]).abs() < 1e-3,
+                    "{} snapshot {i}: {fd} vs {}",
+                    entry.scenario,
+                    t.velocities[i][a]
+                );
                 let fd = (t.velocities[i + 1][a] - t.velocities[i - 1][a]) / (2.0 * dt);
                 assert!((fd - t.accelerations[i][a]).abs() < 0.05, "{} acceleration at {i}", entry.scenario);
             }
@@ -141,7 +147,8 @@ with h5py.File(target, "r") as f:
 err = np.linalg.norm(labels - truth, axis=1)
 print(json.dumps({"rms": float(np.sqrt(np.mean(err ** 2))), "max": float(err.max()), "realism": realism}))
 "#;
-    let report: serde_json::Value = serde_json::from_str(run_python(script, &[dir.path().to_str().unwrap()]).trim()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_str(run_python(script, &[dir.path().to_str().unwrap()]).trim()).unwrap();
     let rms = report["rms"].as_f64().unwrap();
     assert!(rms > 0.003 && rms < 0.06 && report["max"].as_f64().unwrap() < 0.2, "{report}");
     let realism = &report["realism"];
@@ -167,7 +174,8 @@ fn same_seed_gives_the_same_cfr_bytes_for_any_threads_and_shards() {
         assert!(shard_dir.join(format!("manifest-shard-{i}-of-4.json")).exists());
         shard_dirs.push(shard_dir.to_str().unwrap().to_string());
     }
-    let mut args = vec!["skysense".to_string(), "synth".into(), "--merge".into(), "--out".into(), merged.display().to_string()];
+    let mut args =
+        vec!["skysense".to_string(), "synth".into(), "--merge".into(), "--out".into(), merged.display().to_string()];
     args.extend(shard_dirs.iter().cloned());
     // Merging three of four shards is refused.
     let err = cli::run(Cli::parse_from(&args[..args.len() - 1])).unwrap_err().to_string();
@@ -178,7 +186,8 @@ fn same_seed_gives_the_same_cfr_bytes_for_any_threads_and_shards() {
     assert_eq!(reference.len(), 12);
     assert!(reference == cfr_bits(&two), "1 vs 2 threads differ");
     assert!(reference == cfr_bits(&merged), "1 vs 4 shards differ");
-    let (m1, m4) = (Manifest::read(&one.join("manifest.json")).unwrap(), Manifest::read(&merged.join("manifest.json")).unwrap());
+    let (m1, m4) =
+        (Manifest::read(&one.join("manifest.json")).unwrap(), Manifest::read(&merged.join("manifest.json")).unwrap());
     assert_eq!(m1.corpus, m4.corpus);
     assert_eq!(flights_of(&m1), flights_of(&m4));
     let labels = |d: &Path| -> Vec<Vec<[f64; 3]>> {

@@ -43,7 +43,9 @@ impl Default for DdpmConfig {
 impl DdpmConfig {
     /// Checks T >= 1, betas in (0, 1) with start <= end, eta in [0, 1].
     pub fn validate(&self) -> Result<()> {
-        let bad = |field: &'static str, value: String, expected: &'static str| Err(LearnError::Config { field, value, expected });
+        let bad = |field: &'static str, value: String, expected: &'static str| {
+            Err(LearnError::Config { field, value, expected })
+        };
         if self.timesteps < 1 {
             return bad("ddpm.timesteps", self.timesteps.to_string(), ">= 1");
         }
@@ -101,13 +103,29 @@ impl Ddpm {
         let in_dim = 3 + cfg.backbone.time_embedding_dim + cfg.encoder.latent_dim;
         let (encoder, net) = with_seed(cfg.seed, || {
             let root = vs.root();
-            (Encoder::new(&(&root / "encoder"), &cfg.encoder), Backbone::new(&(&root / "ddpm" / "net"), &cfg.backbone, in_dim))
+            (
+                Encoder::new(&(&root / "encoder"), &cfg.encoder),
+                Backbone::new(&(&root / "ddpm" / "net"), &cfg.backbone, in_dim),
+            )
         });
         let schedule = DdpmSchedule::new(ddpm.betas, ddpm.timesteps);
         let alpha_bar = Tensor::from_slice(schedule.alpha_bars()).to_kind(Kind::Float).to_device(dev);
         let opt = Adam::stage_two(&vs, "ddpm.", &cfg.train);
         let time = TimeEmbedding::new(cfg.backbone.time_embedding_dim, dev);
-        Ok(Self { cfg: cfg.clone(), ddpm: ddpm.clone(), vs, encoder, net, time, schedule, alpha_bar, normalizer, opt, rng: NoiseRng::new(cfg.seed), step: 0 })
+        Ok(Self {
+            cfg: cfg.clone(),
+            ddpm: ddpm.clone(),
+            vs,
+            encoder,
+            net,
+            time,
+            schedule,
+            alpha_bar,
+            normalizer,
+            opt,
+            rng: NoiseRng::new(cfg.seed),
+            step: 0,
+        })
     }
 
     /// Rebuilds the DDPM saved in `dir` on `device`.
@@ -222,7 +240,13 @@ impl Localizer for Ddpm {
     }
 
     fn save(&self, dir: &Path) -> Result<()> {
-        let meta = DdpmMeta { config: self.cfg.clone(), ddpm: self.ddpm.clone(), normalizer: self.normalizer, step: self.step, rng: self.rng.state() };
+        let meta = DdpmMeta {
+            config: self.cfg.clone(),
+            ddpm: self.ddpm.clone(),
+            normalizer: self.normalizer,
+            step: self.step,
+            rng: self.rng.state(),
+        };
         write_checkpoint(dir, &self.vs, &self.opt, &meta)
     }
 }

@@ -51,7 +51,10 @@ impl Discriminative {
         let vs = nn::VarStore::new(cfg.device.device());
         let (encoder, head) = with_seed(cfg.seed, || {
             let root = vs.root();
-            (Encoder::new(&(&root / "encoder"), &cfg.encoder), Backbone::new(&(&root / "head"), &cfg.backbone, cfg.encoder.latent_dim))
+            (
+                Encoder::new(&(&root / "encoder"), &cfg.encoder),
+                Backbone::new(&(&root / "head"), &cfg.backbone, cfg.encoder.latent_dim),
+            )
         });
         let opt = Adam::stage_two(&vs, "head.", &cfg.train);
         Ok(Self { cfg: cfg.clone(), vs, encoder, head, normalizer, opt, step: 0 })

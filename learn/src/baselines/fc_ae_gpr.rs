@@ -42,7 +42,12 @@ pub struct FcAeGpr {
 impl FcAeGpr {
     /// A fresh model: encoder sizes from `cfg.encoder`, optimizer from `ae`, GP settings `gp`,
     /// GP targets normalized by `normalizer`.
-    pub fn new(cfg: &SkySenseConfig, ae: &AutoencoderConfig, gp: &GpConfig, normalizer: CoordNormalizer) -> Result<Self> {
+    pub fn new(
+        cfg: &SkySenseConfig,
+        ae: &AutoencoderConfig,
+        gp: &GpConfig,
+        normalizer: CoordNormalizer,
+    ) -> Result<Self> {
         Ok(Self { autoencoder: Autoencoder::new(cfg, ae)?, gp_cfg: gp.clone(), gp: None, normalizer })
     }
 

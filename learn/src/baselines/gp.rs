@@ -62,7 +62,11 @@ impl GpHyper {
         let std = y.to_kind(Kind::Double).std_dim(0, false, false);
         let c = y.size()[1];
         let sf: Vec<f64> = (0..c).map(|i| std.double_value(&[i])).map(|s| if s > 0.0 { s } else { 1.0 }).collect();
-        Self { lengthscale: vec![l; c as usize], noise_std: sf.iter().map(|s| s * init_noise).collect(), signal_std: sf }
+        Self {
+            lengthscale: vec![l; c as usize],
+            noise_std: sf.iter().map(|s| s * init_noise).collect(),
+            signal_std: sf,
+        }
     }
 
     fn logs(&self, device: Device) -> [Tensor; 3] {
@@ -150,7 +154,10 @@ impl GaussianProcess {
         let idx = evenly(n, cfg.fit_points, dev);
         let (xf, yf) = (x.index_select(0, &idx), y.index_select(0, &idx));
         let logs = GpHyper::initial(&xf, &yf, cfg.init_noise).logs(dev).map(|t| t.set_requires_grad(true));
-        let named = ["log_lengthscale", "log_signal_std", "log_noise_std"].iter().zip(&logs).map(|(n, t)| (n.to_string(), t.shallow_clone()));
+        let named = ["log_lengthscale", "log_signal_std", "log_noise_std"]
+            .iter()
+            .zip(&logs)
+            .map(|(n, t)| (n.to_string(), t.shallow_clone()));
         let mut opt = Adam::new(vec![(cfg.lr, named.collect())]);
         let points = xf.size()[0] as f64;
         for _ in 0..cfg.steps {
@@ -204,10 +211,15 @@ impl GaussianProcess {
     /// Rebuilds the GP from [`GaussianProcess::tensors`] on `device`.
     pub(crate) fn from_tensors(named: &[(String, Tensor)], device: Device) -> Result<Self> {
         let get = |key: &str| {
-            named.iter().find(|(n, _)| n == key).map(|(_, t)| t.shallow_clone()).ok_or(LearnError::Batch("GP checkpoint lacks a tensor"))
+            named
+                .iter()
+                .find(|(n, _)| n == key)
+                .map(|(_, t)| t.shallow_clone())
+                .ok_or(LearnError::Batch("GP checkpoint lacks a tensor"))
         };
         let v = |key: &str| get(key).map(|t| Vec::<f64>::try_from(t.to_kind(Kind::Double)).unwrap_or_default());
-        let hyper = GpHyper { lengthscale: v("lengthscale")?, signal_std: v("signal_std")?, noise_std: v("noise_std")? };
+        let hyper =
+            GpHyper { lengthscale: v("lengthscale")?, signal_std: v("signal_std")?, noise_std: v("noise_std")? };
         let jitter = v("jitter")?.first().copied().unwrap_or(0.0);
         Self::new(&get("x")?.to_device(device), &get("y")?, hyper, jitter)
     }

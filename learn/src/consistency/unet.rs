@@ -63,7 +63,10 @@ impl Unet {
             .map(|i| {
                 let q = &dp / i;
                 let stride2 = nn::ConvConfig { stride: 2, padding: 1, ..Default::default() };
-                Down { block: ResConv::new(&(&q / "block"), ch(i)), down: nn::conv1d(&q / "down", ch(i), ch(i + 1), 3, stride2) }
+                Down {
+                    block: ResConv::new(&(&q / "block"), ch(i)),
+                    down: nn::conv1d(&q / "down", ch(i), ch(i + 1), 3, stride2),
+                }
             })
             .collect();
         let ups = (0..cfg.levels)

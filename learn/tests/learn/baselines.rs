@@ -7,7 +7,9 @@ use skysense_learn::baselines::{
     AutoencoderConfig, Ddpm, DdpmConfig, Discriminative, FcAeGpr, GaussianProcess, GpConfig, GpHyper, Localizer, Sslul,
 };
 use skysense_learn::rng::NoiseRng;
-use skysense_learn::{BackboneConfig, BackboneKind, ConsistencyModel, CoordNormalizer, DeviceChoice, EncoderTraining, SkySenseConfig};
+use skysense_learn::{
+    BackboneConfig, BackboneKind, ConsistencyModel, CoordNormalizer, DeviceChoice, EncoderTraining, SkySenseConfig,
+};
 use tch::{Device, Tensor};
 
 use crate::util::{features, max_abs_diff, record, rmse, seed, spread, surface, torch_threads, toy_config};
@@ -187,7 +189,9 @@ fn fusion_averages_per_station_estimates_and_respects_absent_stations() {
     let fused = model.predict(&views, 0).unwrap();
     let by_hand = (&each[0] + &each[1] + &each[2]) / 3.0;
     assert!(max_abs_diff(&fused, &by_hand) < 1e-4);
-    let two = model.predict(&[views[0].as_ref().map(Tensor::shallow_clone), None, views[2].as_ref().map(Tensor::shallow_clone)], 0).unwrap();
+    let two = model
+        .predict(&[views[0].as_ref().map(Tensor::shallow_clone), None, views[2].as_ref().map(Tensor::shallow_clone)], 0)
+        .unwrap();
     assert!(max_abs_diff(&two, &((&each[0] + &each[2]) / 2.0)) < 1e-4);
 }
 

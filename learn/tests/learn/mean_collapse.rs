@@ -9,7 +9,7 @@ use skysense_learn::{BackboneKind, ConsistencyModel, CoordNormalizer, EncoderTra
 use tch::nn::{self, Module, OptimizerConfig};
 use tch::{Device, Kind, Tensor};
 
-use crate::util::{record, seed, toy_config, torch_threads, CPU};
+use crate::util::{record, seed, torch_threads, toy_config, CPU};
 
 const MODES: [f32; 6] = [10.0, 0.0, 5.0, -10.0, 0.0, 5.0];
 const MODE_DISTANCE: f64 = 20.0;
@@ -57,7 +57,12 @@ fn mse_regression_returns_the_midpoint() {
     let vs = nn::VarStore::new(Device::Cpu);
     let net = with_seed(seed(1), || {
         let p = vs.root();
-        nn::seq().add(nn::linear(&p / "fc1", 4, 32, Default::default())).add_fn(|x| x.gelu("none")).add(nn::linear(&p / "fc2", 32, 3, Default::default()))
+        nn::seq().add(nn::linear(&p / "fc1", 4, 32, Default::default())).add_fn(|x| x.gelu("none")).add(nn::linear(
+            &p / "fc2",
+            32,
+            3,
+            Default::default(),
+        ))
     });
     let mut opt = nn::Adam::default().build(&vs, 1e-2).unwrap();
     for (h, x0) in batches(256, seed(9)).take(400) {

@@ -54,7 +54,8 @@ fn info_nce(z: &[[f64; 3]], segment: &[i64], time: &[i64], tau: f64) -> f64 {
     let mut total = 0.0;
     for i in 0..z.len() {
         let lse = (0..z.len()).filter(|&k| k != i).map(|k| (cos(&z[i], &z[k]) / tau).exp()).sum::<f64>().ln();
-        let pos: Vec<usize> = (0..z.len()).filter(|&j| segment[j] == segment[i] && (time[j] - time[i]).abs() == 1).collect();
+        let pos: Vec<usize> =
+            (0..z.len()).filter(|&j| segment[j] == segment[i] && (time[j] - time[i]).abs() == 1).collect();
         total += pos.iter().map(|&p| lse - cos(&z[i], &z[p]) / tau).sum::<f64>() / pos.len() as f64;
     }
     total / z.len() as f64

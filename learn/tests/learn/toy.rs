@@ -45,7 +45,8 @@ fn fusion_of_three_noisy_views_beats_each_view() {
     let x = surface(&uv);
     let views: Vec<Option<Tensor>> = (0..3).map(|_| Some(features(&uv, 0.3, &mut rng))).collect();
     let fused = rmse(&model.predict(&views, 2).unwrap(), &x);
-    let singles: Vec<f64> = views.iter().map(|v| rmse(&model.predict(std::slice::from_ref(v), 2).unwrap(), &x)).collect();
+    let singles: Vec<f64> =
+        views.iter().map(|v| rmse(&model.predict(std::slice::from_ref(v), 2).unwrap(), &x)).collect();
     let best = singles.iter().copied().fold(f64::INFINITY, f64::min);
     println!("stations: RMSE {singles:.2?} m, fused {fused:.2} m");
     record("smooth-toy-fusion", &[("fused_over_best_station", fused / best)]);

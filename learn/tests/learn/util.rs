@@ -12,7 +12,8 @@ pub use crate::experiment::{record, seed, torch_threads};
 pub fn toy_config(kind: BackboneKind, input_dim: i64) -> SkySenseConfig {
     torch_threads();
     let mut cfg = SkySenseConfig::default();
-    cfg.encoder = EncoderConfig { input_dim, width: 64, depth: 1, latent_dim: 16, projector_width: 32, projection_dim: 16 };
+    cfg.encoder =
+        EncoderConfig { input_dim, width: 64, depth: 1, latent_dim: 16, projector_width: 32, projection_dim: 16 };
     cfg.backbone = BackboneConfig::small(kind);
     cfg.train.log_every = 0;
     cfg.ssl.log_every = 0;
@@ -57,4 +58,3 @@ pub fn spread(x: &Tensor) -> f64 {
 pub fn rmse(a: &Tensor, b: &Tensor) -> f64 {
     (a - b).square().sum_dim_intlist(1, false, None).mean(Kind::Float).sqrt().double_value(&[])
 }
-

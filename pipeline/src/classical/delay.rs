@@ -54,7 +54,15 @@ pub struct DelayConfig {
 
 impl Default for DelayConfig {
     fn default() -> Self {
-        Self { range_m: [0.0, 1000.0], gate_m: None, min_peak_fraction: 0.0, components: 3, min_component_fraction: 0.05, false_alarm: 1e-3, sweeps: 100 }
+        Self {
+            range_m: [0.0, 1000.0],
+            gate_m: None,
+            min_peak_fraction: 0.0,
+            components: 3,
+            min_component_fraction: 0.05,
+            false_alarm: 1e-3,
+            sweeps: 100,
+        }
     }
 }
 
@@ -120,7 +128,9 @@ impl DelayEstimator {
         }
         let first = (lo / tap_m).floor().max(0.0) as usize;
         let last = ((hi / tap_m).ceil() as usize).min(self.front_end.config().taps - 1);
-        let power = |n: usize| (0..self.ports).map(|p| taps[p * self.front_end.config().taps + n].norm_sqr() as f64).sum::<f64>();
+        let power = |n: usize| {
+            (0..self.ports).map(|p| taps[p * self.front_end.config().taps + n].norm_sqr() as f64).sum::<f64>()
+        };
         let (tap, peak) = (first..=last).map(|n| (n, power(n))).max_by(|a, b| a.1.total_cmp(&b.1))?;
         let total_max = (0..k.min(self.front_end.config().taps)).map(power).fold(0.0, f64::max);
         if !(peak > 0.0) || peak < self.config.min_peak_fraction * total_max {
@@ -186,7 +196,8 @@ impl DelayEstimator {
     /// ln(L / p_fa).
     fn noise_test_power(&self, taps: &[Complex32]) -> f64 {
         let l = self.front_end.config().taps;
-        let mut powers: Vec<f64> = (0..l).map(|n| (0..self.ports).map(|p| taps[p * l + n].norm_sqr() as f64).sum()).collect();
+        let mut powers: Vec<f64> =
+            (0..l).map(|n| (0..self.ports).map(|p| taps[p * l + n].norm_sqr() as f64).sum()).collect();
         let mid = powers.len() / 2;
         let median = *powers.select_nth_unstable_by(mid, f64::total_cmp).1;
         median / std::f64::consts::LN_2 * (l as f64 / self.config.false_alarm).ln()

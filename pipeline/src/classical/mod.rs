@@ -79,8 +79,19 @@ pub struct ClassicalLocalizer {
 impl ClassicalLocalizer {
     /// A localizer for CFRs of `ports` port pairs on `subcarriers` subcarriers `spacing_hz`
     /// apart at the receivers of `geometry`.
-    pub fn new(config: &ClassicalConfig, geometry: Geometry, ports: usize, subcarriers: usize, spacing_hz: f64) -> Result<Self, FrontEndError> {
-        let fe_cfg = FrontEndConfig { taps: subcarriers, clutter: config.clutter, window: config.window, ..FrontEndConfig::default() };
+    pub fn new(
+        config: &ClassicalConfig,
+        geometry: Geometry,
+        ports: usize,
+        subcarriers: usize,
+        spacing_hz: f64,
+    ) -> Result<Self, FrontEndError> {
+        let fe_cfg = FrontEndConfig {
+            taps: subcarriers,
+            clutter: config.clutter,
+            window: config.window,
+            ..FrontEndConfig::default()
+        };
         let front_end = FrontEnd::new(fe_cfg, ports, subcarriers)?;
         // An echo's bistatic range is never shorter than its receiver's baseline |Tx - Rx|.
         let estimators = geometry

@@ -26,7 +26,13 @@ pub struct SolverConfig {
 
 impl Default for SolverConfig {
     fn default() -> Self {
-        Self { start_height_m: 30.0, height_prior_std_m: None, max_condition: 1e4, max_iterations: 100, tolerance_m: 1e-9 }
+        Self {
+            start_height_m: 30.0,
+            height_prior_std_m: None,
+            max_condition: 1e4,
+            max_iterations: 100,
+            tolerance_m: 1e-9,
+        }
     }
 }
 
@@ -93,7 +99,8 @@ fn conditioning(j: &DMatrix<f64>) -> (f64, [f64; 3]) {
     let svd = padded.svd(false, true);
     let smax = svd.singular_values.max();
     let (imin, smin) = svd.singular_values.argmin();
-    let v = svd.v_t.as_ref().map(|vt| vt.row(imin).transpose()).unwrap_or_else(|| DVector::from_vec(vec![0.0, 0.0, 1.0]));
+    let v =
+        svd.v_t.as_ref().map(|vt| vt.row(imin).transpose()).unwrap_or_else(|| DVector::from_vec(vec![0.0, 0.0, 1.0]));
     let cond = if smin > 0.0 { smax / smin } else { f64::INFINITY };
     (cond, [v[0], v[1], v[2]])
 }
@@ -128,7 +135,10 @@ fn gauss_newton(
             res = res.insert_row(len, (z0 - p.z) / s);
         }
         // Least-squares step by SVD (minimum norm where the Jacobian is rank deficient).
-        let step = jac.svd(true, true).solve(&res, 1e-12).map_err(|_| Degenerate::NoConvergence { iterations: it, residual_rms_m: f64::NAN })?;
+        let step = jac
+            .svd(true, true)
+            .solve(&res, 1e-12)
+            .map_err(|_| Degenerate::NoConvergence { iterations: it, residual_rms_m: f64::NAN })?;
         let mut delta = Vector3::new(step[0], step[1], step[2]);
         // Halve the step until the cost does not grow.
         let c0 = cost(&p);
@@ -141,7 +151,10 @@ fn gauss_newton(
         }
     }
     let (r, _) = ranges_and_jacobian(&p, tx, rxs);
-    Err(Degenerate::NoConvergence { iterations: cfg.max_iterations, residual_rms_m: ((r - rho).norm_squared() / ranges.len() as f64).sqrt() })
+    Err(Degenerate::NoConvergence {
+        iterations: cfg.max_iterations,
+        residual_rms_m: ((r - rho).norm_squared() / ranges.len() as f64).sqrt(),
+    })
 }
 
 /// Solves for the position explaining the bistatic `ranges` (m) between transmitter `tx` and
@@ -149,7 +162,12 @@ fn gauss_newton(
 /// `start_height_m`. Without a height prior an ill-conditioned or rank-deficient Jacobian at the
 /// solution is [`Degenerate::Unresolved`]; with one, the prior fixes the height there (and the
 /// fix says so), and only a geometry that the prior cannot rescue is degenerate.
-pub fn multilaterate(tx: &Vector3<f64>, rxs: &[Vector3<f64>], ranges: &[f64], cfg: &SolverConfig) -> Result<Fix, Degenerate> {
+pub fn multilaterate(
+    tx: &Vector3<f64>,
+    rxs: &[Vector3<f64>],
+    ranges: &[f64],
+    cfg: &SolverConfig,
+) -> Result<Fix, Degenerate> {
     assert_eq!(rxs.len(), ranges.len(), "one range per receiver");
     if ranges.is_empty() {
         // No receiver detected the echo: nothing is resolved (the direction is nominal).
@@ -161,7 +179,8 @@ pub fn multilaterate(tx: &Vector3<f64>, rxs: &[Vector3<f64>], ranges: &[f64], cf
         let (r, _) = ranges_and_jacobian(p, tx, rxs);
         ((r - DVector::from_column_slice(ranges)).norm_squared() / ranges.len().max(1) as f64).sqrt()
     };
-    let unresolved = |condition: f64, direction: [f64; 3]| Degenerate::Unresolved { direction, condition, ranges: ranges.len() };
+    let unresolved =
+        |condition: f64, direction: [f64; 3]| Degenerate::Unresolved { direction, condition, ranges: ranges.len() };
     let (p, iterations) = gauss_newton(tx, rxs, ranges, start, None, cfg)?;
     let (condition, direction) = conditioning(&ranges_and_jacobian(&p, tx, rxs).1);
     if condition <= cfg.max_condition {

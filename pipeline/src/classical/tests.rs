@@ -19,9 +19,13 @@ fn open_field() -> Simulator {
 /// noiseless static CFR (no slow-time filter: one snapshot).
 fn localizer(sim: &Simulator, rxs: &[usize], solver: SolverConfig) -> ClassicalLocalizer {
     let radio = sim.radio();
-    let geometry = Geometry { tx: v(sim.transmitter().position), rxs: rxs.iter().map(|&m| v(sim.receivers()[m].position)).collect() };
+    let geometry = Geometry {
+        tx: v(sim.transmitter().position),
+        rxs: rxs.iter().map(|&m| v(sim.receivers()[m].position)).collect(),
+    };
     let cfg = ClassicalConfig { clutter: ClutterKind::None, solver, ..ClassicalConfig::default() };
-    let mut loc = ClassicalLocalizer::new(&cfg, geometry, 1, radio.num_subcarriers, radio.subcarrier_spacing_hz).unwrap();
+    let mut loc =
+        ClassicalLocalizer::new(&cfg, geometry, 1, radio.num_subcarriers, radio.subcarrier_spacing_hz).unwrap();
     for (i, &m) in rxs.iter().enumerate() {
         loc.estimator_mut(i).set_background(sim.cfr_of_paths(m, sim.static_paths(m)).data);
     }
@@ -42,13 +46,20 @@ fn open_field_error(sim: &Simulator, p: Vector3<f64>) -> f64 {
         for m in 0..3 {
             let est = loc.estimator_mut(m).estimate(&cfrs[m]).unwrap();
             let truth = bistatic(v(sim.transmitter().position), v(sim.receivers()[m].position), p);
-            println!("rx {m}: bistatic range {:.4} m, true {truth:.4} m, error {:.2e} m", est.range_m, est.range_m - truth);
+            println!(
+                "rx {m}: bistatic range {:.4} m, true {truth:.4} m, error {:.2e} m",
+                est.range_m,
+                est.range_m - truth
+            );
         }
         let mut loc = localizer(&sim, &[0, 1, 2], SolverConfig::default());
         let views: Vec<Option<&[Complex32]>> = cfrs.iter().map(|c| Some(c.as_slice())).collect();
         let fix = loc.locate(&views).unwrap();
         let err = (fix.position - p).norm();
-        println!("{p:?}: fix {:?}, error {:.2e} m, condition {:.1}, {} iterations", fix.position, err, fix.condition, fix.iterations);
+        println!(
+            "{p:?}: fix {:?}, error {:.2e} m, condition {:.1}, {} iterations",
+            fix.position, err, fix.condition, fix.iterations
+        );
         assert!(!fix.height_from_prior);
         err
     }

@@ -17,7 +17,6 @@ use crate::run::{write_text, RunConfig};
 use crate::synth::{synthesize, SynthSettings};
 use skysense_sim::Realism;
 
-
 /// Arguments of `skysense demo`.
 #[derive(Debug, clap::Args)]
 pub struct DemoArgs {
@@ -45,7 +44,15 @@ pub struct DemoArgs {
     pub label_curve: Vec<f64>,
 }
 
-fn synth(args: &DemoArgs, scene: &Path, out: &Path, flights: usize, seed: u64, realism: Realism, name: &str) -> anyhow::Result<()> {
+fn synth(
+    args: &DemoArgs,
+    scene: &Path,
+    out: &Path,
+    flights: usize,
+    seed: u64,
+    realism: Realism,
+    name: &str,
+) -> anyhow::Result<()> {
     println!(
         "[demo] skysense synth --scene {} --flights {flights} --seed {seed} --realism {name} --decimate {} --max-snapshots {} --out {}",
         scene.display(),
@@ -78,9 +85,25 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         None => crate::shipped::extract_into(&args.out)?.join("scenes"),
     };
     let corpora = args.out.join("corpora");
-    synth(args, &scenes.join("ilmenau-twin.toml"), &corpora.join("sim"), args.flights, 7 + args.seed, Realism::ideal(), "ideal")?;
+    synth(
+        args,
+        &scenes.join("ilmenau-twin.toml"),
+        &corpora.join("sim"),
+        args.flights,
+        7 + args.seed,
+        Realism::ideal(),
+        "ideal",
+    )?;
     let target_flights = (args.flights / 2).max(2);
-    synth(args, &scenes.join("ilmenau-twin-perturbed.toml"), &corpora.join("target"), target_flights, 1007 + args.seed, Realism::measured_like(), "measured-like")?;
+    synth(
+        args,
+        &scenes.join("ilmenau-twin-perturbed.toml"),
+        &corpora.join("target"),
+        target_flights,
+        1007 + args.seed,
+        Realism::measured_like(),
+        "measured-like",
+    )?;
     println!("[demo] skysense inspect {}:", corpora.join("target").display());
     print!("{}", super::inspect::describe(&corpora.join("target"))?);
 
@@ -89,9 +112,15 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     write_text(&run_file, demo_run)?;
     let config = RunConfig::from_file(&run_file)?;
     let with_sim = args.out.join("run");
-    println!("[demo] skysense sim2real --config {} --out {} --label-curve {:?}", run_file.display(), with_sim.display(), args.label_curve);
+    println!(
+        "[demo] skysense sim2real --config {} --out {} --label-curve {:?}",
+        run_file.display(),
+        with_sim.display(),
+        args.label_curve
+    );
     let stage = |config: &Path, out: &Path, no_sim: bool, label_curve: Vec<f64>| {
-        let args = RunArgs { config: Some(config.into()), out: out.into(), no_sim, label_curve, table: false, latency: false };
+        let args =
+            RunArgs { config: Some(config.into()), out: out.into(), no_sim, label_curve, table: false, latency: false };
         run_stage(&args, Stage::Sim2Real)?.ok_or_else(|| anyhow::anyhow!("sim2real evaluates"))
     };
     let main = stage(&run_file, &with_sim, false, args.label_curve.clone())?;
@@ -122,6 +151,10 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         main.headline_mean_cm(),
         target_only.headline_mean_cm()
     );
-    println!("[demo] done in {:.0} s; report: {}", started.elapsed().as_secs_f64(), args.out.join("report.md").display());
+    println!(
+        "[demo] done in {:.0} s; report: {}",
+        started.elapsed().as_secs_f64(),
+        args.out.join("report.md").display()
+    );
     Ok(())
 }

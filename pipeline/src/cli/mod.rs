@@ -5,9 +5,9 @@ mod demo;
 mod features;
 mod inspect;
 mod paths;
+pub mod run;
 pub mod stress;
 mod synth;
-pub mod run;
 
 use clap::{Parser, Subcommand};
 

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Context};
-use skysense_sim::{Scene, SionnaPaths, Simulator, TargetState, Vec3};
+use skysense_sim::{Scene, Simulator, SionnaPaths, TargetState, Vec3};
 
 /// Arguments of `skysense paths`.
 #[derive(Debug, clap::Args)]
@@ -45,7 +45,8 @@ pub fn parse_xyz(flag: &str, text: &str) -> anyhow::Result<Vec3> {
 /// +y), `kind`, and `interactions` / `vertices` (m) of shape (max_depth, P) and
 /// (max_depth, P, 3), with `"none"` and zeros past a path's last interaction.
 pub fn run(args: &PathsArgs) -> anyhow::Result<()> {
-    let state = TargetState { position: parse_xyz("target", &args.target)?, velocity: parse_xyz("velocity", &args.velocity)? };
+    let state =
+        TargetState { position: parse_xyz("target", &args.target)?, velocity: parse_xyz("velocity", &args.velocity)? };
     let scene = Scene::from_file(crate::shipped::resolve(crate::shipped::Kind::Scene, &args.scene)?)?;
     let sim = Simulator::new(&scene);
     if args.json {

@@ -32,7 +32,8 @@ pub struct StressArgs {
 pub fn run(args: &StressArgs) -> anyhow::Result<()> {
     let config = StressConfig::from_file(&shipped::resolve(Kind::Config, &args.config)?)?;
     let scene = shipped::resolve(Kind::Scene, &args.scene)?;
-    let settings = StressSettings { scene, knob: args.knob, values: args.values.clone(), config, out: args.out.clone() };
+    let settings =
+        StressSettings { scene, knob: args.knob, values: args.values.clone(), config, out: args.out.clone() };
     let (_, table) = run_stress(&settings)?;
     print!("{table}");
     println!("report: {}", args.out.display());

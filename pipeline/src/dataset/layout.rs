@@ -108,10 +108,7 @@ mod tests {
             parse_file_name("1to2_H15_V11_VGH0_channel.h5"),
             Some(("1to2_H15_V11".into(), "VGH0".into(), FileKind::Channel))
         );
-        assert_eq!(
-            parse_file_name("a_b_VGH2_target.h5"),
-            Some(("a_b".into(), "VGH2".into(), FileKind::Target))
-        );
+        assert_eq!(parse_file_name("a_b_VGH2_target.h5"), Some(("a_b".into(), "VGH2".into(), FileKind::Target)));
         assert_eq!(parse_file_name("VGH0_channel.h5"), None);
         assert_eq!(parse_file_name("notes.txt"), None);
         let name = ScenarioName::parse("1to2_H15_V11").unwrap();

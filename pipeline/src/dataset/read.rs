@@ -136,14 +136,22 @@ pub const DECLARED_SLACK: u64 = 1 << 20;
 /// stored element size if larger (libhdf5 sizes its conversion buffers by it), declares no more
 /// than [`MAX_EXPANSION`] times the file's size plus [`DECLARED_SLACK`].
 fn check_declared_size(ds: &Dataset, path: &Path, name: &str, element_bytes: u64) -> Result<(), DatasetError> {
-    let file_bytes = std::fs::metadata(path).map_err(|source| DatasetError::Io { path: path.to_path_buf(), source })?.len();
+    let file_bytes =
+        std::fs::metadata(path).map_err(|source| DatasetError::Io { path: path.to_path_buf(), source })?.len();
     let stored = ds.dtype().in_file(path)?.size() as u64;
     let element_bytes = element_bytes.max(stored);
     let shape = ds.shape();
     let bytes = shape.iter().try_fold(element_bytes, |acc, &d| acc.checked_mul(d as u64)).unwrap_or(u64::MAX);
     let limit = file_bytes.saturating_mul(MAX_EXPANSION).saturating_add(DECLARED_SLACK);
     if bytes > limit {
-        return Err(DatasetError::TooLarge { file: path.to_path_buf(), dataset: name.into(), shape, bytes, limit, file_bytes });
+        return Err(DatasetError::TooLarge {
+            file: path.to_path_buf(),
+            dataset: name.into(),
+            shape,
+            bytes,
+            limit,
+            file_bytes,
+        });
     }
     Ok(())
 }
@@ -254,7 +262,10 @@ fn read_triplets(file: &hdf5::File, path: &Path, name: &str) -> Result<Vec<[f64;
             ds.read_raw::<f64>().in_file(path)?
         }
         TypeDescriptor::Compound(c) if c.fields.len() == 3 && floats_in_bounds(c) => {
-            if !(shape.len() == 1 || (shape.len() == 2 && shape[1] == 1) || (shape.len() == 3 && shape[1] == 1 && shape[2] == 1)) {
+            if !(shape.len() == 1
+                || (shape.len() == 2 && shape[1] == 1)
+                || (shape.len() == 3 && shape[1] == 1 && shape[2] == 1))
+            {
                 return Err(DatasetError::WrongShape {
                     file: path.to_path_buf(),
                     dataset: name.into(),

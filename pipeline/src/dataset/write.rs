@@ -97,10 +97,8 @@ fn write_array<T: hdf5::H5Type>(
     values: &[T],
     at: &Path,
 ) -> Result<(), DatasetError> {
-    let view = ArrayView::from_shape(IxDyn(shape), values).map_err(|e| DatasetError::Scenario {
-        path: at.to_path_buf(),
-        problem: format!("`{name}`: {e}"),
-    })?;
+    let view = ArrayView::from_shape(IxDyn(shape), values)
+        .map_err(|e| DatasetError::Scenario { path: at.to_path_buf(), problem: format!("`{name}`: {e}") })?;
     file.new_dataset_builder().with_data(&view).create(name).in_file(at)?;
     Ok(())
 }
@@ -145,7 +143,12 @@ impl ChannelWriter {
         let out = AtomicPath::new(path, options.overwrite)?;
         let file = create_file(&out, snapshot_interval_s)?;
         let dims = [shape.snapshots, shape.tx_ports, shape.rx_ports, shape.subcarriers];
-        let chunk = [options.chunk_snapshots.clamp(1, shape.snapshots.max(1)), shape.tx_ports, shape.rx_ports, shape.subcarriers];
+        let chunk = [
+            options.chunk_snapshots.clamp(1, shape.snapshots.max(1)),
+            shape.tx_ports,
+            shape.rx_ports,
+            shape.subcarriers,
+        ];
         let mut builder = file.new_dataset::<Complex32>().shape(dims).chunk(chunk);
         if let Some(level) = options.deflate {
             builder = builder.deflate(level.clamp(1, 9));
@@ -167,9 +170,11 @@ impl ChannelWriter {
             });
         }
         let s = self.shape;
-        let view = ArrayView::from_shape((count, s.tx_ports, s.rx_ports, s.subcarriers), cfr)
-            .expect("length checked above");
-        self.cfr.write_slice(&view, snapshot_rows(self.written..self.written + count, 4)).in_file(self.out.final_path())?;
+        let view =
+            ArrayView::from_shape((count, s.tx_ports, s.rx_ports, s.subcarriers), cfr).expect("length checked above");
+        self.cfr
+            .write_slice(&view, snapshot_rows(self.written..self.written + count, 4))
+            .in_file(self.out.final_path())?;
         self.written += count;
         Ok(())
     }

@@ -231,7 +231,11 @@ fn chi_square_cdf(dof: u32, x: f64) -> f64 {
 }
 
 fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), MetricsError> {
-    if expected == found { Ok(()) } else { Err(MetricsError::LengthMismatch { what, expected, found }) }
+    if expected == found {
+        Ok(())
+    } else {
+        Err(MetricsError::LengthMismatch { what, expected, found })
+    }
 }
 
 fn check_finite(what: &'static str, points: &[[f64; 3]]) -> Result<(), MetricsError> {
@@ -307,11 +311,24 @@ mod tests {
             let n = 20_000;
             let h = upper / n as f64;
             let simpson: f64 = (0..=n)
-                .map(|i| pdf(i as f64 * h) * if i == 0 || i == n { 1.0 } else if i % 2 == 1 { 4.0 } else { 2.0 })
+                .map(|i| {
+                    pdf(i as f64 * h)
+                        * if i == 0 || i == n {
+                            1.0
+                        } else if i % 2 == 1 {
+                            4.0
+                        } else {
+                            2.0
+                        }
+                })
                 .sum::<f64>()
                 * h
                 / 3.0;
-            assert!(close(chi_square_cdf(3, upper), simpson, 1e-6), "{upper}: {} vs {simpson}", chi_square_cdf(3, upper));
+            assert!(
+                close(chi_square_cdf(3, upper), simpson, 1e-6),
+                "{upper}: {} vs {simpson}",
+                chi_square_cdf(3, upper)
+            );
         }
         assert!(close(chi_square_cdf(3, 1.0), 0.1987, 1e-4) && close(chi_square_cdf(3, 4.0), 0.7385, 1e-4));
         assert!(close(chi_square_cdf(2, 2.0), 1.0 - (-1.0f64).exp(), 1e-12));
@@ -355,8 +372,12 @@ mod tests {
     fn singular_covariance_counts_as_outside() {
         let singular = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]];
         let nan = [[f64::NAN; 3]; 3];
-        let c = calibration(&[[0.0; 3]; 3], &[[0.0; 3]; 3], &[singular, nan, [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]])
-            .unwrap();
+        let c = calibration(
+            &[[0.0; 3]; 3],
+            &[[0.0; 3]; 3],
+            &[singular, nan, [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]],
+        )
+        .unwrap();
         assert_eq!(c.unusable_covariances, 2);
         assert!(close(c.within_1_sigma, 1.0 / 3.0, 1e-12) && close(c.within_2_sigma, 1.0 / 3.0, 1e-12));
     }

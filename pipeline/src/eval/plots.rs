@@ -15,8 +15,8 @@ use std::path::{Path, PathBuf};
 
 use image::ImageEncoder;
 use plotters::chart::SeriesAnno;
-use plotters::coord::Shift;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::metrics::empirical_cdf;
@@ -104,12 +104,9 @@ pub fn error_cdf_png(path: &Path, curves: &[(&str, &[f64])], options: &PlotOptio
     }
     render(path, options, |root| {
         let x_range = 0.0..if x_max > 0.0 { x_max * 1.02 } else { 1.0 };
-        let mut chart = chart(
-            root,
-            "CDF of 3D localization error",
-            ("3D error (cm)", "share of test points"),
-            |_| (x_range, 0.0..1.0),
-        )?;
+        let mut chart = chart(root, "CDF of 3D localization error", ("3D error (cm)", "share of test points"), |_| {
+            (x_range, 0.0..1.0)
+        })?;
         for (i, (label, errors)) in curves.iter().enumerate() {
             // Step function: from (x_i, F_{i-1}) up to (x_i, F_i), starting at F = 0.
             let mut steps = Vec::with_capacity(2 * errors.len());
@@ -288,7 +285,11 @@ where
 fn tick(v: &f64) -> String {
     let s = format!("{v:.3}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" { "0".to_string() } else { s.to_string() }
+    if s == "-0" {
+        "0".to_string()
+    } else {
+        s.to_string()
+    }
 }
 
 /// Gives a drawn line series its legend entry: `label` with a short line in palette colour `i`.
@@ -297,7 +298,10 @@ pub(crate) fn legend_line<'b>(series: &mut SeriesAnno<'b, BitMapBackend<'b>>, la
 }
 
 /// Draws the legend box of all labelled series at `position`.
-pub(crate) fn legend<X: Ranged, Y: Ranged>(chart: &mut Chart<'_, X, Y>, position: SeriesLabelPosition) -> DrawResult<()> {
+pub(crate) fn legend<X: Ranged, Y: Ranged>(
+    chart: &mut Chart<'_, X, Y>,
+    position: SeriesLabelPosition,
+) -> DrawResult<()> {
     chart
         .configure_series_labels()
         .position(position)
@@ -441,7 +445,8 @@ mod tests {
         let img = image::load_from_memory(&bytes).unwrap().to_rgb8();
         assert_eq!(img.dimensions(), (SMALL.width_px, SMALL.height_px));
         assert!(img.pixels().any(|p| p.0 != [255, 255, 255]), "blank image");
-        let names: Vec<_> = std::fs::read_dir(path.parent().unwrap()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> =
+            std::fs::read_dir(path.parent().unwrap()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names, vec![path.file_name().unwrap().to_owned()]);
     }
 
@@ -453,7 +458,10 @@ mod tests {
         let b = [10.0, 20.0, 15.0];
         assert_eq!(error_cdf_png(&path, &[("skysense", &a), ("ddpm", &b)], &SMALL).unwrap(), path);
         assert_png(&path);
-        assert!(matches!(error_cdf_png(&path, &[("a", &a)], &SMALL), Err(PlotError::Output(AtomicError::Exists { .. }))));
+        assert!(matches!(
+            error_cdf_png(&path, &[("a", &a)], &SMALL),
+            Err(PlotError::Output(AtomicError::Exists { .. }))
+        ));
         error_cdf_png(&path, &[("a", &a)], &PlotOptions { overwrite: true, ..SMALL }).unwrap();
         assert_png(&path);
     }
@@ -463,7 +471,8 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("labels.png");
         let fractions = vec![(0.01, 9.8), (0.001, 40.0), (0.002, 30.0), (0.005, 15.0)];
-        label_curve_png(&path, &[("skysense", fractions), ("sslul", vec![(0.001, 120.0), (0.01, 60.0)])], &SMALL).unwrap();
+        label_curve_png(&path, &[("skysense", fractions), ("sslul", vec![(0.001, 120.0), (0.01, 60.0)])], &SMALL)
+            .unwrap();
         assert_png(&path);
 
         let dir = tempfile::tempdir().unwrap();

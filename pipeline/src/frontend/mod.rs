@@ -179,19 +179,17 @@ impl FrontEnd {
         let mut out = vec![T::default(); snapshots * out_len];
         let scale = 1.0 / (self.subcarriers as f32).sqrt();
         let scratch_len = self.ifft.get_inplace_scratch_len();
-        out.par_chunks_mut(BLOCK_SNAPSHOTS * out_len)
-            .zip(cfr.par_chunks(BLOCK_SNAPSHOTS * width))
-            .for_each_init(
-                || (Vec::with_capacity(BLOCK_SNAPSHOTS * width), vec![Complex32::default(); scratch_len]),
-                |(buffer, scratch), (out, input)| {
-                    buffer.clear();
-                    buffer.extend(input.iter().map(|x| x * scale));
-                    self.ifft.process_with_scratch(buffer, scratch);
-                    for (cir, out) in buffer.chunks_exact(width).zip(out.chunks_exact_mut(out_len)) {
-                        emit(cir, out);
-                    }
-                },
-            );
+        out.par_chunks_mut(BLOCK_SNAPSHOTS * out_len).zip(cfr.par_chunks(BLOCK_SNAPSHOTS * width)).for_each_init(
+            || (Vec::with_capacity(BLOCK_SNAPSHOTS * width), vec![Complex32::default(); scratch_len]),
+            |(buffer, scratch), (out, input)| {
+                buffer.clear();
+                buffer.extend(input.iter().map(|x| x * scale));
+                self.ifft.process_with_scratch(buffer, scratch);
+                for (cir, out) in buffer.chunks_exact(width).zip(out.chunks_exact_mut(out_len)) {
+                    emit(cir, out);
+                }
+            },
+        );
         out
     }
 }

@@ -98,7 +98,11 @@ impl<'a> SslSampler<'a> {
             segment.extend(std::iter::repeat_n(s as i64, seg.len));
             time.extend(corpus.frame[seg.start..seg.start + seg.len].iter().copied());
         }
-        SslBatch { features: Tensor::cat(&features, 0), segment: Tensor::from_slice(&segment), time: Tensor::from_slice(&time) }
+        SslBatch {
+            features: Tensor::cat(&features, 0),
+            segment: Tensor::from_slice(&segment),
+            time: Tensor::from_slice(&time),
+        }
     }
 }
 
@@ -133,13 +137,7 @@ impl LabelledPool {
                 positions.push(rows(&corpus.positions, labelled));
             }
         }
-        Self {
-            features: Tensor::cat(&features, 0),
-            positions: Tensor::cat(&positions, 0),
-            batch_size,
-            seed,
-            drawn: 0,
-        }
+        Self { features: Tensor::cat(&features, 0), positions: Tensor::cat(&positions, 0), batch_size, seed, drawn: 0 }
     }
 
     /// All labelled positions, [P, 3] metres (for the coordinate normalizer).

@@ -38,14 +38,23 @@ fn failed(path: &std::path::Path, e: impl ToString) -> RunError {
 
 /// The fused classical estimates of the target's test snapshots `test` (ascending), and how many
 /// of them had no fix.
-pub fn classical_prediction(config: &ClassicalRunConfig, data: &RunData, test: &[usize]) -> Result<(ViewPrediction, usize), RunError> {
+pub fn classical_prediction(
+    config: &ClassicalRunConfig,
+    data: &RunData,
+    test: &[usize],
+) -> Result<(ViewPrediction, usize), RunError> {
     let all: Vec<usize> = (0..data.target.receivers.len()).collect();
     classical_prediction_with(config, data, test, &all)
 }
 
 /// As [`classical_prediction`], with only the receivers `taking_part` (indices into the target's
 /// receivers) observing.
-pub fn classical_prediction_with(config: &ClassicalRunConfig, data: &RunData, test: &[usize], taking_part: &[usize]) -> Result<(ViewPrediction, usize), RunError> {
+pub fn classical_prediction_with(
+    config: &ClassicalRunConfig,
+    data: &RunData,
+    test: &[usize],
+    taking_part: &[usize],
+) -> Result<(ViewPrediction, usize), RunError> {
     let target = &data.target;
     let fallback = data.labelled_mean();
     let geometry = Geometry {
@@ -61,21 +70,36 @@ pub fn classical_prediction_with(config: &ClassicalRunConfig, data: &RunData, te
             .receivers
             .iter()
             .map(|name| {
-                let files = scenario.receivers.iter().find(|r| &r.receiver == name).ok_or_else(|| failed(&target.dir, format!("scenario {} lacks receiver {name}", scenario.name)))?;
+                let files =
+                    scenario.receivers.iter().find(|r| &r.receiver == name).ok_or_else(|| {
+                        failed(&target.dir, format!("scenario {} lacks receiver {name}", scenario.name))
+                    })?;
                 crate::dataset::ChannelFile::open(&files.channel).map_err(|e| failed(&files.channel, e))
             })
             .collect::<Result<Vec<_>, _>>()?;
         let shape = channels[0].shape();
-        let mut localizer = ClassicalLocalizer::new(&config.localizer, geometry.clone(), shape.tx_ports * shape.rx_ports, shape.subcarriers, config.subcarrier_spacing_hz)
-            .map_err(|e| failed(&target.dir, e))?;
+        let mut localizer = ClassicalLocalizer::new(
+            &config.localizer,
+            geometry.clone(),
+            shape.tx_ports * shape.rx_ports,
+            shape.subcarriers,
+            config.subcarrier_spacing_hz,
+        )
+        .map_err(|e| failed(&target.dir, e))?;
         let width = shape.per_snapshot();
         const CHUNK: usize = 1024;
         for start in (0..shape.snapshots).step_by(CHUNK) {
             let end = (start + CHUNK).min(shape.snapshots);
-            let cfrs = channels.iter().map(|c| c.read_cfr(start..end).map_err(|e| failed(c.path(), e))).collect::<Result<Vec<_>, _>>()?;
+            let cfrs = channels
+                .iter()
+                .map(|c| c.read_cfr(start..end).map_err(|e| failed(c.path(), e)))
+                .collect::<Result<Vec<_>, _>>()?;
             for s in 0..end - start {
-                let views: Vec<Option<&[num_complex::Complex32]>> =
-                    cfrs.iter().enumerate().map(|(m, c)| taking_part.contains(&m).then(|| &c[s * width..(s + 1) * width])).collect();
+                let views: Vec<Option<&[num_complex::Complex32]>> = cfrs
+                    .iter()
+                    .enumerate()
+                    .map(|(m, c)| taking_part.contains(&m).then(|| &c[s * width..(s + 1) * width]))
+                    .collect();
                 let fix = localizer.locate(&views);
                 if is_test.contains(&(offset + start + s)) {
                     match fix {
@@ -91,7 +115,13 @@ pub fn classical_prediction_with(config: &ClassicalRunConfig, data: &RunData, te
         offset += shape.snapshots;
     }
     if offset != target.snapshots() || positions.len() != test.len() {
-        return Err(failed(&target.dir, format!("the corpus changed since its features were computed ({offset} snapshots, {} in the features)", target.snapshots())));
+        return Err(failed(
+            &target.dir,
+            format!(
+                "the corpus changed since its features were computed ({offset} snapshots, {} in the features)",
+                target.snapshots()
+            ),
+        ));
     }
     Ok((ViewPrediction { view: FUSION_VIEW.into(), steps: None, positions, uncertainty: None }, unresolved))
 }

@@ -240,7 +240,8 @@ impl RunConfig {
     }
 
     fn validate(&self, path: &Path) -> Result<(), RunConfigError> {
-        let value = |field, value: String, expected| Err(RunConfigError::Value { path: path.into(), field, value, expected });
+        let value =
+            |field, value: String, expected| Err(RunConfigError::Value { path: path.into(), field, value, expected });
         if self.target.is_empty() {
             return value("target", "[]".into(), "at least one target corpus");
         }
@@ -254,7 +255,11 @@ impl RunConfig {
             return value("frontend.taps", "0".into(), "must be at least 1");
         }
         if self.pretrain.steps > 0 && (self.pretrain.segments == 0 || self.pretrain.segment_len < 2) {
-            return value("pretrain.segment_len", self.pretrain.segment_len.to_string(), "segments >= 1 of at least 2 frames");
+            return value(
+                "pretrain.segment_len",
+                self.pretrain.segment_len.to_string(),
+                "segments >= 1 of at least 2 frames",
+            );
         }
         if self.train.batch_size == 0 {
             return value("train.batch_size", "0".into(), "must be at least 1");
@@ -287,7 +292,10 @@ mod tests {
         for corpus in ["corpora/sim", "corpora/target"] {
             std::fs::create_dir_all(dir.path().join(corpus)).unwrap();
         }
-        for (name, text) in [("demo.toml", include_str!("../../../configs/demo.toml")), ("benchmark.toml", include_str!("../../../configs/benchmark.toml"))] {
+        for (name, text) in [
+            ("demo.toml", include_str!("../../../configs/demo.toml")),
+            ("benchmark.toml", include_str!("../../../configs/benchmark.toml")),
+        ] {
             let config = RunConfig::from_toml(text, &dir.path().join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert_eq!(config.target, [std::path::absolute(dir.path().join("corpora/target")).unwrap()], "{name}");
             assert!(!config.methods.is_empty());

@@ -65,7 +65,12 @@ pub enum CorpusError {
 impl Corpus {
     /// Computes the features of `dir` into `features_file` (replaced if present), keeps the
     /// `receivers` (all, in the corpus' order, if empty) and normalizes them.
-    pub fn load(dir: &Path, features_file: &Path, frontend: &FrontEndConfig, receivers: &[String]) -> Result<Self, CorpusError> {
+    pub fn load(
+        dir: &Path,
+        features_file: &Path,
+        frontend: &FrontEndConfig,
+        receivers: &[String],
+    ) -> Result<Self, CorpusError> {
         write_features(dir, features_file, frontend, true)?;
         let f = Features::read(features_file)?;
         let wanted: Vec<String> = if receivers.is_empty() { f.receivers.clone() } else { receivers.to_vec() };

@@ -5,7 +5,9 @@
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
-use skysense_learn::baselines::{AutoencoderConfig, Ddpm, DdpmConfig, Discriminative, FcAeGpr, GpConfig, Localizer, Sslul};
+use skysense_learn::baselines::{
+    AutoencoderConfig, Ddpm, DdpmConfig, Discriminative, FcAeGpr, GpConfig, Localizer, Sslul,
+};
 use skysense_learn::{ConsistencyModel, CoordNormalizer, DeviceChoice, SkySenseConfig, SslModel};
 
 use crate::eval::Supervision;
@@ -46,7 +48,7 @@ impl Method {
         }
     }
 
-        /// Whether the method is learned (trained and checkpointed; the classical one is not).
+    /// Whether the method is learned (trained and checkpointed; the classical one is not).
     pub fn is_learned(self) -> bool {
         self != Method::Classical
     }
@@ -123,7 +125,9 @@ impl Trained {
                 }
                 Trained::Other(method, Box::new(model))
             }
-            Method::FcAeGpr => Trained::Other(method, Box::new(FcAeGpr::new(cfg, &baselines.autoencoder, &baselines.gp, normalizer)?)),
+            Method::FcAeGpr => {
+                Trained::Other(method, Box::new(FcAeGpr::new(cfg, &baselines.autoencoder, &baselines.gp, normalizer)?))
+            }
             Method::Classical => return Err(skysense_learn::LearnError::Batch("the classical method is not learned")),
             Method::Sslul => {
                 let mut model = Sslul::new(cfg, &baselines.autoencoder, normalizer)?;
@@ -143,7 +147,9 @@ impl Trained {
             Method::Ddpm => Trained::Other(method, Box::new(Ddpm::load(dir, device)?)),
             Method::FcAeGpr => Trained::Other(method, Box::new(FcAeGpr::load(dir, device)?)),
             Method::Sslul => Trained::Other(method, Box::new(Sslul::load(dir, device)?)),
-            Method::Classical => return Err(skysense_learn::LearnError::Batch("the classical method has no checkpoint")),
+            Method::Classical => {
+                return Err(skysense_learn::LearnError::Batch("the classical method has no checkpoint"))
+            }
         })
     }
 

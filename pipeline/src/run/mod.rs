@@ -161,11 +161,17 @@ pub fn write_run_header(config: &RunConfig, out: &Path, use_sources: bool) -> Re
 }
 
 /// Stage I of a run on its loaded data; the SSL checkpoint goes to `checkpoints/ssl`.
-pub fn run_pretrain(config: &RunConfig, data: &RunData, out: &Path) -> Result<Option<skysense_learn::SslModel>, RunError> {
-    let cfg = stages::model_config(config, data.target.feature_len(), !data.sources.is_empty(), config.pretrain.steps > 0);
+pub fn run_pretrain(
+    config: &RunConfig,
+    data: &RunData,
+    out: &Path,
+) -> Result<Option<skysense_learn::SslModel>, RunError> {
+    let cfg =
+        stages::model_config(config, data.target.feature_len(), !data.sources.is_empty(), config.pretrain.steps > 0);
     let corpora: Vec<&Corpus> = data.sources.iter().chain(std::iter::once(&data.target)).collect();
     let path = checkpoint_path(out, "ssl.safetensors");
-    std::fs::create_dir_all(out.join("checkpoints")).map_err(|e| RunError::Output { path: path.clone(), message: e.to_string() })?;
+    std::fs::create_dir_all(out.join("checkpoints"))
+        .map_err(|e| RunError::Output { path: path.clone(), message: e.to_string() })?;
     stages::pretrain(config, &cfg, corpora, &path)
 }
 
@@ -185,7 +191,8 @@ pub fn run_train(
         _ => None,
     };
     let ssl = ssl.or(loaded.as_ref());
-    let labels = serde_json::json!({ "fraction": config.label_fraction, "count": data.labels.len(), "indices": data.labels });
+    let labels =
+        serde_json::json!({ "fraction": config.label_fraction, "count": data.labels.len(), "indices": data.labels });
     write_text(&out.join("labels.json"), &labels.to_string())?;
     config
         .methods
@@ -209,7 +216,12 @@ pub fn load_trained(config: &RunConfig, out: &Path) -> Result<Vec<method::Traine
 }
 
 /// Evaluates every trained method and writes the report into `out/report`.
-pub fn run_eval(config: &RunConfig, data: &RunData, models: &mut [method::Trained], out: &Path) -> Result<report::Evaluation, RunError> {
+pub fn run_eval(
+    config: &RunConfig,
+    data: &RunData,
+    models: &mut [method::Trained],
+    out: &Path,
+) -> Result<report::Evaluation, RunError> {
     let mut evaluated = Vec::new();
     for trained in models.iter_mut() {
         evaluated.extend(report::evaluate_method(config, data, trained)?);

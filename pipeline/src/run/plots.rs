@@ -9,9 +9,16 @@ use super::{RunConfig, RunData, RunError};
 use crate::eval::{error_cdf_png, point_errors, steps_curve_png, top_view_png, PlotError, PlotOptions, FUSION_VIEW};
 
 /// Writes `error_cdf.png`, `steps.png` (if a method has steps) and `top_view.png` into `dir`.
-pub fn write_plots(dir: &Path, config: &RunConfig, data: &RunData, truth: &[[f64; 3]], evaluated: &[Evaluated]) -> Result<(), RunError> {
+pub fn write_plots(
+    dir: &Path,
+    config: &RunConfig,
+    data: &RunData,
+    truth: &[[f64; 3]],
+    evaluated: &[Evaluated],
+) -> Result<(), RunError> {
     let options = PlotOptions { overwrite: true, ..Default::default() };
-    let output = |name: &'static str| move |e: PlotError| RunError::Output { path: dir.join(name), message: e.to_string() };
+    let output =
+        |name: &'static str| move |e: PlotError| RunError::Output { path: dir.join(name), message: e.to_string() };
     let single = data.target.receivers.len() == 1;
     let shown = |e: &Evaluated| e.result.view == FUSION_VIEW || single;
     let mut cdf: Vec<(String, Vec<f64>)> = Vec::new();
@@ -40,11 +47,15 @@ pub fn write_plots(dir: &Path, config: &RunConfig, data: &RunData, truth: &[[f64
     }
     let estimates: Vec<(String, &[[f64; 3]])> = evaluated
         .iter()
-        .filter(|e| is_headline(e, config) && shown(e) && matches!(e.result.method.as_str(), "skysense" | "discriminative"))
+        .filter(|e| {
+            is_headline(e, config) && shown(e) && matches!(e.result.method.as_str(), "skysense" | "discriminative")
+        })
         .map(|e| (format!("{} {}", e.result.method, e.result.view), e.prediction.positions.as_slice()))
         .collect();
     let estimates: Vec<(&str, &[[f64; 3]])> = estimates.iter().map(|(l, p)| (l.as_str(), *p)).collect();
-    let stations: Vec<(&str, [f64; 3])> = data.target.receivers.iter().map(String::as_str).zip(data.target.rx_positions.iter().copied()).collect();
-    top_view_png(&dir.join("top_view.png"), truth, &estimates, &stations, data.target.tx_position, &options).map_err(output("top_view.png"))?;
+    let stations: Vec<(&str, [f64; 3])> =
+        data.target.receivers.iter().map(String::as_str).zip(data.target.rx_positions.iter().copied()).collect();
+    top_view_png(&dir.join("top_view.png"), truth, &estimates, &stations, data.target.tx_position, &options)
+        .map_err(output("top_view.png"))?;
     Ok(())
 }

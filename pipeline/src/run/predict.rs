@@ -41,7 +41,9 @@ fn views(target: &Corpus, test: &[usize]) -> Vec<(String, Vec<Option<Tensor>>)> 
     let per_receiver: Vec<Tensor> = target.features.iter().map(|h| rows(h, test)).collect();
     let m = per_receiver.len();
     let mut views: Vec<(String, Vec<Option<Tensor>>)> = (0..m)
-        .map(|r| (target.receivers[r].clone(), (0..m).map(|j| (j == r).then(|| per_receiver[j].shallow_clone())).collect()))
+        .map(|r| {
+            (target.receivers[r].clone(), (0..m).map(|j| (j == r).then(|| per_receiver[j].shallow_clone())).collect())
+        })
         .collect();
     if m > 1 {
         views.push((FUSION_VIEW.into(), per_receiver.iter().map(|h| Some(h.shallow_clone())).collect()));

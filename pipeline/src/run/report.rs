@@ -55,7 +55,11 @@ pub fn evaluate_method(config: &RunConfig, data: &RunData, trained: &mut Trained
             };
             let result = MethodResult {
                 method: method.name().into(),
-                backbone: if matches!(method, Method::FcAeGpr | Method::Classical) { "-".into() } else { config.model.backbone.kind.name().into() },
+                backbone: if matches!(method, Method::FcAeGpr | Method::Classical) {
+                    "-".into()
+                } else {
+                    config.model.backbone.kind.name().into()
+                },
                 supervision: method.supervision(config.pretrain.steps > 0),
                 view: prediction.view.clone(),
                 stats: ErrorStats::from_positions(&prediction.positions, &truth)?,
@@ -73,7 +77,10 @@ pub fn evaluate_classical(config: &RunConfig, data: &RunData) -> Result<Evaluate
     let (test, truth) = data.test_truth();
     eprintln!("[run] evaluating classical on {} test snapshots", test.len());
     let (prediction, unresolved) = super::classical::classical_prediction(&config.classical, data, &test)?;
-    eprintln!("[run] classical: {unresolved} of {} test snapshots had no fix (placed at the mean labelled position)", test.len());
+    eprintln!(
+        "[run] classical: {unresolved} of {} test snapshots had no fix (placed at the mean labelled position)",
+        test.len()
+    );
     let result = MethodResult {
         method: Method::Classical.name().into(),
         backbone: "-".into(),
@@ -118,11 +125,17 @@ pub fn is_headline(e: &Evaluated, config: &RunConfig) -> bool {
 }
 
 /// Writes the report of `evaluated` (all methods) into `out/report`.
-pub fn write_report(config: &RunConfig, data: &RunData, evaluated: &[Evaluated], out: &Path) -> Result<Evaluation, RunError> {
+pub fn write_report(
+    config: &RunConfig,
+    data: &RunData,
+    evaluated: &[Evaluated],
+    out: &Path,
+) -> Result<Evaluation, RunError> {
     let dir = out.join("report");
     let results: Vec<MethodResult> = evaluated.iter().map(|e| e.result.clone()).collect();
     write_text(&dir.join("metrics.json"), &serde_json::to_string_pretty(&results).expect("json"))?;
-    let headline: Vec<MethodResult> = evaluated.iter().filter(|e| is_headline(e, config)).map(|e| e.result.clone()).collect();
+    let headline: Vec<MethodResult> =
+        evaluated.iter().filter(|e| is_headline(e, config)).map(|e| e.result.clone()).collect();
     let receivers: Vec<&str> = data.target.receivers.iter().map(String::as_str).collect();
     let (markdown, json) = paper_table(&headline, &receivers)?;
     write_text(&dir.join("table.md"), &markdown)?;
@@ -138,13 +151,27 @@ pub fn write_report(config: &RunConfig, data: &RunData, evaluated: &[Evaluated],
         let _ = write!(
             summary,
             "\n{:>15} {:>7}{steps}: mean {:.1} cm, median {:.1} cm, p90 {:.1} cm (horizontal {:.1}, vertical {:.1})",
-            r.method, r.view, r.stats.mean_cm, r.stats.median_cm, r.stats.p90_cm, r.stats.horizontal_mean_cm, r.stats.vertical_mean_cm
+            r.method,
+            r.view,
+            r.stats.mean_cm,
+            r.stats.median_cm,
+            r.stats.p90_cm,
+            r.stats.horizontal_mean_cm,
+            r.stats.vertical_mean_cm
         );
         if let Some(c) = &r.calibration {
-            let _ = write!(summary, "; inside 1/2-sigma {:.2}/{:.2} (calibrated {:.2}/{:.2})", c.within_1_sigma, c.within_2_sigma, c.expected_1_sigma, c.expected_2_sigma);
+            let _ = write!(
+                summary,
+                "; inside 1/2-sigma {:.2}/{:.2} (calibrated {:.2}/{:.2})",
+                c.within_1_sigma, c.within_2_sigma, c.expected_1_sigma, c.expected_2_sigma
+            );
         }
     }
-    let _ = write!(summary, "\nreference, every test point at the mean labelled position: mean {:.1} cm", mean_predictor.mean_cm);
+    let _ = write!(
+        summary,
+        "\nreference, every test point at the mean labelled position: mean {:.1} cm",
+        mean_predictor.mean_cm
+    );
     let _ = write!(summary, "\nreport: {}", dir.display());
     Ok(Evaluation { results, mean_predictor, summary })
 }
@@ -164,11 +191,17 @@ pub fn write_label_curve(out: &Path, label: &str, points: &[(f64, f64)]) -> Resu
 /// Times inference per sample of every method on the target's test features at batch 1 and
 /// 1,024, for each of its step counts, alone (first receiver) and fused; best of 3 after a
 /// warm-up. Writes `report/latency.json` and returns a Markdown table.
-pub fn write_latency(config: &RunConfig, data: &RunData, models: &mut [Trained], out: &Path) -> Result<String, RunError> {
+pub fn write_latency(
+    config: &RunConfig,
+    data: &RunData,
+    models: &mut [Trained],
+    out: &Path,
+) -> Result<String, RunError> {
     let test = data.target.test_indices();
     let m = data.target.features.len();
     let mut rows = Vec::new();
-    let mut text = String::from("| method | view | steps | batch | latency per sample (us) |\n|---|---|---:|---:|---:|");
+    let mut text =
+        String::from("| method | view | steps | batch | latency per sample (us) |\n|---|---|---:|---:|---:|");
     for batch in [1usize, 1024] {
         let indices: Vec<usize> = (0..batch).map(|i| test[i % test.len()]).collect();
         let per_bs: Vec<tch::Tensor> = data.target.features.iter().map(|h| super::corpus::rows(h, &indices)).collect();

@@ -59,7 +59,8 @@ impl Resume {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(RunError::Output { path, message: e.to_string() }),
         };
-        let state: ResumeState = serde_json::from_str(&text).map_err(|e| RunError::Output { path: path.clone(), message: e.to_string() })?;
+        let state: ResumeState =
+            serde_json::from_str(&text).map_err(|e| RunError::Output { path: path.clone(), message: e.to_string() })?;
         if state.method != self.method || state.run != self.run {
             eprintln!("[run] {}: ignoring {}: it was saved by another run", self.method.name(), self.dir.display());
             return Ok(None);
@@ -90,7 +91,9 @@ impl Resume {
 /// Removes the folder `dir` if it exists.
 pub fn remove_folder(dir: &Path) -> Result<(), RunError> {
     match std::fs::remove_dir_all(dir) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(RunError::Output { path: dir.into(), message: e.to_string() }),
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(RunError::Output { path: dir.into(), message: e.to_string() })
+        }
         _ => Ok(()),
     }
 }

@@ -29,11 +29,17 @@ pub fn model_config(run: &RunConfig, feature_len: usize, with_source: bool, with
 
 /// Stage I over the training frames of `corpora`; saves the weights to `path`. `None` when the run
 /// asks for no pre-training or no flight is long enough for one segment.
-pub fn pretrain(run: &RunConfig, cfg: &SkySenseConfig, corpora: Vec<&Corpus>, path: &Path) -> Result<Option<SslModel>, RunError> {
+pub fn pretrain(
+    run: &RunConfig,
+    cfg: &SkySenseConfig,
+    corpora: Vec<&Corpus>,
+    path: &Path,
+) -> Result<Option<SslModel>, RunError> {
     if run.pretrain.steps == 0 {
         return Ok(None);
     }
-    let Some(sampler) = SslSampler::new(corpora, run.pretrain.segments, run.pretrain.segment_len, run.seed ^ 0x551) else {
+    let Some(sampler) = SslSampler::new(corpora, run.pretrain.segments, run.pretrain.segment_len, run.seed ^ 0x551)
+    else {
         eprintln!("[run] stage I skipped: no flight has {} consecutive training frames", run.pretrain.segment_len);
         return Ok(None);
     };
@@ -46,7 +52,11 @@ pub fn pretrain(run: &RunConfig, cfg: &SkySenseConfig, corpora: Vec<&Corpus>, pa
 
 /// Unlabelled feature batches (all receivers' training frames of `corpora`), for SSLUL's
 /// reconstruction stage.
-fn unlabelled_batches<'a>(corpora: &'a [&'a Corpus], batch_size: usize, seed: u64) -> impl Iterator<Item = tch::Tensor> + 'a {
+fn unlabelled_batches<'a>(
+    corpora: &'a [&'a Corpus],
+    batch_size: usize,
+    seed: u64,
+) -> impl Iterator<Item = tch::Tensor> + 'a {
     let parts: Vec<(&Corpus, Vec<usize>)> =
         corpora.iter().map(|c| (*c, (0..c.snapshots()).filter(|&i| c.train[i]).collect())).collect();
     let borrowed: Vec<(&Corpus, &[usize])> = parts.iter().map(|(c, l)| (*c, l.as_slice())).collect();
@@ -69,14 +79,17 @@ pub fn train(
     target_labels: &[usize],
     dir: &Path,
 ) -> Result<Trained, RunError> {
-    let source_labels: Vec<Vec<usize>> = sources.iter().map(|s| (0..s.snapshots()).filter(|&i| s.train[i]).collect()).collect();
-    let source_parts: Vec<(&Corpus, &[usize])> = sources.iter().zip(&source_labels).map(|(c, l)| (c, l.as_slice())).collect();
+    let source_labels: Vec<Vec<usize>> =
+        sources.iter().map(|s| (0..s.snapshots()).filter(|&i| s.train[i]).collect()).collect();
+    let source_parts: Vec<(&Corpus, &[usize])> =
+        sources.iter().zip(&source_labels).map(|(c, l)| (c, l.as_slice())).collect();
     let target_part = [(target, target_labels)];
     let mut everything = source_parts.clone();
     everything.push((target, target_labels));
     let normalizer = CoordNormalizer::fit(LabelledPool::new(&everything, 1, 0).positions())?;
     let source_steps = if sources.is_empty() { 0 } else { run.train.source_steps };
-    let identity = serde_json::json!({ "run": run, "sources": sources.len(), "ssl": ssl.is_some(), "labels": target_labels });
+    let identity =
+        serde_json::json!({ "run": run, "sources": sources.len(), "ssl": ssl.is_some(), "labels": target_labels });
     let resume = Resume::new(dir, method, identity);
     remove_folder(dir)?;
     let (mut model, done) = match resume.load(run.model.device)? {
@@ -90,7 +103,13 @@ pub fn train(
             (Trained::new(method, cfg, &run.baselines, normalizer, ssl, &mut unlabelled, run.pretrain.steps)?, 0)
         }
     };
-    let steps = StageTwo { method, resume: &resume, done, every: run.train.checkpoint_every, total: source_steps + run.train.target_steps };
+    let steps = StageTwo {
+        method,
+        resume: &resume,
+        done,
+        every: run.train.checkpoint_every,
+        total: source_steps + run.train.target_steps,
+    };
     if source_steps > 0 {
         let pool = LabelledPool::new(&source_parts, run.train.batch_size, run.seed ^ 0x5c);
         steps.run(&mut model, &pool, "simulated corpora", 0, source_steps)?;
@@ -118,7 +137,14 @@ impl StageTwo<'_> {
     /// The phase of `steps` steps on `pool` (named `on` in messages) that follows `offset` steps
     /// of earlier phases; batch i of the phase is `pool.batch(i)`. Stops at a non-finite loss
     /// before anything is saved for that state.
-    fn run(&self, model: &mut Trained, pool: &LabelledPool, on: &'static str, offset: u64, steps: u64) -> Result<(), RunError> {
+    fn run(
+        &self,
+        model: &mut Trained,
+        pool: &LabelledPool,
+        on: &'static str,
+        offset: u64,
+        steps: u64,
+    ) -> Result<(), RunError> {
         let log_every = (steps / 5).max(1);
         let first = self.done.saturating_sub(offset) + 1;
         let started = std::time::Instant::now();
@@ -134,7 +160,10 @@ impl StageTwo<'_> {
             }
             if batch % log_every == 0 || batch == steps {
                 let rate = (batch + 1 - first) as f64 / started.elapsed().as_secs_f64();
-                eprintln!("[run] {} on {on}: step {batch}/{steps}, loss {loss:.4}, {rate:.1} steps/s", self.method.name());
+                eprintln!(
+                    "[run] {} on {on}: step {batch}/{steps}, loss {loss:.4}, {rate:.1} steps/s",
+                    self.method.name()
+                );
             }
         }
         Ok(())

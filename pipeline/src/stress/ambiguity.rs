@@ -31,7 +31,14 @@ pub fn amplitude_len(feature_len: usize, phase: PhaseForm) -> usize {
 /// Scores [N_test] (m) of one receiver: `test` [N_test, d] and `train` [N_train, d] features,
 /// `train_positions` [N_train, 3] and `test_positions` [N_test, 3] (m); the first `amplitudes`
 /// columns are compared, with `k` neighbours (at most N_train).
-pub fn scores(test: &Tensor, train: &Tensor, test_positions: &Tensor, train_positions: &Tensor, amplitudes: usize, k: usize) -> Vec<f64> {
+pub fn scores(
+    test: &Tensor,
+    train: &Tensor,
+    test_positions: &Tensor,
+    train_positions: &Tensor,
+    amplitudes: usize,
+    k: usize,
+) -> Vec<f64> {
     let a = amplitudes as i64;
     let (test, train) = (test.narrow(1, 0, a).to_kind(Kind::Float), train.narrow(1, 0, a).to_kind(Kind::Float));
     let k = (k as i64).min(train.size()[0]).max(1);
@@ -69,7 +76,10 @@ pub fn map_png(
     for (name, s) in per_receiver {
         check_values(name, s.iter().map(|&v| (v, v)), |v| v >= 0.0, "a score must be >= 0")?;
         if s.len() != positions.len() {
-            return Err(PlotError::BadValue { series: name.to_string(), problem: format!("{} scores for {} positions", s.len(), positions.len()) });
+            return Err(PlotError::BadValue {
+                series: name.to_string(),
+                problem: format!("{} scores for {} positions", s.len(), positions.len()),
+            });
         }
     }
     if per_receiver.is_empty() {
@@ -81,8 +91,12 @@ pub fn map_png(
         let panels = root.split_evenly((1, per_receiver.len()));
         for (m, ((name, s), panel)) in per_receiver.iter().zip(&panels).enumerate() {
             let title = format!("{name}: ambiguity 0 (blue) to {top:.1} m (yellow)");
-            let mut c = chart(panel, &title, ("East (m)", "North (m)"), |(w, h)| equal_aspect(&all, f64::from(w), f64::from(h)))?;
-            c.draw_series(positions.iter().zip(s.iter()).map(|(p, &v)| Circle::new((p[0], p[1]), 3, colormap(v / top).filled())))?;
+            let mut c = chart(panel, &title, ("East (m)", "North (m)"), |(w, h)| {
+                equal_aspect(&all, f64::from(w), f64::from(h))
+            })?;
+            c.draw_series(
+                positions.iter().zip(s.iter()).map(|(p, &v)| Circle::new((p[0], p[1]), 3, colormap(v / top).filled())),
+            )?;
             c.draw_series(receivers.iter().enumerate().map(|(j, p)| {
                 let style = if j == m { BLACK.filled() } else { BLACK.stroke_width(2) };
                 TriangleMarker::new((p[0], p[1]), 8, style)
@@ -95,7 +109,8 @@ pub fn map_png(
 
 /// A viridis-like ramp: `v` in [0, 1] from dark blue through teal to yellow.
 fn colormap(v: f64) -> RGBColor {
-    const STOPS: [(f64, f64, f64); 4] = [(68.0, 1.0, 84.0), (49.0, 104.0, 142.0), (53.0, 183.0, 121.0), (253.0, 231.0, 37.0)];
+    const STOPS: [(f64, f64, f64); 4] =
+        [(68.0, 1.0, 84.0), (49.0, 104.0, 142.0), (53.0, 183.0, 121.0), (253.0, 231.0, 37.0)];
     let x = v.clamp(0.0, 1.0) * (STOPS.len() - 1) as f64;
     let i = (x.floor() as usize).min(STOPS.len() - 2);
     let f = x - i as f64;

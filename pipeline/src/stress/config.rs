@@ -67,7 +67,15 @@ pub struct CorpusSettings {
 
 impl Default for CorpusSettings {
     fn default() -> Self {
-        Self { train_flights: 8, test_flights: 3, seed: 11, test_seed: None, decimate: 128, max_snapshots: Some(64), realism: "ideal".into() }
+        Self {
+            train_flights: 8,
+            test_flights: 3,
+            seed: 11,
+            test_seed: None,
+            decimate: 128,
+            max_snapshots: Some(64),
+            realism: "ideal".into(),
+        }
     }
 }
 
@@ -141,7 +149,8 @@ pub struct StressConfig {
 impl StressConfig {
     /// Reads and checks a stress file; the `[run]` table is checked as a run file too.
     pub fn from_file(path: &Path) -> Result<Self, StressConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| StressConfigError::Io { path: path.into(), source })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| StressConfigError::Io { path: path.into(), source })?;
         Self::from_toml(&text, path)
     }
 
@@ -156,7 +165,8 @@ impl StressConfig {
         if c.decimate == 0 || c.max_snapshots == Some(0) {
             return Err(invalid("`corpus.decimate` and `corpus.max_snapshots` must be at least 1".into()));
         }
-        let realism = Realism::preset(&c.realism).ok_or_else(|| invalid(format!("`corpus.realism` = {:?}: one of {:?}", c.realism, Realism::PRESETS)))?;
+        let realism = Realism::preset(&c.realism)
+            .ok_or_else(|| invalid(format!("`corpus.realism` = {:?}: one of {:?}", c.realism, Realism::PRESETS)))?;
         if file.fusions.is_empty() {
             return Err(invalid("`fusions` must name at least one fusion".into()));
         }
@@ -177,7 +187,9 @@ impl StressConfig {
         }
         for key in ["source", "target"] {
             if file.run.contains_key(key) {
-                return Err(invalid(format!("[run]: `{key}` is set by the sweep (each setting's synthesized corpora)")));
+                return Err(invalid(format!(
+                    "[run]: `{key}` is set by the sweep (each setting's synthesized corpora)"
+                )));
             }
         }
         let config = Self {
@@ -190,7 +202,10 @@ impl StressConfig {
             run: file.run,
         };
         // Checks the run table now, against a folder that exists, so a typo fails before synthesis.
-        let here = std::path::absolute(path).ok().and_then(|p| p.parent().map(Path::to_path_buf)).unwrap_or_else(|| PathBuf::from("."));
+        let here = std::path::absolute(path)
+            .ok()
+            .and_then(|p| p.parent().map(Path::to_path_buf))
+            .unwrap_or_else(|| PathBuf::from("."));
         config.run_config(&here, &here)?;
         Ok(config)
     }
@@ -201,8 +216,10 @@ impl StressConfig {
         let dir = |p: &Path| toml::Value::Array(vec![toml::Value::String(p.display().to_string())]);
         table.insert("source".into(), dir(train));
         table.insert("target".into(), dir(test));
-        let text = toml::to_string(&table).map_err(|e| StressConfigError::Invalid { path: self.path.clone(), message: e.to_string() })?;
-        RunConfig::from_toml(&text, &self.path).map_err(|e| StressConfigError::Run { path: self.path.clone(), source: Box::new(e) })
+        let text = toml::to_string(&table)
+            .map_err(|e| StressConfigError::Invalid { path: self.path.clone(), message: e.to_string() })?;
+        RunConfig::from_toml(&text, &self.path)
+            .map_err(|e| StressConfigError::Run { path: self.path.clone(), source: Box::new(e) })
     }
 }
 
@@ -216,7 +233,11 @@ mod tests {
         let text = std::fs::read_to_string(path).unwrap();
         let config = StressConfig::from_toml(&text, path).unwrap();
         assert!(config.fusions.contains(&Fusion::Median));
-        for bad in [format!("{text}\nunknown = 1"), text.replace("[run]", "[run]\nlabel_fractoin = 0.1"), format!("{text}\n[run.train]\nbatch_size = 0")] {
+        for bad in [
+            format!("{text}\nunknown = 1"),
+            text.replace("[run]", "[run]\nlabel_fractoin = 0.1"),
+            format!("{text}\n[run.train]\nbatch_size = 0"),
+        ] {
             assert!(StressConfig::from_toml(&bad, path).is_err(), "{bad}");
         }
     }

@@ -32,7 +32,8 @@ pub struct MethodError {
 impl MethodError {
     /// The errors of `predicted` against `truth` (m).
     pub fn new(method: String, predicted: &[[f64; 3]], truth: &[[f64; 3]]) -> Result<Self, StressError> {
-        let mut e: Vec<f64> = point_errors(predicted, truth).map_err(crate::run::RunError::from)?.iter().map(|p| p.total_m).collect();
+        let mut e: Vec<f64> =
+            point_errors(predicted, truth).map_err(crate::run::RunError::from)?.iter().map(|p| p.total_m).collect();
         let n = e.len().max(1) as f64;
         let rmse_m = (e.iter().map(|v| v * v).sum::<f64>() / n).sqrt();
         let mean_m = e.iter().sum::<f64>() / n;

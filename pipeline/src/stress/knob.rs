@@ -126,14 +126,30 @@ fn bad(knob: Knob, value: &str, problem: &str) -> StressError {
 
 fn number(knob: Knob, value: &str) -> Result<f64, StressError> {
     let v: f64 = value.trim().parse().map_err(|_| bad(knob, value, "is not a number"))?;
-    if v.is_finite() { Ok(v) } else { Err(bad(knob, value, "is not finite")) }
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(bad(knob, value, "is not finite"))
+    }
 }
 
 /// The settings of `knob` for the values given on the command line; `names` are the scene's
 /// receivers, `outlier` the displaced receiver's index and unit direction.
-pub fn settings(knob: Knob, values: &[String], names: &[String], outlier: (usize, [f64; 3])) -> Result<Vec<Setting>, StressError> {
+pub fn settings(
+    knob: Knob,
+    values: &[String],
+    names: &[String],
+    outlier: (usize, [f64; 3]),
+) -> Result<Vec<Setting>, StressError> {
     let all: Vec<usize> = (0..names.len()).collect();
-    let plain = |label: &str, x: f64, edit: SceneEdit| Setting { label: label.into(), x, train_edit: edit.clone(), test_edit: edit, receivers: all.clone(), dropout: None };
+    let plain = |label: &str, x: f64, edit: SceneEdit| Setting {
+        label: label.into(),
+        x,
+        train_edit: edit.clone(),
+        test_edit: edit,
+        receivers: all.clone(),
+        dropout: None,
+    };
     let mut out = Vec::new();
     for value in values {
         let v = value.trim();
@@ -157,11 +173,25 @@ pub fn settings(knob: Knob, values: &[String], names: &[String], outlier: (usize
                 let d = number(knob, v)?;
                 let (index, u) = outlier;
                 let offset = [d * u[0], d * u[1], d * u[2]];
-                out.push(Setting { label: v.into(), x: d, train_edit: SceneEdit::None, test_edit: SceneEdit::Displace { index, offset }, receivers: all.clone(), dropout: None });
+                out.push(Setting {
+                    label: v.into(),
+                    x: d,
+                    train_edit: SceneEdit::None,
+                    test_edit: SceneEdit::Displace { index, offset },
+                    receivers: all.clone(),
+                    dropout: None,
+                });
             }
             Knob::Symmetry => {
                 let d = number(knob, v)?;
-                let s = Setting { label: v.into(), x: d, train_edit: SceneEdit::None, test_edit: SceneEdit::FlightBand(d), receivers: all.clone(), dropout: None };
+                let s = Setting {
+                    label: v.into(),
+                    x: d,
+                    train_edit: SceneEdit::None,
+                    test_edit: SceneEdit::FlightBand(d),
+                    receivers: all.clone(),
+                    dropout: None,
+                };
                 out.push(s);
             }
             Knob::Dropout => {
@@ -170,7 +200,14 @@ pub fn settings(knob: Knob, values: &[String], names: &[String], outlier: (usize
                     return Err(bad(knob, v, "the share must lie in [0, 1]"));
                 }
                 let (index, _) = outlier;
-                let s = Setting { label: v.into(), x: f, train_edit: SceneEdit::None, test_edit: SceneEdit::None, receivers: all.clone(), dropout: Some((index, f)) };
+                let s = Setting {
+                    label: v.into(),
+                    x: f,
+                    train_edit: SceneEdit::None,
+                    test_edit: SceneEdit::None,
+                    receivers: all.clone(),
+                    dropout: Some((index, f)),
+                };
                 out.push(s);
             }
             Knob::Multipath => {
@@ -179,17 +216,30 @@ pub fn settings(knob: Knob, values: &[String], names: &[String], outlier: (usize
             }
             Knob::Receivers => {
                 let subsets: Vec<Vec<usize>> = if v == "all" {
-                    (1..1usize << names.len()).map(|mask| all.iter().copied().filter(|m| mask >> m & 1 == 1).collect()).collect()
+                    (1..1usize << names.len())
+                        .map(|mask| all.iter().copied().filter(|m| mask >> m & 1 == 1).collect())
+                        .collect()
                 } else {
                     let subset = v
                         .split('+')
-                        .map(|n| names.iter().position(|r| r == n.trim()).ok_or_else(|| bad(knob, v, &format!("names a receiver not in the scene (has {names:?})"))))
+                        .map(|n| {
+                            names.iter().position(|r| r == n.trim()).ok_or_else(|| {
+                                bad(knob, v, &format!("names a receiver not in the scene (has {names:?})"))
+                            })
+                        })
                         .collect::<Result<Vec<_>, _>>()?;
                     vec![subset]
                 };
                 for subset in subsets {
                     let label = subset.iter().map(|&m| names[m].as_str()).collect::<Vec<_>>().join("+");
-                    out.push(Setting { label, x: (out.len() + 1) as f64, train_edit: SceneEdit::None, test_edit: SceneEdit::None, receivers: subset, dropout: None });
+                    out.push(Setting {
+                        label,
+                        x: (out.len() + 1) as f64,
+                        train_edit: SceneEdit::None,
+                        test_edit: SceneEdit::None,
+                        receivers: subset,
+                        dropout: None,
+                    });
                 }
             }
         }
@@ -225,14 +275,20 @@ pub fn edit_scene(text: &str, scene_path: &Path, edit: &SceneEdit) -> Result<Str
     match edit {
         SceneEdit::None => {}
         SceneEdit::Snr(db) => {
-            let noise = doc.get_mut("noise").and_then(|n| n.as_table_mut()).ok_or_else(|| fail("has no [noise] table".into()))?;
+            let noise = doc
+                .get_mut("noise")
+                .and_then(|n| n.as_table_mut())
+                .ok_or_else(|| fail("has no [noise] table".into()))?;
             if noise.get("model").and_then(|m| m.as_str()) != Some("snr") {
                 return Err(fail("the snr knob needs `noise.model = \"snr\"`".into()));
             }
             noise.insert("snr_db".into(), toml::Value::Float(*db));
         }
         SceneEdit::Subcarriers(k) => {
-            let radio = doc.get_mut("radio").and_then(|r| r.as_table_mut()).ok_or_else(|| fail("has no [radio] table".into()))?;
+            let radio = doc
+                .get_mut("radio")
+                .and_then(|r| r.as_table_mut())
+                .ok_or_else(|| fail("has no [radio] table".into()))?;
             radio.insert("num_subcarriers".into(), toml::Value::Integer(*k));
         }
         SceneEdit::Spread(t) => {
@@ -241,9 +297,16 @@ pub fn edit_scene(text: &str, scene_path: &Path, edit: &SceneEdit) -> Result<Str
             set_receiver_positions(&mut doc, &positions);
         }
         SceneEdit::FlightBand(y) => {
-            let flight = doc.get_mut("flight").and_then(|f| f.as_table_mut()).ok_or_else(|| fail("has no [flight] table".into()))?;
+            let flight = doc
+                .get_mut("flight")
+                .and_then(|f| f.as_table_mut())
+                .ok_or_else(|| fail("has no [flight] table".into()))?;
             for (key, bound) in [("min", y - 1.0), ("max", y + 1.0)] {
-                let corner = flight.get_mut(key).and_then(|c| c.as_array_mut()).filter(|c| c.len() == 3).ok_or_else(|| fail(format!("has no 3-element flight.{key}")))?;
+                let corner = flight
+                    .get_mut(key)
+                    .and_then(|c| c.as_array_mut())
+                    .filter(|c| c.len() == 3)
+                    .ok_or_else(|| fail(format!("has no 3-element flight.{key}")))?;
                 corner[1] = toml::Value::Float(bound);
             }
         }
@@ -270,12 +333,16 @@ pub fn edit_scene(text: &str, scene_path: &Path, edit: &SceneEdit) -> Result<Str
 
 /// Receiver names of a scene file's text.
 pub fn receiver_names(text: &str, scene_path: &Path) -> Result<Vec<String>, StressError> {
-    let doc: toml::Table = toml::from_str(text).map_err(|e| StressError::Scene { path: scene_path.into(), problem: e.to_string() })?;
+    let doc: toml::Table =
+        toml::from_str(text).map_err(|e| StressError::Scene { path: scene_path.into(), problem: e.to_string() })?;
     Ok(receivers(&doc).iter().map(|r| r.get("name").and_then(|n| n.as_str()).unwrap_or("?").to_string()).collect())
 }
 
 fn receivers(doc: &toml::Table) -> Vec<&toml::Table> {
-    doc.get("receivers").and_then(|r| r.as_array()).map(|a| a.iter().filter_map(|r| r.as_table()).collect()).unwrap_or_default()
+    doc.get("receivers")
+        .and_then(|r| r.as_array())
+        .map(|a| a.iter().filter_map(|r| r.as_table()).collect())
+        .unwrap_or_default()
 }
 
 fn receiver_positions(doc: &toml::Table) -> Result<Vec<[f64; 3]>, String> {
@@ -283,7 +350,8 @@ fn receiver_positions(doc: &toml::Table) -> Result<Vec<[f64; 3]>, String> {
         .iter()
         .map(|r| {
             let p = r.get("position").and_then(|p| p.as_array()).ok_or("a receiver has no position")?;
-            let v: Vec<f64> = p.iter().filter_map(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64))).collect();
+            let v: Vec<f64> =
+                p.iter().filter_map(|x| x.as_float().or_else(|| x.as_integer().map(|i| i as f64))).collect();
             <[f64; 3]>::try_from(v).map_err(|_| "a receiver position is not three numbers".to_string())
         })
         .collect()
@@ -332,7 +400,8 @@ mod tests {
         assert!(same.iter().flatten().zip(scene.iter().flatten()).all(|(a, b)| (a - b).abs() < 1e-9));
         let mut line = scene;
         spread(&mut line, 0.0);
-        let cross = |a: [f64; 3], b: [f64; 3], c: [f64; 3]| (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        let cross =
+            |a: [f64; 3], b: [f64; 3], c: [f64; 3]| (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
         assert!(cross(line[0], line[1], line[2]).abs() < 1e-6, "{line:?}");
         assert!(cross(scene[0], scene[1], scene[2]).abs() > 100.0);
         assert!(line.iter().zip(&scene).all(|(a, b)| a[2] == b[2]), "heights kept");
@@ -365,9 +434,11 @@ mod tests {
         let names = receiver_names(&text, path).unwrap();
         let set = settings(Knob::Symmetry, &["12".to_string()], &names, (0, [1.0, 0.0, 0.0])).unwrap();
         assert_eq!((&set[0].train_edit, &set[0].test_edit), (&SceneEdit::None, &SceneEdit::FlightBand(12.0)));
-        let scene = skysense_sim::Scene::from_toml_str(&edit_scene(&text, path, &set[0].test_edit).unwrap(), path).unwrap();
+        let scene =
+            skysense_sim::Scene::from_toml_str(&edit_scene(&text, path, &set[0].test_edit).unwrap(), path).unwrap();
         assert_eq!((scene.flight.min.y, scene.flight.max.y), (11.0, 13.0));
-        let one = skysense_sim::Scene::from_toml_str(&edit_scene(&text, path, &SceneEdit::Buildings(1)).unwrap(), path).unwrap();
+        let one = skysense_sim::Scene::from_toml_str(&edit_scene(&text, path, &SceneEdit::Buildings(1)).unwrap(), path)
+            .unwrap();
         assert_eq!(one.buildings.len(), 1);
         assert!(edit_scene(&text, path, &SceneEdit::Buildings(3)).is_err(), "the scene has two buildings");
     }

@@ -138,7 +138,8 @@ pub fn run_stress(s: &StressSettings) -> Result<(Vec<Row>, String), StressError>
         return Err(StressError::OutExists(s.out.clone()));
     }
     std::fs::create_dir_all(&s.out).map_err(io(&s.out))?;
-    let scene_text = std::fs::read_to_string(&s.scene).map_err(|e| StressError::Scene { path: s.scene.clone(), problem: e.to_string() })?;
+    let scene_text = std::fs::read_to_string(&s.scene)
+        .map_err(|e| StressError::Scene { path: s.scene.clone(), problem: e.to_string() })?;
     let names = knob::receiver_names(&scene_text, &s.scene)?;
     let outlier = match &s.config.outlier.receiver {
         None => 0,
@@ -172,16 +173,26 @@ pub fn run_stress(s: &StressSettings) -> Result<(Vec<Row>, String), StressError>
 
 /// A folder name for a setting: its index, the knob and the value with only `[A-Za-z0-9.+-]`.
 fn setting_dir(out: &Path, i: usize, knob: Knob, label: &str) -> PathBuf {
-    let clean: String = label.chars().map(|c| if c.is_ascii_alphanumeric() || "+-.".contains(c) { c } else { '_' }).collect();
+    let clean: String =
+        label.chars().map(|c| if c.is_ascii_alphanumeric() || "+-.".contains(c) { c } else { '_' }).collect();
     out.join(format!("{i:02}-{}-{clean}", knob.name()))
 }
 
 /// Synthesizes, trains and maps the ambiguity of one setting.
-fn prepare(s: &StressSettings, scene_text: &str, i: usize, setting: &Setting, key: (SceneEdit, SceneEdit)) -> Result<Prepared, StressError> {
+fn prepare(
+    s: &StressSettings,
+    scene_text: &str,
+    i: usize,
+    setting: &Setting,
+    key: (SceneEdit, SceneEdit),
+) -> Result<Prepared, StressError> {
     let dir = setting_dir(&s.out, i, s.knob, &setting.label);
     let c = &s.config.corpus;
     let mut corpora = Vec::new();
-    for (name, edit, flights, seed) in [("train", &key.0, c.train_flights, c.seed), ("test", &key.1, c.test_flights, c.test_seed.unwrap_or(c.seed + 1))] {
+    for (name, edit, flights, seed) in [
+        ("train", &key.0, c.train_flights, c.seed),
+        ("test", &key.1, c.test_flights, c.test_seed.unwrap_or(c.seed + 1)),
+    ] {
         let scene = dir.join(format!("scene-{name}.toml"));
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
         crate::run::write_text(&scene, &knob::edit_scene(scene_text, &s.scene, edit)?)?;
@@ -208,14 +219,20 @@ fn prepare(s: &StressSettings, scene_text: &str, i: usize, setting: &Setting, ke
     let labelled: std::collections::HashSet<usize> = data.labels.iter().copied().collect();
     data.target.train = (0..data.target.snapshots()).map(|i| labelled.contains(&i)).collect();
     data.target.rx_positions = data.sources[0].rx_positions.clone();
-    let test_scene = Scene::from_file(&corpora[1].0).map_err(|e| StressError::Scene { path: corpora[1].0.clone(), problem: e.to_string() })?;
+    let test_scene = Scene::from_file(&corpora[1].0)
+        .map_err(|e| StressError::Scene { path: corpora[1].0.clone(), problem: e.to_string() })?;
     let ambiguity = write_ambiguity(s, &dir, &run, &data)?;
     Ok(Prepared { key, dir, run, data, models, test_sim: Simulator::new(&test_scene), ambiguity })
 }
 
 /// The ambiguity scores of every receiver over the test snapshots: `ambiguity.json` (per
 /// position and receiver) and `ambiguity.png`; returns each receiver's mean score (m).
-fn write_ambiguity(s: &StressSettings, dir: &Path, run: &RunConfig, data: &RunData) -> Result<Vec<(String, f64)>, StressError> {
+fn write_ambiguity(
+    s: &StressSettings,
+    dir: &Path,
+    run: &RunConfig,
+    data: &RunData,
+) -> Result<Vec<(String, f64)>, StressError> {
     let test = data.target.test_indices();
     let source = &data.sources[0];
     let amplitudes = ambiguity::amplitude_len(data.target.feature_len(), run.frontend.phase);
@@ -239,12 +256,19 @@ fn write_ambiguity(s: &StressSettings, dir: &Path, run: &RunConfig, data: &RunDa
         "scores_m": per_receiver,
     });
     crate::run::write_text(&dir.join("ambiguity.json"), &json.to_string())?;
-    let panels: Vec<(&str, &[f64])> = data.target.receivers.iter().map(String::as_str).zip(per_receiver.iter().map(Vec::as_slice)).collect();
+    let panels: Vec<(&str, &[f64])> =
+        data.target.receivers.iter().map(String::as_str).zip(per_receiver.iter().map(Vec::as_slice)).collect();
     let options = PlotOptions { width_px: 520 * panels.len().max(1) as u32, height_px: 520, overwrite: true };
     let path = dir.join("ambiguity.png");
     ambiguity::map_png(&path, &positions, &panels, &data.target.rx_positions, data.target.tx_position, &options)
         .map_err(|e| StressError::Output { path, message: e.to_string() })?;
-    Ok(data.target.receivers.iter().cloned().zip(per_receiver.iter().map(|v| v.iter().sum::<f64>() / v.len().max(1) as f64)).collect())
+    Ok(data
+        .target
+        .receivers
+        .iter()
+        .cloned()
+        .zip(per_receiver.iter().map(|v| v.iter().sum::<f64>() / v.len().max(1) as f64))
+        .collect())
 }
 
 /// For each of the `test` snapshots (in order), whether the dropped-out receiver misses it: the
@@ -275,7 +299,10 @@ fn score(s: &StressSettings, setting: &Setting, names: &[String], p: &mut Prepar
             p.data.target.receivers.iter().position(|r| *r == names[m]).ok_or_else(|| StressError::Value {
                 knob: s.knob.name(),
                 value: setting.label.clone(),
-                problem: format!("receiver {} is not among the run's receivers {:?}", names[m], p.data.target.receivers),
+                problem: format!(
+                    "receiver {} is not among the run's receivers {:?}",
+                    names[m], p.data.target.receivers
+                ),
             })
         })
         .collect::<Result<Vec<_>, _>>()?;
@@ -306,7 +333,19 @@ fn score(s: &StressSettings, setting: &Setting, names: &[String], p: &mut Prepar
         .iter()
         .map(|(name, estimate)| evaluate::MethodError::new(name.clone(), estimate, &truth))
         .collect::<Result<Vec<_>, _>>()?;
-    let bound = bound::bound_over(&p.test_sim, &setting.receivers, &truth, setting.dropout.map(|(m, _)| (m, missing.as_slice())))?;
+    let bound = bound::bound_over(
+        &p.test_sim,
+        &setting.receivers,
+        &truth,
+        setting.dropout.map(|(m, _)| (m, missing.as_slice())),
+    )?;
     eprintln!("[stress] setting folder {}", p.dir.display());
-    Ok(Row { value: setting.label.clone(), x: setting.x, test_snapshots: test.len(), bound, methods, ambiguity_m: p.ambiguity.clone() })
+    Ok(Row {
+        value: setting.label.clone(),
+        x: setting.x,
+        test_snapshots: test.len(),
+        bound,
+        methods,
+        ambiguity_m: p.ambiguity.clone(),
+    })
 }

@@ -35,7 +35,8 @@ pub struct Row {
 
 /// The Markdown table of `rows`.
 pub fn markdown(knob: Knob, rows: &[Row]) -> String {
-    let methods: Vec<&str> = rows.first().map(|r| r.methods.iter().map(|m| m.method.as_str()).collect()).unwrap_or_default();
+    let methods: Vec<&str> =
+        rows.first().map(|r| r.methods.iter().map(|m| m.method.as_str()).collect()).unwrap_or_default();
     let mut text = format!("| {} | bound RMSE (m) |", knob.name());
     for m in &methods {
         let _ = write!(text, " {m} RMSE (m) |");
@@ -63,17 +64,24 @@ pub fn write_report(out: &Path, knob: Knob, scene: &Path, rows: &[Row]) -> Resul
     write_text(&out.join("table.md"), &table)?;
     let json = serde_json::json!({ "knob": knob.name(), "scene": scene.display().to_string(), "rows": rows });
     write_text(&out.join("table.json"), &serde_json::to_string_pretty(&json).expect("json"))?;
-    let mut series: Vec<(String, Vec<(f64, f64)>)> = vec![("bound (CRB)".into(), rows.iter().filter_map(|r| r.bound.rmse_m.map(|b| (r.x, b))).collect())];
+    let mut series: Vec<(String, Vec<(f64, f64)>)> =
+        vec![("bound (CRB)".into(), rows.iter().filter_map(|r| r.bound.rmse_m.map(|b| (r.x, b))).collect())];
     for (i, m) in rows.first().map(|r| r.methods.as_slice()).unwrap_or_default().iter().enumerate() {
         series.push((m.method.clone(), rows.iter().map(|r| (r.x, r.methods[i].rmse_m)).collect()));
     }
     let path = out.join("errors.png");
-    curve_png(&path, knob, &series, &PlotOptions::default()).map_err(|e| StressError::Output { path, message: e.to_string() })?;
+    curve_png(&path, knob, &series, &PlotOptions::default())
+        .map_err(|e| StressError::Output { path, message: e.to_string() })?;
     Ok(table)
 }
 
 /// RMSE (m, log scale) versus the knob's value, one line per series.
-fn curve_png(path: &Path, knob: Knob, series: &[(String, Vec<(f64, f64)>)], options: &PlotOptions) -> Result<std::path::PathBuf, PlotError> {
+fn curve_png(
+    path: &Path,
+    knob: Knob,
+    series: &[(String, Vec<(f64, f64)>)],
+    options: &PlotOptions,
+) -> Result<std::path::PathBuf, PlotError> {
     for (label, points) in series {
         check_values(label, points.iter().copied(), |_| true, "")?;
         check_values(label, points.iter().map(|&(_, y)| (y, y)), |y| y > 0.0, "an RMSE must be > 0 on a log axis")?;
@@ -87,7 +95,9 @@ fn curve_png(path: &Path, knob: Knob, series: &[(String, Vec<(f64, f64)>)], opti
     let pad = ((x_hi - x_lo) * 0.05).max(0.5);
     render(path, options, |root| {
         let title = format!("RMSE versus {}", knob.name());
-        let mut c = chart(root, &title, (knob.axis(), "3D RMSE (m)"), |_| (x_lo - pad..x_hi + pad, (y_lo / 2.0..y_hi * 2.0).log_scale()))?;
+        let mut c = chart(root, &title, (knob.axis(), "3D RMSE (m)"), |_| {
+            (x_lo - pad..x_hi + pad, (y_lo / 2.0..y_hi * 2.0).log_scale())
+        })?;
         draw_curves(&mut c, series)?;
         legend(&mut c, SeriesLabelPosition::UpperRight)
     })

@@ -160,7 +160,8 @@ impl FileEntry {
 impl Manifest {
     /// Reads and parses `path`.
     pub fn read(path: &Path) -> Result<Manifest, SynthError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SynthError::Io { path: path.to_path_buf(), source })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| SynthError::Io { path: path.to_path_buf(), source })?;
         let manifest: Manifest = serde_json::from_str(&text)
             .map_err(|e| SynthError::Manifest { path: path.to_path_buf(), problem: e.to_string() })?;
         if manifest.format != FORMAT {
@@ -176,7 +177,8 @@ impl Manifest {
     pub fn write(&self, path: &Path) -> Result<(), SynthError> {
         let out = AtomicPath::new(path, true)?;
         let text = serde_json::to_string_pretty(self).expect("a manifest serializes");
-        std::fs::write(out.temp_path(), text + "\n").map_err(|source| SynthError::Io { path: path.to_path_buf(), source })?;
+        std::fs::write(out.temp_path(), text + "\n")
+            .map_err(|source| SynthError::Io { path: path.to_path_buf(), source })?;
         out.commit()?;
         Ok(())
     }
@@ -190,7 +192,7 @@ pub fn first_difference(a: &CorpusSpec, b: &CorpusSpec) -> Option<(String, Strin
     else {
         return None;
     };
-    a.iter().find(|(k, v)| b.get(*k) != Some(v)).map(|(k, v)| {
-        (k.clone(), v.to_string(), b.get(k).map_or("nothing".into(), |w| w.to_string()))
-    })
+    a.iter()
+        .find(|(k, v)| b.get(*k) != Some(v))
+        .map(|(k, v)| (k.clone(), v.to_string(), b.get(k).map_or("nothing".into(), |w| w.to_string())))
 }

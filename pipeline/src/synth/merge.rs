@@ -61,7 +61,11 @@ pub fn merge(out: &Path, sources: &[PathBuf]) -> Result<Manifest, SynthError> {
             )));
         }
         if m.shard.count != count {
-            return Err(SynthError::Merge(format!("{} is a shard of {}, expected of {count}", path.display(), m.shard.count)));
+            return Err(SynthError::Merge(format!(
+                "{} is a shard of {}, expected of {count}",
+                path.display(),
+                m.shard.count
+            )));
         }
         if let Some(other) = seen[m.shard.index].replace(path.clone()) {
             return Err(SynthError::Merge(format!(

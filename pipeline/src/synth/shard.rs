@@ -45,7 +45,8 @@ impl std::str::FromStr for Shard {
     fn from_str(text: &str) -> Result<Shard, String> {
         let wrong = || format!("shard `{text}`: expected `i/n` with 0 <= i < n, e.g. `0/4`");
         let (i, n) = text.split_once('/').ok_or_else(wrong)?;
-        let (index, count): (usize, usize) = (i.trim().parse().map_err(|_| wrong())?, n.trim().parse().map_err(|_| wrong())?);
+        let (index, count): (usize, usize) =
+            (i.trim().parse().map_err(|_| wrong())?, n.trim().parse().map_err(|_| wrong())?);
         if count == 0 || index >= count {
             return Err(wrong());
         }

@@ -107,7 +107,11 @@ fn attributes(spec: &CorpusSpec, planned: &PlannedFlight) -> Vec<(String, ExtraV
 }
 
 /// Appends one batch (index `snapshot * M + rx`) to the M channel writers and their logs.
-fn append_batch(writers: &mut [ChannelWriter], logs: &mut [ReceiverLog], batch: &[SnapshotOutput]) -> Result<(), SynthError> {
+fn append_batch(
+    writers: &mut [ChannelWriter],
+    logs: &mut [ReceiverLog],
+    batch: &[SnapshotOutput],
+) -> Result<(), SynthError> {
     let m = writers.len();
     for (rx, (writer, log)) in writers.iter_mut().zip(logs.iter_mut()).enumerate() {
         let mut data: Vec<Complex32> = Vec::with_capacity(batch.len() / m * batch[rx].cfr.data.len());
@@ -139,7 +143,12 @@ pub fn write_flight(
     let mut writers = receivers
         .iter()
         .map(|r| {
-            let shape = CfrShape { snapshots: n, tx_ports: sim.transmitter().array.len(), rx_ports: r.array.len(), subcarriers: sim.radio().num_subcarriers };
+            let shape = CfrShape {
+                snapshots: n,
+                tx_ports: sim.transmitter().array.len(),
+                rx_ports: r.array.len(),
+                subcarriers: sim.radio().num_subcarriers,
+            };
             let path = dir.join(layout::file_name(&planned.name, &r.name, layout::FileKind::Channel));
             ChannelWriter::create(&path, shape, sampling.kept_interval_s(), &options)
         })

@@ -46,9 +46,8 @@ impl LabelNoise {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let std = Vec3::new(self.horizontal_std_m, self.horizontal_std_m, self.vertical_std_m);
         let r = (-interval_s / self.correlation_s).exp();
-        let mut normal = || {
-            Vec3::new(rng.sample(StandardNormal), rng.sample(StandardNormal), rng.sample(StandardNormal))
-        };
+        let mut normal =
+            || Vec3::new(rng.sample(StandardNormal), rng.sample(StandardNormal), rng.sample(StandardNormal));
         let mut error = normal() * std;
         truth
             .iter()

@@ -214,7 +214,8 @@ max_speeds_mps = [5.0, 11.0]
         let scene = scene("");
         let limits = FlightLimits::default();
         let corpus = plan_corpus(&scene, 8, 3, &limits).unwrap();
-        let kinds: Vec<&str> = corpus.iter().map(|f| f.name.split(|c: char| c.is_ascii_digit()).next().unwrap()).collect();
+        let kinds: Vec<&str> =
+            corpus.iter().map(|f| f.name.split(|c: char| c.is_ascii_digit()).next().unwrap()).collect();
         assert_eq!(kinds, ["", "rw", "", "eight", "", "rw", "", "hover"]);
         assert!(corpus[0].name.contains("to") && ScenarioLike::parses(&corpus[0].name));
         for f in &corpus {

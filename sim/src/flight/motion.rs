@@ -71,8 +71,7 @@ impl Motion {
                 let d = w[1] - w[0];
                 let length = d.length();
                 let direction = if length > 0.0 { d / length } else { Vec3::ZERO };
-                let profile =
-                    LegProfile::new(length, max_speed, limits.max_accel_mps2, limits.max_jerk_mps3);
+                let profile = LegProfile::new(length, max_speed, limits.max_accel_mps2, limits.max_jerk_mps3);
                 let leg = Leg { start: w[0], direction, profile, start_s };
                 start_s += profile.duration_s();
                 leg

@@ -174,7 +174,11 @@ fn pick<'a>(rng: &mut ChaCha8Rng, values: &'a [f64]) -> &'a f64 {
 }
 
 fn uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
-    if hi > lo { rng.random_range(lo..hi) } else { 0.5 * (lo + hi) }
+    if hi > lo {
+        rng.random_range(lo..hi)
+    } else {
+        0.5 * (lo + hi)
+    }
 }
 
 /// A uniformly drawn point of `region` shrunk by `margin` (m) per side.
@@ -236,9 +240,16 @@ fn draw(index: usize, rng: &mut ChaCha8Rng, scene: &Scene, taken: &[PlannedFligh
 /// Plans `count` flights of a corpus in `scene` from `seed` (see the module docs for the mix).
 /// Each flight is valid: checked by [`Flight::check`] at a 10 ms step; a failing draw is
 /// redrawn, and after many failures the planner reports the scene as impossible.
-pub fn plan_corpus(scene: &Scene, count: usize, seed: u64, limits: &FlightLimits) -> Result<Vec<PlannedFlight>, FlightError> {
+pub fn plan_corpus(
+    scene: &Scene,
+    count: usize,
+    seed: u64,
+    limits: &FlightLimits,
+) -> Result<Vec<PlannedFlight>, FlightError> {
     let region = &scene.flight;
-    for (field, values) in [("flight.altitudes_m", &region.altitudes_m), ("flight.max_speeds_mps", &region.max_speeds_mps)] {
+    for (field, values) in
+        [("flight.altitudes_m", &region.altitudes_m), ("flight.max_speeds_mps", &region.max_speeds_mps)]
+    {
         if values.is_empty() {
             return Err(FlightError::Scene {
                 scene: scene.name.clone(),

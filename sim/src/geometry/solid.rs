@@ -108,9 +108,7 @@ fn signed_area(ring: &[[f64; 2]]) -> f64 {
 /// Ear-clipping triangulation of a counter-clockwise simple polygon; `None` when no ear can
 /// be found (self-intersecting input).
 fn ear_clip(ring: &[[f64; 2]]) -> Option<Vec<[usize; 3]>> {
-    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
-        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-    };
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
     let mut left: Vec<usize> = (0..ring.len()).collect();
     let mut out = Vec::with_capacity(ring.len() - 2);
     while left.len() > 3 {

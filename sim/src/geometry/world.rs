@@ -58,10 +58,7 @@ impl World {
             }
         }
         let occluders = trimesh(facets.iter().flat_map(|f| f.triangles.iter().copied()));
-        let solids = buildings
-            .iter()
-            .filter_map(|b| Some((b.name.clone(), trimesh(b.solid.triangles())?)))
-            .collect();
+        let solids = buildings.iter().filter_map(|b| Some((b.name.clone(), trimesh(b.solid.triangles())?))).collect();
         World { occluders, solids, facets, ground_height: ground.map(|g| g.height_m) }
     }
 

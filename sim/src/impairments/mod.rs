@@ -164,7 +164,8 @@ impl ReceiverImpairments {
             Vec::new()
         };
         let mut rng = ChaCha8Rng::seed_from_u64(flight_seed);
-        let timing = (config.timing_offset_std_s * normal(&mut rng), config.timing_drift_std_s_per_s * normal(&mut rng));
+        let timing =
+            (config.timing_offset_std_s * normal(&mut rng), config.timing_drift_std_s_per_s * normal(&mut rng));
         let cfo_hz = config.cfo_std_hz * normal(&mut rng);
         let mut walk = |std_per_sqrt_s: f64| -> Vec<f64> {
             let step = std_per_sqrt_s * interval_s.sqrt();
@@ -258,7 +259,8 @@ mod tests {
             let s: Complex64 = (0..k_total)
                 .map(|k| {
                     let h = cfr.data[k];
-                    Complex64::new(h.re as f64, h.im as f64) * Complex64::from_polar(1.0, 2.0 * PI * (k * n) as f64 / k_total as f64)
+                    Complex64::new(h.re as f64, h.im as f64)
+                        * Complex64::from_polar(1.0, 2.0 * PI * (k * n) as f64 / k_total as f64)
                 })
                 .sum();
             s.norm()

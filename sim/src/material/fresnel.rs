@@ -26,10 +26,7 @@ pub fn fresnel(cos_theta: f64, eta: Complex64) -> Fresnel {
     let cos_t = cos_theta.clamp(0.0, 1.0);
     let sin2 = 1.0 - cos_t * cos_t;
     let root = (eta - sin2).sqrt();
-    Fresnel {
-        perpendicular: (cos_t - root) / (cos_t + root),
-        parallel: (eta * cos_t - root) / (eta * cos_t + root),
-    }
+    Fresnel { perpendicular: (cos_t - root) / (cos_t + root), parallel: (eta * cos_t - root) / (eta * cos_t + root) }
 }
 
 /// Antenna polarization used by the scalar reflection model.
@@ -47,12 +44,7 @@ pub enum Polarization {
 /// `Gamma = w r_s + (1 - w) r_p`, where for vertical polarization `w = (z . s)^2` with
 /// `s = (d x n) / |d x n|` (d: incoming unit direction, n: unit surface normal), and
 /// `1 - (z . s)^2` for horizontal. At normal incidence (s undefined) `Gamma = r_s`.
-pub fn reflection_coefficient(
-    incoming: Vec3,
-    normal: Vec3,
-    eta: Complex64,
-    polarization: Polarization,
-) -> Complex64 {
+pub fn reflection_coefficient(incoming: Vec3, normal: Vec3, eta: Complex64, polarization: Polarization) -> Complex64 {
     let cos_theta = incoming.dot(normal).abs();
     let f = fresnel(cos_theta, eta);
     let cross = incoming.cross(normal);

@@ -32,8 +32,7 @@ pub fn add_phase_ramp(cfr: &mut Cfr, coefficients: &[Complex64], delay_s: f64, s
     let step_lanes = powers[LANES - 1] * step;
     let step_anchor = (0..ANCHOR / LANES).fold(Complex64::new(1.0, 0.0), |acc, _| acc * step_lanes);
     let step32 = Complex32::new(step_lanes.re as f32, step_lanes.im as f32);
-    let coefs: Vec<Complex32> =
-        coefficients.iter().map(|c| Complex32::new(c.re as f32, c.im as f32)).collect();
+    let coefs: Vec<Complex32> = coefficients.iter().map(|c| Complex32::new(c.re as f32, c.im as f32)).collect();
     let mut master = start;
     let mut k0 = 0;
     while k0 < k_total {
@@ -82,14 +81,7 @@ fn accumulate(block: &mut [Complex32; LANES], c: Complex32, re: &[f32; LANES], i
 
 /// Adds every path to `cfr`: port pair (t, r) gets `a_p * a_rx[r](arrival) * a_tx[t](departure)`
 /// times the path's phase ramp. `cfr` must have shape (`tx.len()`, `rx.len()`, K).
-pub fn add_paths(
-    cfr: &mut Cfr,
-    paths: &[Path],
-    tx: &Array,
-    rx: &Array,
-    wavelength_m: f64,
-    spacing_hz: f64,
-) {
+pub fn add_paths(cfr: &mut Cfr, paths: &[Path], tx: &Array, rx: &Array, wavelength_m: f64, spacing_hz: f64) {
     let mut a_tx = vec![Complex64::new(0.0, 0.0); tx.len()];
     let mut a_rx = vec![Complex64::new(0.0, 0.0); rx.len()];
     let mut coefficients = vec![Complex64::new(0.0, 0.0); tx.len() * rx.len()];

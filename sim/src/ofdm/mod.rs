@@ -30,12 +30,7 @@ pub struct Cfr {
 impl Cfr {
     /// An all-zero response of the given shape.
     pub fn zeros(num_tx: usize, num_rx: usize, num_subcarriers: usize) -> Cfr {
-        Cfr {
-            num_tx,
-            num_rx,
-            num_subcarriers,
-            data: vec![Complex32::new(0.0, 0.0); num_tx * num_rx * num_subcarriers],
-        }
+        Cfr { num_tx, num_rx, num_subcarriers, data: vec![Complex32::new(0.0, 0.0); num_tx * num_rx * num_subcarriers] }
     }
 
     /// The K samples of port pair (tx port `t`, rx port `r`).

@@ -43,12 +43,7 @@ pub fn static_paths(tracer: &Tracer, max_order: usize, scatter_points: &[Scatter
 
 /// Calls `visit` on every sequence of 1..=`max_order` facet indices below `num_facets` with
 /// no index repeated consecutively, depth first.
-fn enumerate(
-    num_facets: usize,
-    max_order: usize,
-    sequence: &mut Vec<usize>,
-    visit: &mut impl FnMut(&[usize]),
-) {
+fn enumerate(num_facets: usize, max_order: usize, sequence: &mut Vec<usize>, visit: &mut impl FnMut(&[usize])) {
     if sequence.len() == max_order {
         return;
     }

@@ -113,10 +113,7 @@ pub struct Angles {
 impl Angles {
     /// Angles of the unit vector `dir`.
     pub fn of(dir: Vec3) -> Angles {
-        Angles {
-            azimuth_rad: dir.y.atan2(dir.x),
-            elevation_rad: dir.z.clamp(-1.0, 1.0).asin(),
-        }
+        Angles { azimuth_rad: dir.y.atan2(dir.x), elevation_rad: dir.z.clamp(-1.0, 1.0).asin() }
     }
 }
 

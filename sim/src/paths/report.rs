@@ -36,7 +36,11 @@ impl fmt::Display for PathReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let [x, y, z] = self.target_position;
         let [vx, vy, vz] = self.target_velocity;
-        writeln!(f, "scene {}: target at ({x:.3}, {y:.3}, {z:.3}) m, velocity ({vx:.3}, {vy:.3}, {vz:.3}) m/s", self.scene)?;
+        writeln!(
+            f,
+            "scene {}: target at ({x:.3}, {y:.3}, {z:.3}) m, velocity ({vx:.3}, {vy:.3}, {vz:.3}) m/s",
+            self.scene
+        )?;
         for (name, paths) in &self.receivers {
             writeln!(f, "\nreceiver {name}: {} paths", paths.len())?;
             writeln!(

@@ -43,8 +43,8 @@ use serde::Serialize;
 
 use super::target::TargetState;
 use super::{InteractionKind, Path, PathKind};
-use crate::simulator::Simulator;
 use crate::math::Vec3;
+use crate::simulator::Simulator;
 
 /// The whole `--json` object; see the module docs.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -138,9 +138,8 @@ pub fn zenith_azimuth(dir: Vec3) -> (f64, f64) {
 impl ReceiverPaths {
     /// Arrays of `paths` (receiver `name` at `position`), padded to depth `max_depth`.
     pub fn new(name: &str, position: Vec3, paths: &[Path], max_depth: usize) -> ReceiverPaths {
-        let angles = |f: fn(&Path) -> Vec3| -> (Vec<f64>, Vec<f64>) {
-            paths.iter().map(|p| zenith_azimuth(f(p))).unzip()
-        };
+        let angles =
+            |f: fn(&Path) -> Vec3| -> (Vec<f64>, Vec<f64>) { paths.iter().map(|p| zenith_azimuth(f(p))).unzip() };
         let (theta_t, phi_t) = angles(|p| p.departure);
         let (theta_r, phi_r) = angles(|p| p.arrival);
         let depth = |i: usize| -> (Vec<InteractionType>, Vec<[f64; 3]>) {

@@ -58,12 +58,8 @@ pub fn trace(tracer: &Tracer, facets: &[usize], src: Vec3, dst: Vec3) -> Option<
             return None;
         }
         let incoming = (p - prev).normalize();
-        coefficient *= reflection_coefficient(
-            incoming,
-            facet.normal,
-            tracer.facet_permittivity[f],
-            tracer.polarization,
-        );
+        coefficient *=
+            reflection_coefficient(incoming, facet.normal, tracer.facet_permittivity[f], tracer.polarization);
         length_m += (p - prev).length();
         prev = p;
     }

@@ -29,13 +29,7 @@ pub struct TargetState {
 /// Appends every unoccluded target path for `state` to `out`. `rcs_m2` is sigma (m^2);
 /// `bounces` enables the one-bounce variants. A UAV within [`SURFACE_EPSILON`] of the Tx or
 /// the Rx has no target path (the radar equation is singular there).
-pub fn target_paths(
-    tracer: &Tracer,
-    state: &TargetState,
-    rcs_m2: f64,
-    bounces: bool,
-    out: &mut Vec<Path>,
-) {
+pub fn target_paths(tracer: &Tracer, state: &TargetState, rcs_m2: f64, bounces: bool, out: &mut Vec<Path>) {
     let (tx, rx, p) = (tracer.tx.position, tracer.rx.position, state.position);
     let radar = rcs_m2.sqrt() * tracer.wavelength_m / (4.0 * PI).powf(1.5);
     let uav = Interaction { kind: InteractionKind::Target, point: p };
@@ -58,9 +52,7 @@ pub fn target_paths(
     }
     for f in 0..tracer.world.facets().len() {
         if rx_leg {
-            if let Some(Chain { mut interactions, coefficient, length_m }) =
-                specular::trace(tracer, &[f], tx, p)
-            {
+            if let Some(Chain { mut interactions, coefficient, length_m }) = specular::trace(tracer, &[f], tx, p) {
                 let before = interactions[0].point;
                 interactions.push(uav);
                 let amplitude = coefficient * (radar / (length_m * r2));

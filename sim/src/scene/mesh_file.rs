@@ -24,13 +24,8 @@ pub fn read_mesh(file: &Path) -> Result<MeshData, MeshError> {
     if !matches!(ext.as_deref(), Some("obj" | "ply")) {
         return Err(MeshError::Format { file: file.to_path_buf() });
     }
-    let bytes =
-        std::fs::read(file).map_err(|source| MeshError::Io { file: file.to_path_buf(), source })?;
-    let malformed = |line: usize, message: String| MeshError::Malformed {
-        file: file.to_path_buf(),
-        line,
-        message,
-    };
+    let bytes = std::fs::read(file).map_err(|source| MeshError::Io { file: file.to_path_buf(), source })?;
+    let malformed = |line: usize, message: String| MeshError::Malformed { file: file.to_path_buf(), line, message };
     if ext.as_deref() == Some("ply") {
         return parse_ply(&bytes, file);
     }
@@ -62,12 +57,7 @@ fn parse_floats(line_no: usize, fields: &[&str]) -> ParseResult<Vec3> {
     Ok(Vec3::new(xyz[0], xyz[1], xyz[2]))
 }
 
-fn push_polygon(
-    mesh: &mut MeshData,
-    line_no: usize,
-    indices: &[u32],
-    num_vertices: usize,
-) -> ParseResult<()> {
+fn push_polygon(mesh: &mut MeshData, line_no: usize, indices: &[u32], num_vertices: usize) -> ParseResult<()> {
     if indices.len() < 3 {
         return Err((line_no, format!("a face needs 3 vertices, found {}", indices.len())));
     }
@@ -102,9 +92,7 @@ fn parse_obj(text: &str) -> ParseResult<MeshData> {
         let mut indices = Vec::with_capacity(fields.len());
         for field in &fields {
             let head = field.split('/').next().unwrap_or("");
-            let raw: i64 = head
-                .parse()
-                .map_err(|_| (line_no, format!("expected a vertex index, found `{field}`")))?;
+            let raw: i64 = head.parse().map_err(|_| (line_no, format!("expected a vertex index, found `{field}`")))?;
             let index = if raw < 0 { n as i64 + raw } else { raw - 1 };
             if index < 0 {
                 return Err((line_no, format!("vertex index {raw} out of range ({n} vertices)")));
@@ -120,11 +108,7 @@ fn parse_obj(text: &str) -> ParseResult<MeshData> {
 /// with scalar `x`, `y`, `z` properties and a `face` element with a `vertex_indices` (or
 /// `vertex_index`) list. Other properties and elements are read and skipped.
 fn parse_ply(bytes: &[u8], file: &Path) -> Result<MeshData, MeshError> {
-    let at_line = |line: usize, message: String| MeshError::Malformed {
-        file: file.to_path_buf(),
-        line,
-        message,
-    };
+    let at_line = |line: usize, message: String| MeshError::Malformed { file: file.to_path_buf(), line, message };
     let header = PlyHeader::parse(bytes).map_err(|(l, m)| at_line(l, m))?;
     let body = &bytes[header.body_start..];
     let mut values = match header.encoding {
@@ -177,9 +161,10 @@ fn parse_ply(bytes: &[u8], file: &Path) -> Result<MeshData, MeshError> {
                         let mut list = Vec::new();
                         for _ in 0..n {
                             let v = read(&mut values, item_ty)?;
-                            list.push(as_index(v).ok_or_else(|| {
-                                body_error(&values, format!("face {item}: bad vertex index {v}"))
-                            })?);
+                            list.push(
+                                as_index(v)
+                                    .ok_or_else(|| body_error(&values, format!("face {item}: bad vertex index {v}")))?,
+                            );
                         }
                         if matches!(role, Role::Faces(f) if f == p) {
                             faces.push((location, list));
@@ -317,8 +302,8 @@ impl Element {
                 Ok(Role::Vertices(slots))
             }
             "face" => {
-                let p = find(&["vertex_indices", "vertex_index"])
-                    .ok_or("element `face` lacks a `vertex_indices` list")?;
+                let p =
+                    find(&["vertex_indices", "vertex_index"]).ok_or("element `face` lacks a `vertex_indices` list")?;
                 match self.properties[p].ty {
                     PropertyType::List { .. } => Ok(Role::Faces(p)),
                     PropertyType::Scalar(_) => Err("face property `vertex_indices` is not a list".into()),
@@ -372,18 +357,14 @@ impl PlyHeader {
                 }
                 ["comment", ..] | ["obj_info", ..] | [] => {}
                 ["element", name, count] => {
-                    let count = count
-                        .parse()
-                        .map_err(|_| (line_no, format!("bad element count `{count}`")))?;
+                    let count = count.parse().map_err(|_| (line_no, format!("bad element count `{count}`")))?;
                     elements.push(Element { name: name.to_string(), count, properties: Vec::new(), line: line_no });
                 }
                 ["property", rest @ ..] => {
-                    let element = elements
-                        .last_mut()
-                        .ok_or((line_no, "`property` before any `element`".to_string()))?;
-                    let scalar = |name: &str| {
-                        Scalar::parse(name).ok_or((line_no, format!("unknown property type `{name}`")))
-                    };
+                    let element =
+                        elements.last_mut().ok_or((line_no, "`property` before any `element`".to_string()))?;
+                    let scalar =
+                        |name: &str| Scalar::parse(name).ok_or((line_no, format!("unknown property type `{name}`")));
                     let (ty, name) = match rest {
                         ["list", count, item, name] => {
                             (PropertyType::List { count: scalar(count)?, item: scalar(item)? }, name)
@@ -459,12 +440,7 @@ impl<'a> AsciiBody<'a> {
             Ok(t) => (t, true),
             Err(_) => ("", false),
         };
-        AsciiBody {
-            lines: text.lines(),
-            line: first_line - 1,
-            fields: "".split_whitespace(),
-            text_ok,
-        }
+        AsciiBody { lines: text.lines(), line: first_line - 1, fields: "".split_whitespace(), text_ok }
     }
 
     fn next_line(&mut self, element: &str, item: usize) -> Result<(), String> {

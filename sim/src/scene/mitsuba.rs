@@ -75,13 +75,11 @@ const RENDERING_ONLY: [&str; 10] =
     ["integrator", "sensor", "emitter", "film", "sampler", "rfilter", "texture", "medium", "phase", "default"];
 
 /// Property elements of a shape other than `filename`; ignored.
-const PROPERTIES: [&str; 8] =
-    ["boolean", "integer", "float", "string", "rgb", "spectrum", "point", "vector"];
+const PROPERTIES: [&str; 8] = ["boolean", "integer", "float", "string", "rgb", "spectrum", "point", "vector"];
 
 /// Reads `file` and returns its shapes in file order.
 pub fn read_mitsuba(file: &Path) -> Result<Vec<MitsubaShape>, SceneError> {
-    let text = std::fs::read_to_string(file)
-        .map_err(|source| SceneError::Io { file: file.to_path_buf(), source })?;
+    let text = std::fs::read_to_string(file).map_err(|source| SceneError::Io { file: file.to_path_buf(), source })?;
     let doc = Document::parse(&text).map_err(|e| SceneError::Xml {
         file: file.to_path_buf(),
         line: e.pos().row as usize,
@@ -188,7 +186,10 @@ impl Reader<'_, '_> {
                 }
                 tag if RENDERING_ONLY.contains(&tag) => {}
                 tag => {
-                    return Err(self.unsupported(node, format!("element <{tag}> (expected <bsdf>, <shape> or rendering-only elements)")))
+                    return Err(self.unsupported(
+                        node,
+                        format!("element <{tag}> (expected <bsdf>, <shape> or rendering-only elements)"),
+                    ))
                 }
             }
         }
@@ -217,9 +218,7 @@ impl Reader<'_, '_> {
                 "transform" if child.attribute("name") == Some("to_world") => {
                     to_world = self.transform(child)?;
                 }
-                "transform" => {
-                    return Err(self.unsupported(child, "a transform other than `to_world`"))
-                }
+                "transform" => return Err(self.unsupported(child, "a transform other than `to_world`")),
                 tag if PROPERTIES.contains(&tag) || RENDERING_ONLY.contains(&tag) => {}
                 tag => return Err(self.unsupported(child, format!("element <{tag}> inside a shape"))),
             }
@@ -263,11 +262,14 @@ impl Reader<'_, '_> {
                     let Some(p) = property("float", key) else { return Ok(default) };
                     let text = self.attribute(p, "value")?;
                     text.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v >= min).ok_or_else(|| {
-                        self.error(p, XmlProblem::BadValue {
-                            attribute: "value".into(),
-                            value: text.into(),
-                            expected: format!("a finite number >= {min}"),
-                        })
+                        self.error(
+                            p,
+                            XmlProblem::BadValue {
+                                attribute: "value".into(),
+                                value: text.into(),
+                                expected: format!("a finite number >= {min}"),
+                            },
+                        )
                     })
                 };
                 let material = Material::Custom {
@@ -289,8 +291,7 @@ impl Reader<'_, '_> {
     }
 
     fn attribute<'n>(&self, node: Node<'n, '_>, key: &str) -> Read<&'n str> {
-        node.attribute(key)
-            .ok_or_else(|| self.error(node, XmlProblem::Missing { what: format!("attribute `{key}`") }))
+        node.attribute(key).ok_or_else(|| self.error(node, XmlProblem::Missing { what: format!("attribute `{key}`") }))
     }
 
     /// Numbers separated by whitespace and/or commas.
@@ -302,11 +303,17 @@ impl Reader<'_, '_> {
             .collect();
         match values {
             Some(v) if counts.contains(&v.len()) => Ok(v),
-            _ => Err(self.error(node, XmlProblem::BadValue {
-                attribute: key.into(),
-                value: text.into(),
-                expected: format!("{} finite numbers", counts.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(" or ")),
-            })),
+            _ => Err(self.error(
+                node,
+                XmlProblem::BadValue {
+                    attribute: key.into(),
+                    value: text.into(),
+                    expected: format!(
+                        "{} finite numbers",
+                        counts.iter().map(|c| c.to_string()).collect::<Vec<_>>().join(" or ")
+                    ),
+                },
+            )),
         }
     }
 
@@ -350,16 +357,22 @@ impl Reader<'_, '_> {
                     let axis = self.vector(child, 0.0, false)?;
                     let angle = self.numbers(child, "angle", self.attribute(child, "angle")?, &[1])?[0];
                     let axis = Unit::try_new(axis, 1e-12).ok_or_else(|| {
-                        self.error(child, XmlProblem::BadValue {
-                            attribute: "x, y, z".into(),
-                            value: format!("{} {} {}", axis.x, axis.y, axis.z),
-                            expected: "a non-zero rotation axis".into(),
-                        })
+                        self.error(
+                            child,
+                            XmlProblem::BadValue {
+                                attribute: "x, y, z".into(),
+                                value: format!("{} {} {}", axis.x, axis.y, axis.z),
+                                expected: "a non-zero rotation axis".into(),
+                            },
+                        )
                     })?;
                     Matrix4::from_axis_angle(&axis, angle.to_radians())
                 }
                 tag => {
-                    return Err(self.unsupported(child, format!("<{tag}> in a transform (expected matrix, translate, scale or rotate)")))
+                    return Err(self.unsupported(
+                        child,
+                        format!("<{tag}> in a transform (expected matrix, translate, scale or rotate)"),
+                    ))
                 }
             };
             m = step * m;

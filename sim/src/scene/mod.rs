@@ -209,8 +209,8 @@ impl Scene {
                     .into(),
             });
         }
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| SceneError::Io { file: path.to_path_buf(), source })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| SceneError::Io { file: path.to_path_buf(), source })?;
         Scene::from_toml_str(&text, path)
     }
 
@@ -218,14 +218,8 @@ impl Scene {
     pub fn from_toml_str(text: &str, file: impl AsRef<Path>) -> Result<Scene, SceneError> {
         let file = file.as_ref();
         let raw: schema::SceneFile = toml::from_str(text).map_err(|e| {
-            let (line, column) =
-                e.span().map_or((1, 1), |s| error::line_column(text, s.start));
-            SceneError::Parse {
-                file: file.to_path_buf(),
-                line,
-                column,
-                message: e.message().to_string(),
-            }
+            let (line, column) = e.span().map_or((1, 1), |s| error::line_column(text, s.start));
+            SceneError::Parse { file: file.to_path_buf(), line, column, message: e.message().to_string() }
         })?;
         validate::validate(raw, text, file)
     }

@@ -6,9 +6,7 @@ use super::error::{locate, Problem, SceneError, XmlProblem};
 use super::mesh_file::read_mesh;
 use super::mitsuba::{read_mitsuba, resolve_material};
 use super::schema::{ArrayFile, BuildingFile, NoiseFile, SceneFile, StationFile};
-use super::{
-    Building, DiffuseSettings, FlightRegion, Ground, RadioSettings, Scene, Station, TargetSettings,
-};
+use super::{Building, DiffuseSettings, FlightRegion, Ground, RadioSettings, Scene, Station, TargetSettings};
 use crate::antenna::{Array, ArrayLayout};
 use crate::geometry::{Solid, Surface, World};
 use crate::material::{ItuMaterial, Material};
@@ -100,12 +98,7 @@ impl Checker<'_> {
     }
 }
 
-fn material_index(
-    c: &Checker,
-    field: &str,
-    name: &str,
-    materials: &mut Vec<(String, Material)>,
-) -> Checked<usize> {
+fn material_index(c: &Checker, field: &str, name: &str, materials: &mut Vec<(String, Material)>) -> Checked<usize> {
     if let Some(i) = materials.iter().position(|(n, _)| n == name) {
         return Ok(i);
     }
@@ -118,9 +111,7 @@ fn material_index(
 fn array(c: &Checker, field: &str, a: &ArrayFile, wavelength: f64) -> Checked<Array> {
     let need = |key: &str, v: Option<usize>| {
         let f = format!("{field}.{key}");
-        let v = v.ok_or_else(|| {
-            c.invalid(field, Problem::Missing { what: format!("`{key}` for this layout") })
-        })?;
+        let v = v.ok_or_else(|| c.invalid(field, Problem::Missing { what: format!("`{key}` for this layout") }))?;
         c.count(&f, v)
     };
     let (rows, columns) = match a.layout {
@@ -148,12 +139,7 @@ fn station(c: &Checker, field: &str, s: &StationFile, wavelength: f64) -> Checke
     })
 }
 
-fn building(
-    c: &Checker,
-    index: usize,
-    b: &BuildingFile,
-    materials: &mut Vec<(String, Material)>,
-) -> Checked<Building> {
+fn building(c: &Checker, index: usize, b: &BuildingFile, materials: &mut Vec<(String, Material)>) -> Checked<Building> {
     let field = format!("buildings[{index}]");
     let sub = |key: &str| format!("{field}.{key}");
     let (name, material, solid) = match b {
@@ -184,11 +170,7 @@ fn building(
             (name, material, Solid::from_mesh(&mesh, scale, offset))
         }
     };
-    Ok(Building {
-        name: name.clone(),
-        material: material_index(c, &sub("material"), material, materials)?,
-        solid,
-    })
+    Ok(Building { name: name.clone(), material: material_index(c, &sub("material"), material, materials)?, solid })
 }
 
 /// Validates `raw`, read from `file` whose text is `source`.
@@ -205,38 +187,25 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
         },
         snapshot_interval_s: c.positive("radio.snapshot_interval_s", r.snapshot_interval_s)?,
         polarization: r.polarization,
-        reflection_order: c.in_range(
-            "radio.reflection_order",
-            r.reflection_order as f64,
-            0.0,
-            MAX_ORDER as f64,
-        )? as usize,
+        reflection_order: c.in_range("radio.reflection_order", r.reflection_order as f64, 0.0, MAX_ORDER as f64)?
+            as usize,
     };
     let wavelength = radio.wavelength_m();
 
     let mut materials = Vec::new();
     for (name, m) in &raw.materials {
         let field = format!("materials.{name}");
-        let material = match (&m.itu, m.relative_permittivity, m.conductivity_s_per_m) {
-            (Some(itu), None, None) => Material::Itu(ItuMaterial::from_name(itu).ok_or_else(|| {
-                c.invalid(&format!("{field}.itu"), Problem::UnknownMaterial { name: itu.clone() })
-            })?),
-            (None, Some(eps), Some(sigma)) => Material::Custom {
-                relative_permittivity: c.in_range(
-                    &format!("{field}.relative_permittivity"),
-                    eps,
-                    1.0,
-                    f64::MAX,
-                )?,
-                conductivity_s_per_m: c.in_range(
-                    &format!("{field}.conductivity_s_per_m"),
-                    sigma,
-                    0.0,
-                    f64::MAX,
-                )?,
-            },
-            _ => return Err(c.invalid(&field, Problem::AmbiguousMaterial)),
-        };
+        let material =
+            match (&m.itu, m.relative_permittivity, m.conductivity_s_per_m) {
+                (Some(itu), None, None) => Material::Itu(ItuMaterial::from_name(itu).ok_or_else(|| {
+                    c.invalid(&format!("{field}.itu"), Problem::UnknownMaterial { name: itu.clone() })
+                })?),
+                (None, Some(eps), Some(sigma)) => Material::Custom {
+                    relative_permittivity: c.in_range(&format!("{field}.relative_permittivity"), eps, 1.0, f64::MAX)?,
+                    conductivity_s_per_m: c.in_range(&format!("{field}.conductivity_s_per_m"), sigma, 0.0, f64::MAX)?,
+                },
+                _ => return Err(c.invalid(&field, Problem::AmbiguousMaterial)),
+            };
         materials.push((name.clone(), material));
     }
 
@@ -301,8 +270,8 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
             return Err(c.invalid(&field, Problem::Duplicate { name: s.name.clone() }));
         }
     }
-    let fields = std::iter::once("transmitter".to_string())
-        .chain((0..receivers.len()).map(|i| format!("receivers[{i}]")));
+    let fields =
+        std::iter::once("transmitter".to_string()).chain((0..receivers.len()).map(|i| format!("receivers[{i}]")));
     for (field, s) in fields.zip(std::iter::once(&transmitter).chain(&receivers)) {
         if let Some(solid) = world.solid_containing(s.position) {
             return Err(c.invalid(
@@ -312,30 +281,18 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
         }
     }
 
-    let target = TargetSettings {
-        rcs_m2: c.positive("target.rcs_m2", raw.target.rcs_m2)?,
-        bounces: raw.target.bounces,
-    };
+    let target =
+        TargetSettings { rcs_m2: c.positive("target.rcs_m2", raw.target.rcs_m2)?, bounces: raw.target.bounces };
     let noise = match raw.noise {
         NoiseFile::None {} => NoiseModel::None,
         NoiseFile::Thermal { noise_figure_db, temperature_k } => NoiseModel::Thermal {
-            noise_figure: db_to_linear(c.in_range(
-                "noise.noise_figure_db",
-                noise_figure_db,
-                0.0,
-                100.0,
-            )?),
+            noise_figure: db_to_linear(c.in_range("noise.noise_figure_db", noise_figure_db, 0.0, 100.0)?),
             temperature_k: c.positive("noise.temperature_k", temperature_k)?,
             tx_power_w: transmitter.power_w.ok_or_else(|| {
-                c.invalid(
-                    "transmitter",
-                    Problem::Missing { what: "`power_dbm` (thermal noise needs it)".into() },
-                )
+                c.invalid("transmitter", Problem::Missing { what: "`power_dbm` (thermal noise needs it)".into() })
             })?,
         },
-        NoiseFile::Snr { snr_db } => {
-            NoiseModel::Snr { snr: db_to_linear(c.finite("noise.snr_db", snr_db)?) }
-        }
+        NoiseFile::Snr { snr_db } => NoiseModel::Snr { snr: db_to_linear(c.finite("noise.snr_db", snr_db)?) },
     };
 
     let f = &raw.flight;
@@ -346,24 +303,15 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
     for (i, &v) in f.max_speeds_mps.iter().enumerate() {
         c.positive(&format!("flight.max_speeds_mps[{i}]"), v)?;
     }
-    let flight = FlightRegion {
-        min,
-        max,
-        altitudes_m: f.altitudes_m.clone(),
-        max_speeds_mps: f.max_speeds_mps.clone(),
-    };
+    let flight =
+        FlightRegion { min, max, altitudes_m: f.altitudes_m.clone(), max_speeds_mps: f.max_speeds_mps.clone() };
     if flight.sample_grid(5).all(|p| world.solid_containing(p).is_some()) {
         return Err(c.invalid("flight", Problem::FlightRegionInsideSolid));
     }
 
     let diffuse = match &raw.diffuse {
         Some(d) => Some(DiffuseSettings {
-            scattering_coefficient: c.in_range(
-                "diffuse.scattering_coefficient",
-                d.scattering_coefficient,
-                0.0,
-                1.0,
-            )?,
+            scattering_coefficient: c.in_range("diffuse.scattering_coefficient", d.scattering_coefficient, 0.0, 1.0)?,
             density_per_m2: {
                 let density = c.positive("diffuse.density_per_m2", d.density_per_m2)?;
                 let points: f64 = world

@@ -77,7 +77,9 @@ fn receiver_inside_a_building_is_rejected() {
     let block = "[[buildings]]\nshape = \"extruded\"\nname = \"block\"\nmaterial = \"concrete\"\nfootprint = [[45.0, -5.0], [55.0, -5.0], [55.0, 5.0], [45.0, 5.0]]\nheight_m = 20.0";
     let (field, _, problem) = invalid(&minimal(block));
     assert_eq!(field, "receivers[0].position");
-    assert!(matches!(problem, Problem::InsideSolid { ref station, ref solid, .. } if station == "RX0" && solid == "block"));
+    assert!(
+        matches!(problem, Problem::InsideSolid { ref station, ref solid, .. } if station == "RX0" && solid == "block")
+    );
 }
 
 #[test]

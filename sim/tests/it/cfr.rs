@@ -54,7 +54,8 @@ fn single_path_cfr_is_a_phase_ramp_peaking_at_its_tap() {
         assert!((Complex64::new(centre.re as f64, centre.im as f64) - a).norm() < 1e-6 * a.norm());
         let step = Complex64::from_polar(1.0, -2.0 * PI * spacing * tau);
         for w in cfr.data.windows(2) {
-            let (h0, h1) = (Complex64::new(w[0].re as f64, w[0].im as f64), Complex64::new(w[1].re as f64, w[1].im as f64));
+            let (h0, h1) =
+                (Complex64::new(w[0].re as f64, w[0].im as f64), Complex64::new(w[1].re as f64, w[1].im as f64));
             assert!(((h0.norm() - a.norm()) / a.norm()).abs() < 1e-5);
             assert!((h1 / h0 - step).norm() < 1e-5);
         }

@@ -12,10 +12,7 @@ fn bits(cfrs: &[Cfr]) -> Vec<u32> {
 fn flight_cfrs_are_identical_for_one_and_two_threads() {
     let sim = Simulator::new(&shipped("ilmenau-twin"));
     let states: Vec<TargetState> = (0..12)
-        .map(|i| TargetState {
-            position: Vec3::new(10.0 + i as f64, 50.0, 15.0),
-            velocity: Vec3::new(11.0, 0.0, 0.0),
-        })
+        .map(|i| TargetState { position: Vec3::new(10.0 + i as f64, 50.0, 15.0), velocity: Vec3::new(11.0, 0.0, 0.0) })
         .collect();
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();

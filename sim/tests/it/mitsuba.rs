@@ -217,15 +217,38 @@ fn each_bad_xml_input_gives_its_error_with_element_and_line() {
     let missing = r#"<shape type="ply" id="mesh-gone"><string name="filename" value="meshes/nowhere.ply"/><ref id="mat-itu_medium_dry_ground"/></shape>"#;
     let (line, element, problem, _) = xml_error("xml-missing-mesh", missing);
     assert_eq!((line, element.as_str()), (xml_line(missing, "mesh-gone"), "shape type=\"ply\" id=\"mesh-gone\""));
-    assert!(matches!(problem, XmlProblem::Mesh(MeshError::Io { ref file, .. }) if file.ends_with("meshes/nowhere.ply")), "{problem:?}");
+    assert!(
+        matches!(problem, XmlProblem::Mesh(MeshError::Io { ref file, .. }) if file.ends_with("meshes/nowhere.ply")),
+        "{problem:?}"
+    );
 
     let cases: [(&str, &str, &str); 6] = [
-        ("xml-sphere", r#"<shape type="sphere" id="ball"><float name="radius" value="1"/></shape>"#, "shape type `sphere`"),
-        ("xml-lookat", r#"<shape type="ply" id="x"><string name="filename" value="meshes/cube.ply"/><transform name="to_world"><lookat origin="0,0,0" target="1,0,0"/></transform><ref id="mat-itu_medium_dry_ground"/></shape>"#, "<lookat> in a transform"),
+        (
+            "xml-sphere",
+            r#"<shape type="sphere" id="ball"><float name="radius" value="1"/></shape>"#,
+            "shape type `sphere`",
+        ),
+        (
+            "xml-lookat",
+            r#"<shape type="ply" id="x"><string name="filename" value="meshes/cube.ply"/><transform name="to_world"><lookat origin="0,0,0" target="1,0,0"/></transform><ref id="mat-itu_medium_dry_ground"/></shape>"#,
+            "<lookat> in a transform",
+        ),
         ("xml-include", r#"<include filename="more.xml"/>"#, "element <include>"),
-        ("xml-group", r#"<shape type="ply" id="x"><string name="filename" value="meshes/cube.ply"/><shape type="ply"/></shape>"#, "element <shape> inside a shape"),
-        ("xml-projective", r#"<shape type="ply" id="x"><string name="filename" value="meshes/cube.ply"/><transform name="to_world"><matrix value="1 0 0 0 0 1 0 0 0 0 1 0 0 0 1 1"/></transform><ref id="mat-itu_medium_dry_ground"/></shape>"#, "projective matrix"),
-        ("xml-pattern", r#"<shape type="ply" id="x"><string name="filename" value="meshes/cube.ply"/><transform name="to_world"><scale value="1 2"/></transform><ref id="mat-itu_medium_dry_ground"/></shape>"#, "expected 1 or 3 finite numbers"),
+        (
+            "xml-group",
+            r#"<shape type="ply" id="x"><string name="filename" value="meshes/cube.ply"/><shape type="ply"/></shape>"#,
+            "element <shape> inside a shape",
+        ),
+        (
+            "xml-projective",
+            r#"<shape type="ply" id="x"><string name="filename" value="meshes/cube.ply"/><transform name="to_world"><matrix value="1 0 0 0 0 1 0 0 0 0 1 0 0 0 1 1"/></transform><ref id="mat-itu_medium_dry_ground"/></shape>"#,
+            "projective matrix",
+        ),
+        (
+            "xml-pattern",
+            r#"<shape type="ply" id="x"><string name="filename" value="meshes/cube.ply"/><transform name="to_world"><scale value="1 2"/></transform><ref id="mat-itu_medium_dry_ground"/></shape>"#,
+            "expected 1 or 3 finite numbers",
+        ),
     ];
     for (name, extra, needle) in cases {
         let (line, _, problem, text) = xml_error(name, extra);
@@ -234,7 +257,8 @@ fn each_bad_xml_input_gives_its_error_with_element_and_line() {
         assert!(matches!(problem, XmlProblem::Unsupported { .. } | XmlProblem::BadValue { .. }), "{name}: {problem:?}");
     }
 
-    let dangling = r#"<shape type="ply" id="x"><string name="filename" value="meshes/cube.ply"/><ref id="mat-nothing"/></shape>"#;
+    let dangling =
+        r#"<shape type="ply" id="x"><string name="filename" value="meshes/cube.ply"/><ref id="mat-nothing"/></shape>"#;
     assert!(matches!(xml_error("xml-ref", dangling).2, XmlProblem::UnknownReference { ref id } if id == "mat-nothing"));
     let no_file = r#"<shape type="obj" id="x"><ref id="mat-itu_medium_dry_ground"/></shape>"#;
     assert!(matches!(xml_error("xml-filename", no_file).2, XmlProblem::Missing { .. }));

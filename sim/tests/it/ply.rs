@@ -123,10 +123,30 @@ fn binary_index_out_of_range_names_the_face_byte() {
 fn malformed_headers_and_ascii_lines_name_the_line() {
     let dir = TempDir::new("ply-header");
     let cases: [(&str, Vec<u8>, usize, &str); 4] = [
-        ("format.ply", String::from_utf8(ascii()).unwrap().replace("format ascii", "format binary_middle_endian").into_bytes(), 2, "unknown PLY format"),
-        ("type.ply", String::from_utf8(ascii()).unwrap().replace("property uchar red", "property colour red").into_bytes(), 11, "unknown property type"),
-        ("extra.ply", String::from_utf8(ascii()).unwrap().replace("3 0 1 4", "3 0 1 4 7").into_bytes(), 25, "more values"),
-        ("noz.ply", String::from_utf8(ascii()).unwrap().replace("property float z\n", "").into_bytes(), 4, "lacks property `z`"),
+        (
+            "format.ply",
+            String::from_utf8(ascii()).unwrap().replace("format ascii", "format binary_middle_endian").into_bytes(),
+            2,
+            "unknown PLY format",
+        ),
+        (
+            "type.ply",
+            String::from_utf8(ascii()).unwrap().replace("property uchar red", "property colour red").into_bytes(),
+            11,
+            "unknown property type",
+        ),
+        (
+            "extra.ply",
+            String::from_utf8(ascii()).unwrap().replace("3 0 1 4", "3 0 1 4 7").into_bytes(),
+            25,
+            "more values",
+        ),
+        (
+            "noz.ply",
+            String::from_utf8(ascii()).unwrap().replace("property float z\n", "").into_bytes(),
+            4,
+            "lacks property `z`",
+        ),
     ];
     for (name, bytes, line, needle) in cases {
         let path = dir.write(name, &bytes);

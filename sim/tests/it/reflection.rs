@@ -55,8 +55,7 @@ fn single_wall_reflection_matches_the_image_method() {
     let length = (image - rx).length();
     let lambda = C / 3.75e9;
     // Horizontal plane of incidence, vertical polarization: the TE coefficient.
-    let eta = skysense_sim::Material::Itu(skysense_sim::material::ItuMaterial::Concrete)
-        .complex_permittivity(3.75e9);
+    let eta = skysense_sim::Material::Itu(skysense_sim::material::ItuMaterial::Concrete).complex_permittivity(3.75e9);
     let cos = (20.0 + 15.0) / length;
     let root = (eta - (1.0 - cos * cos)).sqrt();
     let gamma = (cos - root) / (cos + root);
@@ -96,12 +95,8 @@ max = [-30.0, 50.0, 30.0]"#;
     let second_b = Vec3::new(40.0 - first_b.x, 0.0, 10.0);
     let mut expected = [(second - rx).length() / C, (second_b - rx).length() / C];
     expected.sort_by(f64::total_cmp);
-    let mut found: Vec<f64> = sim
-        .static_paths(0)
-        .iter()
-        .filter(|p| p.kind == PathKind::Reflection { order: 2 })
-        .map(|p| p.delay_s)
-        .collect();
+    let mut found: Vec<f64> =
+        sim.static_paths(0).iter().filter(|p| p.kind == PathKind::Reflection { order: 2 }).map(|p| p.delay_s).collect();
     found.sort_by(f64::total_cmp);
     assert_eq!(found.len(), 2, "{found:?}");
     for (f, e) in found.iter().zip(expected) {

@@ -21,7 +21,10 @@ fn every_shipped_scene_loads_and_traces() {
         }
     }
     names.sort();
-    assert_eq!(names, ["example", "ilmenau-twin", "ilmenau-twin-perturbed", "mirror-ambiguity", "open-field", "street-canyon"]);
+    assert_eq!(
+        names,
+        ["example", "ilmenau-twin", "ilmenau-twin-perturbed", "mirror-ambiguity", "open-field", "street-canyon"]
+    );
 }
 
 #[test]
@@ -50,11 +53,8 @@ fn mirror_scene_blinds_rx0_but_not_the_others() {
     let a = TargetState { position: Vec3::new(10.0, 12.0, 15.0), velocity: Vec3::new(2.0, 3.0, 0.5) };
     let b = TargetState { position: Vec3::new(10.0, -12.0, 15.0), velocity: Vec3::new(2.0, -3.0, 0.5) };
     let signature = |rx: usize, s: &TargetState| {
-        let mut v: Vec<(f64, f64, f64)> = sim
-            .paths(rx, s)
-            .iter()
-            .map(|p| (p.delay_s, p.gain.norm(), p.doppler_hz))
-            .collect();
+        let mut v: Vec<(f64, f64, f64)> =
+            sim.paths(rx, s).iter().map(|p| (p.delay_s, p.gain.norm(), p.doppler_hz)).collect();
         v.sort_by(|x, y| x.partial_cmp(y).unwrap());
         v
     };

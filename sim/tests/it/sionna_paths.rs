@@ -6,7 +6,7 @@ use std::f64::consts::PI;
 
 use skysense_sim::math::SPEED_OF_LIGHT;
 use skysense_sim::paths::sionna::InteractionType;
-use skysense_sim::{Scene, SionnaPaths, Simulator, TargetState, Vec3};
+use skysense_sim::{Scene, Simulator, SionnaPaths, TargetState, Vec3};
 
 use crate::util::scenes_dir;
 
@@ -28,7 +28,10 @@ fn arrays_match_the_geometry_of_every_path() {
         for array in [&r.tau, &r.doppler, &r.theta_t, &r.phi_t, &r.theta_r, &r.phi_r] {
             assert_eq!(array.len(), n);
         }
-        assert_eq!((r.a.len(), r.kind.len(), r.interactions.len(), r.vertices.len()), (n, n, out.max_depth, out.max_depth));
+        assert_eq!(
+            (r.a.len(), r.kind.len(), r.interactions.len(), r.vertices.len()),
+            (n, n, out.max_depth, out.max_depth)
+        );
         assert!(r.interactions.iter().all(|d| d.len() == n) && r.vertices.iter().all(|d| d.len() == n));
         for (p, path) in paths.iter().enumerate() {
             let points: Vec<Vec3> = (0..out.max_depth)
@@ -50,7 +53,9 @@ fn arrays_match_the_geometry_of_every_path() {
             };
             let (theta_t, phi_t) = zenith_azimuth(chain[1] - tx);
             let (theta_r, phi_r) = zenith_azimuth(chain[chain.len() - 2] - rx);
-            for (got, want) in [(r.theta_t[p], theta_t), (r.phi_t[p], phi_t), (r.theta_r[p], theta_r), (r.phi_r[p], phi_r)] {
+            for (got, want) in
+                [(r.theta_t[p], theta_t), (r.phi_t[p], phi_t), (r.theta_r[p], theta_r), (r.phi_r[p], phi_r)]
+            {
                 assert!((got - want).abs() < 1e-9, "path {p}: {got} vs {want}");
             }
             assert_eq!(r.a[p], [path.gain.re, path.gain.im]);

@@ -63,7 +63,9 @@ fn report_lists_every_receiver_and_path_kind() {
         velocity: skysense_sim::Vec3::new(1.0, 0.0, 0.0),
     };
     let text = sim.report(&state).to_string();
-    for needle in ["receiver RX0", "receiver RX1", "receiver RX2", "los", "ground", "target", "bounce+target", "target+bounce"] {
+    for needle in
+        ["receiver RX0", "receiver RX1", "receiver RX2", "los", "ground", "target", "bounce+target", "target+bounce"]
+    {
         assert!(text.contains(needle), "missing `{needle}` in\n{text}");
     }
 }

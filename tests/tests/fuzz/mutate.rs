@@ -6,15 +6,55 @@ use proptest::prelude::*;
 
 /// Numbers that break sizes, ranges and integer parsing.
 const NUMBERS: &[&str] = &[
-    "0", "-1", "-0.0", "0.5", "1.5", "2", "3", "1e-300", "1e12", "1e308", "-1e308", "nan", "inf", "-inf",
-    "4294967297", "9223372036854775807", "18446744073709551615", "\"7\"", "[]", "{}",
+    "0",
+    "-1",
+    "-0.0",
+    "0.5",
+    "1.5",
+    "2",
+    "3",
+    "1e-300",
+    "1e12",
+    "1e308",
+    "-1e308",
+    "nan",
+    "inf",
+    "-inf",
+    "4294967297",
+    "9223372036854775807",
+    "18446744073709551615",
+    "\"7\"",
+    "[]",
+    "{}",
 ];
 
 /// Words that name nothing, or the wrong kind of thing, or a missing file.
 const WORDS: &[&str] = &[
-    "", "box", "extruded", "mesh", "sphere", "ula", "upa", "single", "thermal", "snr", "none", "concrete",
-    "moon_dust", "meshes/missing.ply", "meshes/depot.ply", "scene.xml", "skysense", "classical", "ddpm",
-    "mean", "sincos", "VGH9", "../", "\u{0}", "\u{10FFFF}",
+    "",
+    "box",
+    "extruded",
+    "mesh",
+    "sphere",
+    "ula",
+    "upa",
+    "single",
+    "thermal",
+    "snr",
+    "none",
+    "concrete",
+    "moon_dust",
+    "meshes/missing.ply",
+    "meshes/depot.ply",
+    "scene.xml",
+    "skysense",
+    "classical",
+    "ddpm",
+    "mean",
+    "sincos",
+    "VGH9",
+    "../",
+    "\u{0}",
+    "\u{10FFFF}",
 ];
 
 /// One edit of a text; indices are taken modulo what the text holds when it is applied.
@@ -54,7 +94,8 @@ fn numbers(text: &str) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
     let mut i = 0;
     while i < b.len() {
-        let starts = b[i].is_ascii_digit() || (matches!(b[i], b'-' | b'+' | b'.') && b.get(i + 1).is_some_and(u8::is_ascii_digit));
+        let starts = b[i].is_ascii_digit()
+            || (matches!(b[i], b'-' | b'+' | b'.') && b.get(i + 1).is_some_and(u8::is_ascii_digit));
         let after_word = i > 0 && (b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'_');
         if starts && !after_word {
             let start = i;
