@@ -20,7 +20,7 @@ impl Progress {
 
     /// Records that step `step` (1-based, global) finished with `loss`.
     pub fn tick(&mut self, step: u64, loss: f64) {
-        if self.every == 0 || step % self.every != 0 {
+        if self.every == 0 || !step.is_multiple_of(self.every) {
             return;
         }
         let dt = self.since.elapsed().as_secs_f64().max(1e-9);

@@ -248,31 +248,19 @@ fn report_cm(report: &str, label: &str) -> f64 {
     report[at..].trim_start().split(' ').next().unwrap().parse().unwrap_or_else(|e| panic!("`{label}`: {e}\n{report}"))
 }
 
-/// `skysense demo` at a reduced size, from an empty folder (the shipped scenes and run file are
-/// the binary's own): `report.md` holds a parsable table, SkySense's fused error is below that
-/// of predicting the mean position, and pre-training on the simulated `ideal` twin lowers the
-/// error on the `measured-like` perturbed twin (another scene, seed and realism) against
-/// `--no-sim`. Spread over seeds and thread counts in BENCHMARKS.md.
+/// `skysense demo` from an empty folder (the shipped scenes and run file are the binary's own),
+/// reduced to one label-curve point: `report.md` holds a parsable table, SkySense's fused error
+/// is below that of predicting the mean position, and pre-training on the simulated `ideal` twin
+/// lowers the error on the `measured-like` perturbed twin (another scene, seed and realism)
+/// against `--no-sim`. The corpora keep the demo's size: its cost is training, not synthesis
+/// (whose 72,000 CFRs take seconds), and with fewer target flights the 1% of labels falls to a
+/// handful (6 source flights of 300 snapshots: 0.98 of the mean position's error, no learning).
+/// Spread over seeds and thread counts in BENCHMARKS.md.
 #[test]
-fn demo_at_reduced_size_from_any_folder_beats_the_mean_and_gains_from_simulation() {
+fn demo_from_any_folder_beats_the_mean_and_gains_from_simulation() {
     let dir = tempdir();
     let demo_seed = seed(0).to_string();
-    skysense_in(
-        dir.path(),
-        &[
-            "demo",
-            "--out",
-            "demo",
-            "--flights",
-            "6",
-            "--snapshots",
-            "300",
-            "--label-curve",
-            "0.02",
-            "--seed",
-            &demo_seed,
-        ],
-    );
+    skysense_in(dir.path(), &["demo", "--out", "demo", "--label-curve", "0.02", "--seed", &demo_seed]);
     let out = dir.path().join("demo");
     assert!(
         out.join("scenes/ilmenau-twin.toml").is_file() && out.join("scenes/meshes/tower.obj").is_file(),

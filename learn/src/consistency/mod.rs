@@ -181,7 +181,7 @@ impl ConsistencyConfig {
 pub(crate) enum Backbone {
     Mlp(Mlp),
     Cnn(Cnn),
-    Unet(Unet),
+    Unet(Box<Unet>),
 }
 
 impl Backbone {
@@ -190,7 +190,7 @@ impl Backbone {
         match cfg.kind {
             BackboneKind::Mlp => Backbone::Mlp(Mlp::new(p, in_dim, &cfg.mlp)),
             BackboneKind::Cnn => Backbone::Cnn(Cnn::new(p, in_dim, &cfg.cnn)),
-            BackboneKind::Unet => Backbone::Unet(Unet::new(p, in_dim, &cfg.unet)),
+            BackboneKind::Unet => Backbone::Unet(Box::new(Unet::new(p, in_dim, &cfg.unet))),
         }
     }
 }

@@ -130,10 +130,8 @@ fn reference_posterior(x: &[f64], y: &[f64], xs: &[f64], l: f64, sf: f64, sn: f6
     let mut c = vec![vec![0.0; n]; n]; // lower Cholesky factor of K
     for i in 0..n {
         for j in 0..=i {
-            let mut s = k(x[i], x[j]) + if i == j { sn * sn } else { 0.0 };
-            for p in 0..j {
-                s -= c[i][p] * c[j][p];
-            }
+            let s = k(x[i], x[j]) + if i == j { sn * sn } else { 0.0 };
+            let s = s - (0..j).map(|p| c[i][p] * c[j][p]).sum::<f64>();
             c[i][j] = if i == j { s.sqrt() } else { s / c[j][j] };
         }
     }
@@ -240,8 +238,8 @@ fn every_method_round_trips_its_checkpoint_through_the_common_interface() {
 fn default_heads_have_about_1_9_m_parameters() {
     torch_threads();
     for kind in BackboneKind::ALL {
-        let mut cfg = SkySenseConfig::default();
-        cfg.backbone = BackboneConfig { kind, ..BackboneConfig::default() };
+        let cfg =
+            SkySenseConfig { backbone: BackboneConfig { kind, ..BackboneConfig::default() }, ..Default::default() };
         let n = Discriminative::new(&cfg, CoordNormalizer::IDENTITY).unwrap().head_parameters();
         println!("discriminative {kind:?} head: {n} parameters");
         assert!((1_650_000..=2_000_000).contains(&n), "{kind:?}: {n}");

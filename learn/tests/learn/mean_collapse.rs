@@ -88,11 +88,10 @@ fn paper_objective_one_step_from_sigma_max_is_the_posterior_mean() {
 #[test]
 fn consistency_training_puts_hypotheses_on_both_modes() {
     let mut model = train(Objective::ImprovedCt(IctConfig::default()), 2.0, 4000, 128);
-    for steps in [4] {
-        let (at_a, near) = mode_shares(&mut model, steps);
-        println!("iCT, S = {steps}: mode A {at_a:.3}, within 10% of the mode distance {near:.3}");
-        record("mean-collapse-ict", &[("mode_a_share", at_a), ("near_a_mode", near)]);
-        assert!((0.3..=0.7).contains(&at_a), "S = {steps}: mode A gets {at_a}");
-        assert!(near >= 0.9, "S = {steps}: only {near} near a mode");
-    }
+    let steps = 4;
+    let (at_a, near) = mode_shares(&mut model, steps);
+    println!("iCT, S = {steps}: mode A {at_a:.3}, within 10% of the mode distance {near:.3}");
+    record("mean-collapse-ict", &[("mode_a_share", at_a), ("near_a_mode", near)]);
+    assert!((0.3..=0.7).contains(&at_a), "S = {steps}: mode A gets {at_a}");
+    assert!(near >= 0.9, "S = {steps}: only {near} near a mode");
 }

@@ -11,10 +11,9 @@ pub use crate::experiment::{record, seed, torch_threads};
 /// runs libtorch next.
 pub fn toy_config(kind: BackboneKind, input_dim: i64) -> SkySenseConfig {
     torch_threads();
-    let mut cfg = SkySenseConfig::default();
-    cfg.encoder =
+    let encoder =
         EncoderConfig { input_dim, width: 64, depth: 1, latent_dim: 16, projector_width: 32, projection_dim: 16 };
-    cfg.backbone = BackboneConfig::small(kind);
+    let mut cfg = SkySenseConfig { encoder, backbone: BackboneConfig::small(kind), ..Default::default() };
     cfg.train.log_every = 0;
     cfg.ssl.log_every = 0;
     cfg

@@ -42,9 +42,9 @@ fn open_field_error(sim: &Simulator, p: Vector3<f64>) -> f64 {
     {
         let state = TargetState { position: Vec3::new(p.x, p.y, p.z), velocity: Vec3::new(5.0, 0.0, 0.0) };
         let cfrs: Vec<Vec<Complex32>> = (0..3).map(|m| sim.clean_cfr(m, &state).data).collect();
-        let mut loc = localizer(&sim, &[0, 1, 2], SolverConfig::default());
-        for m in 0..3 {
-            let est = loc.estimator_mut(m).estimate(&cfrs[m]).unwrap();
+        let mut loc = localizer(sim, &[0, 1, 2], SolverConfig::default());
+        for (m, cfr) in cfrs.iter().enumerate() {
+            let est = loc.estimator_mut(m).estimate(cfr).unwrap();
             let truth = bistatic(v(sim.transmitter().position), v(sim.receivers()[m].position), p);
             println!(
                 "rx {m}: bistatic range {:.4} m, true {truth:.4} m, error {:.2e} m",
@@ -52,7 +52,7 @@ fn open_field_error(sim: &Simulator, p: Vector3<f64>) -> f64 {
                 est.range_m - truth
             );
         }
-        let mut loc = localizer(&sim, &[0, 1, 2], SolverConfig::default());
+        let mut loc = localizer(sim, &[0, 1, 2], SolverConfig::default());
         let views: Vec<Option<&[Complex32]>> = cfrs.iter().map(|c| Some(c.as_slice())).collect();
         let fix = loc.locate(&views).unwrap();
         let err = (fix.position - p).norm();

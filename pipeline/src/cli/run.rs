@@ -47,7 +47,7 @@ pub enum Stage {
 
 /// Runs `stage` of the run in `args`; returns the evaluation where one ran.
 pub fn run_stage(args: &RunArgs, stage: Stage) -> anyhow::Result<Option<report::Evaluation>> {
-    if args.table && stage != Stage::Eval || args.latency && stage != Stage::Eval {
+    if (args.table || args.latency) && stage != Stage::Eval {
         anyhow::bail!("--table and --latency belong to `skysense eval`");
     }
     if args.table {

@@ -117,12 +117,14 @@ pub enum DatasetError {
         details: String,
     },
     /// Two receivers' target files of one flight describe different trajectories.
-    #[error("{file}: `{dataset}` disagrees with {reference} at snapshot {snapshot}: {found:?} against {expected:?} (receivers of one flight share one trajectory, to 1e-9 relative)")]
+    #[error(
+        "{file}: `{}` disagrees with {reference} at snapshot {snapshot}: {found:?} against {expected:?} \
+         (receivers of one flight share one trajectory, to 1e-9 relative)",
+        super::layout::POSITIONS
+    )]
     TrajectoryMismatch {
         /// The disagreeing target file.
         file: PathBuf,
-        /// The dataset path inside the file.
-        dataset: String,
         /// The first receiver's target file, which the others are compared with.
         reference: PathBuf,
         /// The first snapshot where they disagree.

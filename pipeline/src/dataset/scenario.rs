@@ -81,7 +81,6 @@ impl Scenario {
             if let Some((snapshot, (found, expected))) = pairs.enumerate().find(|(_, (a, b))| apart(a, b)) {
                 return Err(DatasetError::TrajectoryMismatch {
                     file: other.target.clone(),
-                    dataset: layout::POSITIONS.into(),
                     reference: first.target.clone(),
                     snapshot,
                     found: *found,

@@ -161,7 +161,7 @@ impl ChannelWriter {
     pub fn append(&mut self, cfr: &[Complex32]) -> Result<(), DatasetError> {
         let per = self.shape.per_snapshot();
         let count = cfr.len() / per;
-        if cfr.len() % per != 0 || self.written + count > self.shape.snapshots {
+        if !cfr.len().is_multiple_of(per) || self.written + count > self.shape.snapshots {
             return Err(DatasetError::WrongShape {
                 file: self.out.final_path().to_path_buf(),
                 dataset: layout::CFR.into(),

@@ -78,7 +78,7 @@ pub struct BaselineConfig {
 /// A trained (or loaded) method.
 pub enum Trained {
     /// SkySense, concrete.
-    Skysense(ConsistencyModel),
+    Skysense(Box<ConsistencyModel>),
     /// Any other method.
     Other(Method, Box<dyn Localizer>),
 }
@@ -109,7 +109,7 @@ impl Trained {
                 if let Some(ssl) = ssl {
                     model.load_encoder(ssl)?;
                 }
-                Trained::Skysense(model)
+                Trained::Skysense(Box::new(model))
             }
             Method::Discriminative => {
                 let mut model = Discriminative::new(cfg, normalizer)?;
@@ -142,7 +142,7 @@ impl Trained {
     /// Loads `method`'s checkpoint folder `dir`.
     pub fn load(method: Method, dir: &Path, device: DeviceChoice) -> skysense_learn::Result<Self> {
         Ok(match method {
-            Method::Skysense => Trained::Skysense(ConsistencyModel::load(dir, device)?),
+            Method::Skysense => Trained::Skysense(Box::new(ConsistencyModel::load(dir, device)?)),
             Method::Discriminative => Trained::Other(method, Box::new(Discriminative::load(dir, device)?)),
             Method::Ddpm => Trained::Other(method, Box::new(Ddpm::load(dir, device)?)),
             Method::FcAeGpr => Trained::Other(method, Box::new(FcAeGpr::load(dir, device)?)),
@@ -164,7 +164,7 @@ impl Trained {
     /// The common interface.
     pub fn localizer(&mut self) -> &mut dyn Localizer {
         match self {
-            Trained::Skysense(model) => model,
+            Trained::Skysense(model) => model.as_mut(),
             Trained::Other(_, model) => model.as_mut(),
         }
     }

@@ -19,7 +19,7 @@ pub struct ViewPrediction {
     /// Estimated positions, metres, one per test snapshot.
     pub positions: Vec<[f64; 3]>,
     /// Per-snapshot hypothesis mean and covariance (m, m^2), when hypotheses were drawn.
-    pub uncertainty: Option<Vec<([f64; 3], [[f64; 3]; 3])>>,
+    pub uncertainty: Option<Vec<Spread>>,
 }
 
 pub(crate) fn to_points(t: &Tensor) -> Vec<[f64; 3]> {
@@ -27,7 +27,10 @@ pub(crate) fn to_points(t: &Tensor) -> Vec<[f64; 3]> {
     flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
 }
 
-fn to_uncertainty(mean: &Tensor, covariance: &Tensor) -> Vec<([f64; 3], [[f64; 3]; 3])> {
+/// One snapshot's hypothesis mean (m) and covariance (m^2).
+pub type Spread = ([f64; 3], [[f64; 3]; 3]);
+
+fn to_uncertainty(mean: &Tensor, covariance: &Tensor) -> Vec<Spread> {
     let cov: Vec<f64> = Vec::try_from(covariance.to_kind(Kind::Double).flatten(0, -1)).expect("a float tensor");
     to_points(mean)
         .into_iter()
