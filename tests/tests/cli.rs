@@ -24,6 +24,15 @@ fn skysense_in(cwd: &Path, args: &[&str]) -> String {
     String::from_utf8(out.stdout).expect("utf-8 output")
 }
 
+/// `skysense synth` of 2 flights of the shipped `ilmenau-twin` (by name) with `seed`, every 64th
+/// snapshot, at most `snapshots` per flight, into `cwd/out`; returns its stdout.
+fn synth_twin(cwd: &Path, out: &str, seed: u64, snapshots: usize) -> String {
+    let (seed, snapshots) = (seed.to_string(), snapshots.to_string());
+    let flags = ["--flights", "2", "--seed", &seed, "--decimate", "64", "--max-snapshots", &snapshots, "--quiet"];
+    let args: Vec<&str> = ["synth", "--scene", "ilmenau-twin", "--out", out].into_iter().chain(flags).collect();
+    skysense_in(cwd, &args)
+}
+
 fn xyz(v: &Value) -> [f64; 3] {
     [0, 1, 2].map(|i| v[i].as_f64().unwrap())
 }
@@ -97,26 +106,7 @@ fn paths_json_on_open_field_matches_the_closed_form() {
 #[test]
 fn synth_by_scene_name_inspect_and_resume_over_a_corrupted_file() {
     let dir = tempdir();
-    let args = |out: &str| {
-        [
-            "synth",
-            "--scene",
-            "ilmenau-twin",
-            "--flights",
-            "2",
-            "--seed",
-            "5",
-            "--decimate",
-            "64",
-            "--max-snapshots",
-            "40",
-            "--quiet",
-            "--out",
-            out,
-        ]
-        .map(String::from)
-    };
-    let run = |out: &str| skysense_in(dir.path(), &args(out).iter().map(String::as_str).collect::<Vec<_>>());
+    let run = |out: &str| synth_twin(dir.path(), out, 5, 40);
     run("whole");
     run("resumed");
     let inspect = skysense_in(dir.path(), &["inspect", "resumed"]);
@@ -129,7 +119,7 @@ fn synth_by_scene_name_inspect_and_resume_over_a_corrupted_file() {
     let middle = bytes.len() / 2;
     bytes[middle] ^= 0xff;
     std::fs::write(&victim, bytes).unwrap();
-    let out = skysense_in(dir.path(), &args("resumed").iter().map(String::as_str).collect::<Vec<_>>());
+    let out = run("resumed");
     assert!(out.contains("1 kept from an earlier run"), "{out}");
     let again = skysense_pipeline::synth::Manifest::read(&resumed.join("manifest.json")).unwrap();
     assert_eq!(crate::synth::flights_of(&again), crate::synth::flights_of(&manifest));
@@ -188,25 +178,7 @@ fn metrics(run: &Path) -> Vec<Value> {
 #[test]
 fn every_method_and_backbone_runs_through_sim2real_with_label_curve_and_no_sim() {
     let dir = tempdir();
-    skysense_in(
-        dir.path(),
-        &[
-            "synth",
-            "--scene",
-            "ilmenau-twin",
-            "--flights",
-            "2",
-            "--seed",
-            "4",
-            "--decimate",
-            "64",
-            "--max-snapshots",
-            "80",
-            "--quiet",
-            "--out",
-            "corpus",
-        ],
-    );
+    synth_twin(dir.path(), "corpus", 4, 80);
     let methods = r#""skysense", "discriminative", "ddpm", "fc-ae-gpr", "sslul""#;
     std::fs::write(dir.path().join("cnn.toml"), tiny_run(methods, "cnn")).unwrap();
     skysense_in(dir.path(), &["sim2real", "--config", "cnn.toml", "--out", "cnn", "--label-curve", "0.2,0.5"]);

@@ -231,6 +231,35 @@ fn train_killed_at_seeded_steps_resumes_to_the_same_checkpoint() {
     }
 }
 
+/// `skysense sim2real` (the whole protocol, as users run it) killed in stage II and re-run into
+/// the same folder ends with the uninterrupted run's checkpoints and a report.
+#[test]
+fn sim2real_killed_in_stage_two_resumes_to_the_same_checkpoint() {
+    let dir = tempdir();
+    tiny_corpus(&dir.path().join("corpus"));
+    let config = dir.path().join("run.toml");
+    std::fs::write(&config, tiny_run("corpus", "checkpoint_every = 25")).unwrap();
+    let whole = dir.path().join("whole");
+    let out = cli_child(&run_args("sim2real", &config, &whole)).stdout(Stdio::null()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let killed = dir.path().join("killed");
+    let resume = killed.join("checkpoints/skysense-resume");
+    let mut child =
+        cli_child(&run_args("sim2real", &config, &killed)).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    kill_when(&mut child, "the resume checkpoint", Duration::from_millis(1), || {
+        resume_step(&resume).is_some_and(|s| s >= 150)
+    });
+    let saved = resume_step(&resume).expect("killed after a resume checkpoint");
+    let out = cli_child(&run_args("sim2real", &config, &killed)).stdout(Stdio::null()).output().unwrap();
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "the resumed sim2real failed:\n{log}");
+    assert!(log.contains(&format!("[run] skysense: resuming stage II after step {saved}")), "{log}");
+    for m in [Method::Skysense, Method::Discriminative] {
+        assert_same_checkpoint(&killed.join("checkpoints").join(m.name()), &whole.join("checkpoints").join(m.name()));
+    }
+    assert!(killed.join("report/metrics.json").is_file() && killed.join("report/table.md").is_file());
+}
+
 /// `skysense ARGS` in a child process that may write no file beyond `bytes` (`RLIMIT_FSIZE`,
 /// with `SIGXFSZ` ignored, so that the write past the limit fails with `EFBIG` as on a full
 /// disk, where it would fail with `ENOSPC`); needs no privilege. Returns its stderr; panics if it

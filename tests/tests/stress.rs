@@ -41,22 +41,16 @@ fn inputs(dir: &Path, snr_db: f64, edits: &[(&str, &str)]) -> (PathBuf, PathBuf)
     (s, c)
 }
 
+/// `skysense stress` over `knob` = `values` into `out`, in this process; the error as text.
+fn run_stress(scene: &Path, config: &Path, knob: &str, values: &str, out: &Path) -> Result<(), String> {
+    let paths = [scene, config, out].map(|p| p.to_str().unwrap());
+    let args = ["skysense", "stress", "--scene", paths[0], "--knob", knob, "--values", values, "--config", paths[1]];
+    run(Cli::try_parse_from(args.into_iter().chain(["--out", paths[2]])).unwrap()).map_err(|e| format!("{e:#}"))
+}
+
+/// [`run_stress`], then its `table.json`.
 fn stress(scene: &Path, config: &Path, knob: &str, values: &str, out: &Path) -> Value {
-    let args = [
-        "skysense",
-        "stress",
-        "--scene",
-        scene.to_str().unwrap(),
-        "--knob",
-        knob,
-        "--values",
-        values,
-        "--config",
-        config.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    run(Cli::try_parse_from(args).unwrap()).unwrap();
+    run_stress(scene, config, knob, values, out).unwrap();
     serde_json::from_str(&std::fs::read_to_string(out.join("table.json")).unwrap()).unwrap()
 }
 
@@ -108,21 +102,7 @@ fn cli_sweep_writes_table_and_curves_and_the_bound_falls_with_snr() {
     is_png(&out.join("errors.png"));
     is_png(&out.join("00-snr-40/ambiguity.png"));
     // The output folder is never silently overwritten.
-    let args = [
-        "skysense",
-        "stress",
-        "--scene",
-        scene.to_str().unwrap(),
-        "--knob",
-        "snr",
-        "--values",
-        "40",
-        "--config",
-        config.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    let err = run(Cli::try_parse_from(args).unwrap()).unwrap_err().to_string();
+    let err = run_stress(&scene, &config, "snr", "40", &out).unwrap_err();
     assert!(err.contains("not empty"), "{err}");
 }
 
