@@ -5,9 +5,9 @@
 //! product of the two posteriors (`Fusion::Product`) it must keep only the true one. The claim
 //! asserted is the ordering: product fusion beats the paper's per-step mean fusion, which
 //! beats RX0 alone (the mean of two stations' proposals leaves the mirror but lies on neither
-//! station's range ellipse). Over 5 seeds x 1 and 2 libtorch threads (`scripts/test_spread`,
-//! BENCHMARKS.md): product 8.8-11.2 m, mean fusion 14.6-17.7 m, RX0 alone 23.8-25.8 m; the
-//! ratios product / mean fusion 0.57-0.64 and mean fusion / RX0 alone 0.59-0.72 are asserted
+//! station's range ellipse). Over 5 seeds at 1 and 3 at 2 libtorch threads (`scripts/test_spread`,
+//! BENCHMARKS.md): product 7.3-11.3 m, mean fusion 14.3-17.8 m, RX0 alone 23.8-26.0 m; the
+//! ratios product / mean fusion 0.51-0.64 and mean fusion / RX0 alone 0.59-0.72 are asserted
 //! below 0.85, which an equal-weight fusion (ratio 1) fails.
 //!
 //! The UAV hovers at 20 m at uniformly drawn places; each receiver's CSI is the echo alone (the
@@ -212,6 +212,6 @@ fn ambiguity_score_is_high_at_mirrored_positions_only() {
         &[("rx0_far_over_near", rx0_far / rx0_near), ("rx0_far_over_rx1_far", rx0_far / rx1_far)],
     );
     assert!(rx0_far >= 2.0 * rx0_near, "RX0: {rx0_far} m far from the plane against {rx0_near} m near it");
-    // Measured over 5 seeds x 1, 2 threads: far / near 2.58-3.28, RX0 / RX1 far 1.80-2.53.
+    // Measured over 5 seeds at 1 and 3 at 2 threads: far / near 2.58-3.28, RX0 / RX1 far 1.80-2.53.
     assert!(rx0_far >= 1.4 * rx1_far, "far from the plane: RX0 {rx0_far} m against RX1 {rx1_far} m");
 }

@@ -111,7 +111,7 @@ fn sim2real_writes_a_report_that_beats_the_mean_position() {
             ("discriminative_over_mean", fused_cm("discriminative") / reference),
         ],
     );
-    // Measured over 5 seeds x 1, 2 threads: SkySense 0.34-0.47 of the mean position's error,
+    // Measured over 5 seeds at 1 and 3 at 2 threads: SkySense 0.34-0.47 of the mean position's error,
     // discriminative 0.30-0.41 (BENCHMARKS.md); a model that learned nothing scores about 1.
     for method in ["skysense", "discriminative"] {
         let fused = metrics.iter().find(|r| r.method == method && r.view == "fusion").unwrap();

@@ -34,7 +34,7 @@ fn one_and_two_steps_reach_six_percent_of_the_spread() {
         let err = rmse(&model.predict(&[Some(h.shallow_clone())], steps).unwrap(), &x);
         println!("smooth toy, S = {steps}: RMSE {err:.2} m, spread {s:.2} m");
         record(&format!("smooth-toy-s{steps}"), &[("rmse_over_spread", err / s)]);
-        // Measured over 5 seeds x 1, 2 threads: 0.027-0.032 (S = 1), 0.029-0.044 (S = 2).
+        // Measured over 5 seeds at 1 and 3 at 2 threads: 0.027-0.032 (S = 1), 0.029-0.044 (S = 2).
         assert!(err < 0.06 * s, "S = {steps}: RMSE {err} m >= 6% of {s} m");
     }
 }
@@ -51,7 +51,7 @@ fn fusion_of_three_noisy_views_beats_each_view() {
     let best = singles.iter().copied().fold(f64::INFINITY, f64::min);
     println!("stations: RMSE {singles:.2?} m, fused {fused:.2} m");
     record("smooth-toy-fusion", &[("fused_over_best_station", fused / best)]);
-    // Spread over 5 seeds x 1, 2 threads in BENCHMARKS.md; three independent views average
+    // Spread over 5 seeds at 1 and 3 at 2 threads in BENCHMARKS.md; three independent views average
     // the noise, so fusion must beat the best station by a clear margin, not just by luck.
     assert!(fused < 0.9 * best, "fused {fused} m against the best station's {best} m (want 10% less)");
 }
