@@ -135,7 +135,8 @@ fn files() -> Vec<(PathBuf, &'static [u8])> {
 }
 
 /// The extracted copy: `<tmp>/skysense-shipped-<sha256 prefix of the contents>`, written once
-/// (into a fresh folder, then renamed into place) and checked byte for byte on every use.
+/// (into a fresh folder, then renamed into place, so that processes starting together agree)
+/// and checked byte for byte on every use; where it was edited, a private copy is used.
 fn extracted() -> Result<PathBuf, ShippedError> {
     let files = files();
     let mut hash = Sha256::new();
@@ -158,11 +159,8 @@ fn extracted() -> Result<PathBuf, ShippedError> {
     };
     let fresh = tempfile::Builder::new().prefix(".skysense-shipped-").tempdir_in(&tmp).map_err(io(&tmp))?;
     extract_into(fresh.path())?;
-    if dir.exists() {
-        // Edited or partly deleted since it was written: replace it.
-        std::fs::remove_dir_all(&dir).map_err(io(&dir))?;
-    }
     let fresh = fresh.keep();
+    // A rename is atomic, so a folder under the shared name is always whole.
     match std::fs::rename(&fresh, &dir) {
         Ok(()) => Ok(dir),
         // Another process renamed its copy into place first; ours is not needed.
@@ -170,6 +168,8 @@ fn extracted() -> Result<PathBuf, ShippedError> {
             let _ = std::fs::remove_dir_all(&fresh);
             Ok(dir)
         }
+        // The shared copy was edited since it was written: leave it, use our own.
+        Err(_) if dir.exists() => Ok(fresh),
         Err(source) => Err(ShippedError::Io { path: dir, source }),
     }
 }
