@@ -3,9 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::consistency::{BackboneConfig, ConsistencyConfig};
-use crate::encoder::EncoderConfig;
+use crate::encoder::{EncoderConfig, EncoderTraining};
 use crate::error::{LearnError, Result};
-use crate::ssl::SslConfig;
 
 /// Where tensors live.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -28,18 +27,36 @@ impl DeviceChoice {
     }
 }
 
-/// How the encoder is treated during stage II (Algorithm 1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EncoderTraining {
-    /// The (pre-trained) encoder is fine-tuned with the small learning rate `lr_encoder`.
-    #[default]
-    FineTune,
-    /// The encoder is not updated.
-    Frozen,
-    /// The encoder starts from random weights and trains with the backbone's rate `lr`
-    /// (ablation without stage I).
-    Scratch,
+/// Temperature, temporal width and learning rate of stage I.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SslConfig {
+    /// Softmax temperature tau of Q (dimensionless).
+    pub tau: f64,
+    /// Width rho_t of the Gaussian temporal prior, in snapshots.
+    pub rho_t: f64,
+    /// Adam learning rate of encoder and projector.
+    pub lr: f64,
+    /// Progress line every this many steps (0: never).
+    pub log_every: u64,
+}
+
+impl Default for SslConfig {
+    fn default() -> Self {
+        Self { tau: 0.1, rho_t: 2.0, lr: 1e-3, log_every: 500 }
+    }
+}
+
+impl SslConfig {
+    /// Checks tau > 0 and rho_t > 0.
+    pub fn validate(&self) -> Result<()> {
+        for (field, v) in [("ssl.tau", self.tau), ("ssl.rho_t", self.rho_t)] {
+            if !(v > 0.0) {
+                return Err(LearnError::Config { field, value: v.to_string(), expected: "> 0" });
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Stage II optimization settings.

@@ -5,8 +5,21 @@ use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
 use tch::Tensor;
 
-use crate::config::EncoderTraining;
 use crate::error::{LearnError, Result};
+
+/// How the encoder is treated during stage II (Algorithm 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EncoderTraining {
+    /// The (pre-trained) encoder is fine-tuned with the small learning rate `lr_encoder`.
+    #[default]
+    FineTune,
+    /// The encoder is not updated.
+    Frozen,
+    /// The encoder starts from random weights and trains with the backbone's rate `lr`
+    /// (ablation without stage I).
+    Scratch,
+}
 
 /// Sizes of the encoder and its projector.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

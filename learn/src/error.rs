@@ -56,6 +56,9 @@ pub enum LearnError {
         /// libtorch's error.
         source: tch::TchError,
     },
+    /// A checkpoint could not be written into place.
+    #[error("checkpoint: {0}")]
+    Atomic(#[from] crate::atomic::AtomicError),
     /// The checkpoint's metadata could not be parsed.
     #[error("checkpoint metadata {path}: {source}")]
     Meta {

@@ -109,6 +109,7 @@
 //! runs under [`rng::with_seed`], and all training and sampling noise comes from the model's own
 //! [`rng::NoiseRng`], whose position is checkpointed.
 
+pub mod atomic;
 pub mod baselines;
 pub mod checkpoint;
 pub mod config;
@@ -127,13 +128,12 @@ pub mod schedule;
 pub mod ssl;
 pub mod threads;
 
-pub use checkpoint::CheckpointMeta;
-pub use config::{DeviceChoice, EncoderTraining, SkySenseConfig, TrainConfig};
+pub use config::{DeviceChoice, SkySenseConfig, SslConfig, TrainConfig};
 pub use consistency::{BackboneConfig, BackboneKind, ConsistencyConfig, ConsistencyNet};
-pub use encoder::{Encoder, EncoderConfig, Projector};
+pub use encoder::{Encoder, EncoderConfig, EncoderTraining, Projector};
 pub use error::{LearnError, Result};
 pub use fusion::{Fusion, Views};
 pub use inference::{Hypotheses, Sampling};
-pub use model::{ConsistencyModel, ParameterCount};
+pub use model::{CheckpointMeta, ConsistencyModel, ParameterCount};
 pub use normalizer::CoordNormalizer;
-pub use ssl::{ssl_loss, SslBatch, SslConfig, SslModel};
+pub use ssl::{ssl_loss, SslBatch, SslModel};

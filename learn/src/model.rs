@@ -1,10 +1,15 @@
 //! The public face of stage II: encoder plus consistency function, their optimizer and noise
 //! stream, trained by Algorithm 1 (or iCT) and sampled with multi-BS fusion.
 
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 
-use crate::config::SkySenseConfig;
+use crate::checkpoint::{read_meta, read_weights, write_checkpoint};
+
+use crate::config::{DeviceChoice, SkySenseConfig};
 use crate::consistency::ConsistencyNet;
 use crate::encoder::{copy_encoder, Encoder};
 use crate::error::{check_shape, Result};
@@ -14,15 +19,21 @@ use crate::normalizer::CoordNormalizer;
 use crate::optim::Adam;
 use crate::product;
 use crate::progress::Progress;
-use crate::rng::{with_seed, NoiseRng};
+use crate::rng::{with_seed, NoiseRng, NoiseRngState};
 use crate::ssl::SslModel;
 
-/// Trainable variables of `vs` whose names start with `prefix`, sorted by name.
-pub(crate) fn named_trainables(vs: &nn::VarStore, prefix: &str) -> Vec<(String, Tensor)> {
-    let mut v: Vec<(String, Tensor)> =
-        vs.variables().into_iter().filter(|(name, t)| name.starts_with(prefix) && t.requires_grad()).collect();
-    v.sort_by(|a, b| a.0.cmp(&b.0));
-    v
+/// The contents of `meta.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CheckpointMeta {
+    /// The model's configuration.
+    pub config: SkySenseConfig,
+    /// Coordinate normalization statistics, metres.
+    pub normalizer: CoordNormalizer,
+    /// Optimizer steps taken.
+    pub step: u64,
+    /// Position of the model's noise stream.
+    pub rng: NoiseRngState,
 }
 
 /// Numbers of scalar parameters.
@@ -205,5 +216,30 @@ impl ConsistencyModel {
             .collect::<Result<Vec<_>>>()?;
         let weights = product::product_weights(&per_station, &views.present.to_device(per_station[0].device()));
         Ok((Tensor::cat(&per_station, 1), weights))
+    }
+}
+
+/// Checkpoints: see [`crate::checkpoint`].
+impl ConsistencyModel {
+    /// Writes the checkpoint folder `dir` atomically (a previous checkpoint there is replaced).
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        let meta = CheckpointMeta {
+            config: self.cfg.clone(),
+            normalizer: self.normalizer,
+            step: self.step,
+            rng: self.rng.state(),
+        };
+        write_checkpoint(dir, &self.vs, &self.opt, &meta)
+    }
+
+    /// Rebuilds the model saved in `dir` on `device` (overriding the saved device).
+    pub fn load(dir: &Path, device: DeviceChoice) -> Result<Self> {
+        let mut meta: CheckpointMeta = read_meta(dir)?;
+        meta.config.device = device;
+        let mut model = ConsistencyModel::new(&meta.config, meta.normalizer)?;
+        read_weights(dir, &mut model.vs, &mut model.opt)?;
+        model.rng = NoiseRng::from_state(&meta.rng);
+        model.step = meta.step;
+        Ok(model)
     }
 }

@@ -3,8 +3,16 @@
 
 use tch::{nn, Kind, Tensor};
 
-use crate::config::{EncoderTraining, TrainConfig};
-use crate::model::named_trainables;
+use crate::config::TrainConfig;
+use crate::encoder::EncoderTraining;
+
+/// Trainable variables of `vs` whose names start with `prefix`, sorted by name.
+pub(crate) fn named_trainables(vs: &nn::VarStore, prefix: &str) -> Vec<(String, Tensor)> {
+    let mut v: Vec<(String, Tensor)> =
+        vs.variables().into_iter().filter(|(name, t)| name.starts_with(prefix) && t.requires_grad()).collect();
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
 
 /// Adam hyper-parameters shared by every group.
 const BETA1: f64 = 0.9;

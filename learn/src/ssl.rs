@@ -1,7 +1,6 @@
 //! Stage I: the self-supervised temporal loss of equations (5)-(7) and the pre-training of the
 //! encoder with its projector.
 
-use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 
@@ -11,38 +10,6 @@ use crate::error::{check_shape, LearnError, Result};
 use crate::optim::Adam;
 use crate::progress::Progress;
 use crate::rng::with_seed;
-
-/// Temperature, temporal width and learning rate of stage I.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SslConfig {
-    /// Softmax temperature tau of Q (dimensionless).
-    pub tau: f64,
-    /// Width rho_t of the Gaussian temporal prior, in snapshots.
-    pub rho_t: f64,
-    /// Adam learning rate of encoder and projector.
-    pub lr: f64,
-    /// Progress line every this many steps (0: never).
-    pub log_every: u64,
-}
-
-impl Default for SslConfig {
-    fn default() -> Self {
-        Self { tau: 0.1, rho_t: 2.0, lr: 1e-3, log_every: 500 }
-    }
-}
-
-impl SslConfig {
-    /// Checks tau > 0 and rho_t > 0.
-    pub fn validate(&self) -> Result<()> {
-        for (field, v) in [("ssl.tau", self.tau), ("ssl.rho_t", self.rho_t)] {
-            if !(v > 0.0) {
-                return Err(LearnError::Config { field, value: v.to_string(), expected: "> 0" });
-            }
-        }
-        Ok(())
-    }
-}
 
 /// A stage I batch: frames of several temporally contiguous segments (flights, receivers).
 #[derive(Debug)]
@@ -105,7 +72,7 @@ impl SslModel {
             let root = vs.root();
             (Encoder::new(&(&root / "encoder"), &cfg.encoder), Projector::new(&(&root / "projector"), &cfg.encoder))
         });
-        let params = crate::model::named_trainables(&vs, "");
+        let params = crate::optim::named_trainables(&vs, "");
         let opt = Adam::new(vec![(cfg.ssl.lr, params)]);
         Ok(Self { vs, encoder, projector, opt, cfg: cfg.clone(), step: 0 })
     }
@@ -170,7 +137,7 @@ impl SslModel {
 
     /// Saves the weights as safetensors at `path`, atomically (a previous file is replaced).
     pub fn save(&self, path: &std::path::Path) -> Result<()> {
-        crate::checkpoint::write_file_atomically(path, |partial| {
+        crate::atomic::write_file(path, |partial| {
             self.vs.save(partial).map_err(crate::checkpoint::torch_file(path.to_path_buf()))
         })
     }

@@ -31,10 +31,10 @@ use hdf5::types::VarLenUnicode;
 use indicatif::{ProgressBar, ProgressStyle};
 use ndarray::{s, Array2, ArrayView2};
 
-use crate::atomic::AtomicPath;
 use crate::dataset::{self, open_hdf5, write_text_attr, DatasetError, InFile};
 use crate::frontend::{FrontEnd, FrontEndConfig, FrontEndError};
 use crate::split;
+use skysense_learn::atomic::AtomicPath;
 
 /// Snapshots read and processed at a time: bounds memory to a few tens of MB per receiver.
 const CHUNK_SNAPSHOTS: usize = 2048;

@@ -11,7 +11,7 @@ use crate::checkpoint::{read_meta, read_weights, write_checkpoint};
 use crate::config::{DeviceChoice, SkySenseConfig};
 use crate::encoder::{Encoder, EncoderConfig};
 use crate::error::{check_shape, LearnError, Result};
-use crate::model::named_trainables;
+use crate::optim::named_trainables;
 use crate::optim::Adam;
 use crate::progress::Progress;
 use crate::rng::with_seed;

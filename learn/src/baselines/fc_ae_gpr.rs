@@ -12,7 +12,8 @@ use std::path::Path;
 use tch::Tensor;
 
 use super::{fuse_estimates, Autoencoder, AutoencoderConfig, GaussianProcess, GpConfig, Localizer};
-use crate::checkpoint::{read_meta, torch_file, write_folder_atomically, write_json_file};
+use crate::atomic::write_folder;
+use crate::checkpoint::{read_meta, torch_file, write_json_file};
 use crate::config::{DeviceChoice, SkySenseConfig};
 use crate::error::{check_shape, LearnError, Result};
 use crate::fusion::Views;
@@ -107,7 +108,7 @@ impl Localizer for FcAeGpr {
     }
 
     fn save(&self, dir: &Path) -> Result<()> {
-        write_folder_atomically(dir, |dir| {
+        write_folder(dir, |dir| {
             self.autoencoder.save(&dir.join("autoencoder"))?;
             if let Some(gp) = &self.gp {
                 let path = dir.join(GP_FILE);

@@ -74,7 +74,7 @@ pub trait Localizer {
     fn predict(&mut self, per_bs: &[Option<Tensor>], steps: usize) -> Result<Tensor>;
 
     /// Writes a checkpoint folder `dir` atomically (a previous one is replaced; see
-    /// [`crate::checkpoint::write_folder_atomically`]) that the method's `load` reads back.
+    /// [`crate::atomic::write_folder`]) that the method's `load` reads back.
     fn save(&self, dir: &Path) -> Result<()>;
 
     /// Runs `steps` train steps over `batches` (`(h [B, d], x0 [B, 3] m)`, stopping early if it

@@ -6,7 +6,7 @@ use std::path::Path;
 use tch::Tensor;
 
 use super::{Autoencoder, AutoencoderConfig, Discriminative, Localizer};
-use crate::checkpoint::write_folder_atomically;
+use crate::atomic::write_folder;
 use crate::config::{DeviceChoice, SkySenseConfig};
 use crate::error::Result;
 use crate::normalizer::CoordNormalizer;
@@ -68,7 +68,7 @@ impl Localizer for Sslul {
     }
 
     fn save(&self, dir: &Path) -> Result<()> {
-        write_folder_atomically(dir, |dir| {
+        write_folder(dir, |dir| {
             self.autoencoder.save(&dir.join("autoencoder"))?;
             self.regressor.save(&dir.join("regressor"))
         })

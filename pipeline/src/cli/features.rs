@@ -2,7 +2,10 @@
 
 use std::path::PathBuf;
 
-use crate::features::write_features;
+use skysense_learn::atomic::AtomicError;
+
+use crate::dataset::DatasetError;
+use crate::features::{write_features, FeaturesError};
 use crate::frontend::{ClutterKind, FrontEndConfig, PhaseForm};
 
 /// Arguments of `skysense features`. The CFRs are streamed in chunks of 2,048 snapshots: peak
@@ -42,7 +45,15 @@ impl FeaturesArgs {
 
 /// Runs `skysense features`.
 pub fn run(args: &FeaturesArgs) -> anyhow::Result<()> {
-    let summary = write_features(&args.input, &args.out, &args.front_end(), args.force)?;
+    let summary = write_features(&args.input, &args.out, &args.front_end(), args.force).map_err(|e| {
+        let exists = matches!(&e, FeaturesError::Dataset(DatasetError::Atomic(AtomicError::Exists { .. })));
+        let e = anyhow::Error::from(e);
+        if exists {
+            e.context("pass --force to replace it")
+        } else {
+            e
+        }
+    })?;
     println!(
         "wrote {}: {} receivers ({}), {} flights, {} snapshots, d = {}",
         summary.path.display(),

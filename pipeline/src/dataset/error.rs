@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use crate::atomic::AtomicError;
+use skysense_learn::atomic::AtomicError;
 
 /// An error reading or writing a file of the ISAC UAV layout.
 #[derive(Debug, thiserror::Error)]

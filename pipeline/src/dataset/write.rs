@@ -13,7 +13,7 @@ use num_complex::Complex32;
 use super::error::{DatasetError, InFile};
 use super::layout;
 use super::read::{snapshot_rows, CfrShape, Trajectory};
-use crate::atomic::AtomicPath;
+use skysense_learn::atomic::AtomicPath;
 
 /// How files are written.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -3,8 +3,7 @@
 //!
 //! Each figure is drawn by plotters into an in-memory RGB bitmap, PNG-encoded with the `image`
 //! crate into the temporary file of an [`AtomicPath`] and renamed into place, so a reader never sees
-//! a partial PNG. (Rendering through `BitMapBackend::new` cannot be used with `AtomicPath`: it
-//! picks the format from the file extension, and the temporary name ends in `.partial-<pid>`.)
+//! a partial PNG.
 //! Text is set in the system's sans-serif face (plotters' `ttf` feature, found through
 //! fontconfig), so the machine needs one installed font (Debian: `fonts-dejavu-core`).
 
@@ -20,7 +19,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::metrics::empirical_cdf;
-use crate::atomic::{AtomicError, AtomicPath};
+use skysense_learn::atomic::{AtomicError, AtomicPath};
 
 /// Size and overwrite policy of a figure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -26,7 +26,7 @@ use std::path::{Path, PathBuf};
 pub use config::RunConfig;
 pub use corpus::Corpus;
 
-use crate::atomic::AtomicPath;
+use skysense_learn::atomic::AtomicPath;
 
 /// What can stop a run.
 #[derive(Debug, thiserror::Error)]

@@ -12,7 +12,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use skysense_learn::checkpoint::write_folder_atomically;
+use skysense_learn::atomic::write_folder;
 use skysense_learn::{DeviceChoice, LearnError};
 
 use super::method::{Method, Trained};
@@ -74,7 +74,7 @@ impl Resume {
     pub fn save(&self, model: &mut Trained, step: u64) -> Result<(), RunError> {
         let state = ResumeState { method: self.method, step, run: self.run.clone() };
         let json = serde_json::to_string_pretty(&state).expect("resume state serializes");
-        write_folder_atomically(&self.dir, |dir| {
+        write_folder(&self.dir, |dir| {
             model.localizer().save(dir)?;
             let path = dir.join(STATE);
             std::fs::write(&path, &json).map_err(|source| LearnError::Io { path, source })

@@ -12,7 +12,7 @@ use skysense_sim::flight::{FlightLimits, FlightPlan, Sampling};
 use skysense_sim::Realism;
 
 use super::{Shard, SynthError};
-use crate::atomic::AtomicPath;
+use skysense_learn::atomic::AtomicPath;
 
 /// The manifest format tag.
 pub const FORMAT: &str = "skysense-synth-manifest/1";

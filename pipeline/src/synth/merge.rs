@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use super::manifest::{first_difference, Manifest, FORMAT};
 use super::{Shard, SynthError};
-use crate::atomic::AtomicPath;
+use skysense_learn::atomic::AtomicPath;
 
 fn shard_manifests(dir: &Path) -> Result<Vec<PathBuf>, SynthError> {
     let io = |source| SynthError::Io { path: dir.to_path_buf(), source };

@@ -33,8 +33,8 @@ pub use manifest::{CorpusSpec, FileEntry, FlightEntry, Manifest, SceneRef, Versi
 pub use merge::merge;
 pub use shard::Shard;
 
-use crate::atomic::AtomicError;
 use crate::dataset::{layout, DatasetError};
+use skysense_learn::atomic::AtomicError;
 
 /// Why synthesis or merging failed.
 #[derive(Debug, thiserror::Error)]
@@ -224,19 +224,6 @@ fn resumable(path: &Path, spec: &CorpusSpec, shard: Shard, dir: &Path) -> Result
     Ok(old.flights.into_iter().filter(|f| f.files.iter().all(|file| file.matches_in(dir))).collect())
 }
 
-/// Removes temporaries (`.<name>.partial-<pid>`) that a killed run left for `names`.
-fn remove_stale_partials(dir: &Path, names: &[String]) -> Result<(), SynthError> {
-    let io = |source| SynthError::Io { path: dir.to_path_buf(), source };
-    for entry in std::fs::read_dir(dir).map_err(io)? {
-        let entry = entry.map_err(io)?;
-        let file = entry.file_name().to_string_lossy().into_owned();
-        if names.iter().any(|n| file.starts_with(&format!(".{n}.partial-"))) {
-            std::fs::remove_file(entry.path()).map_err(io)?;
-        }
-    }
-    Ok(())
-}
-
 /// Writes (or resumes) the corpus of `settings`; `progress` counts kept snapshots of this run
 /// (its length is set here).
 pub fn synthesize(settings: &SynthSettings, progress: &ProgressBar) -> Result<SynthSummary, SynthError> {
@@ -277,7 +264,8 @@ fn run(settings: &SynthSettings, progress: &ProgressBar) -> Result<SynthSummary,
             })
         })
         .collect();
-    remove_stale_partials(dir, &names)?;
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    skysense_learn::atomic::remove_leftovers(dir, &names)?;
     let total: usize = todo.iter().map(|f| kept_snapshots(f, &sim, &spec)).sum::<Result<usize, _>>()?;
     progress.set_length(total as u64);
     // Flight k's files are checksummed (and it enters the manifest) while flight k + 1 is
