@@ -8,7 +8,7 @@
 use std::time::Instant;
 
 use num_complex::Complex32;
-use skysense_pipeline::frontend::{FrontEnd, FrontEndConfig};
+use skysense_dsp::frontend::{FrontEnd, FrontEndConfig};
 
 const NUMPY: &str = r#"
 import sys, time, numpy as np

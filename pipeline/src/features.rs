@@ -14,7 +14,7 @@
 //!
 //! The front-end settings are attributes of `Features` (`taps`, `clutter`, `window`, `phase`,
 //! `subcarriers`, `tx_ports`, `rx_ports`, `order`). Snapshots of all flights are concatenated in
-//! flight order; the feature order is that of [`crate::frontend`].
+//! flight order; the feature order is that of [`skysense_dsp::frontend`].
 //!
 //! # Memory
 //! The CFRs are streamed: [`write_features`] reads, filters and transforms `CHUNK_SNAPSHOTS` =
@@ -25,6 +25,7 @@
 //! commands, e.g. `eval`) reads the features whole, M N d 4 B, and a run holds about six times
 //! that (see BENCHMARKS.md, "Memory"; checked by `tests/tests/memory.rs`).
 
+use skysense_dsp::Named;
 use std::path::{Path, PathBuf};
 
 use hdf5::types::VarLenUnicode;
@@ -32,8 +33,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use ndarray::{s, Array2, ArrayView2};
 
 use crate::dataset::{self, open_hdf5, write_text_attr, DatasetError, InFile};
-use crate::frontend::{FrontEnd, FrontEndConfig, FrontEndError};
 use crate::split;
+use skysense_dsp::frontend::{FrontEnd, FrontEndConfig, FrontEndError};
 use skysense_learn::atomic::AtomicPath;
 
 /// Snapshots read and processed at a time: bounds memory to a few tens of MB per receiver.

@@ -6,7 +6,8 @@
 //! `skysense-learn` (tensors).
 //!
 //! ```no_run
-//! use skysense_pipeline::{dataset, frontend};
+//! use skysense_dsp::frontend;
+//! use skysense_pipeline::dataset;
 //! let channel = dataset::ChannelFile::open("1to2_H15_V11_VGH0_channel.h5".as_ref())?;
 //! let shape = channel.shape();
 //! let fe = frontend::FrontEnd::new(Default::default(), shape.tx_ports * shape.rx_ports, shape.subcarriers)?;
@@ -15,12 +16,10 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-pub mod classical;
 pub mod cli;
 pub mod dataset;
 pub mod eval;
 pub mod features;
-pub mod frontend;
 pub mod run;
 pub mod shipped;
 pub mod split;

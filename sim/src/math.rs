@@ -9,8 +9,8 @@ use num_complex::Complex64;
 /// glam-style `DVec3`, re-exported so callers need no glam dependency.
 pub use parry3d_f64::math::Vector as Vec3;
 
-/// Speed of light in vacuum (m/s).
-pub const SPEED_OF_LIGHT: f64 = 299_792_458.0;
+/// Speed of light in vacuum (m/s), defined in the lowest crate that needs it.
+pub use skysense_dsp::SPEED_OF_LIGHT;
 
 /// Vacuum permittivity epsilon_0 (F/m).
 pub const VACUUM_PERMITTIVITY: f64 = 8.854_187_812_8e-12;

@@ -5,9 +5,9 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
+use skysense_dsp::frontend::FrontEndConfig;
 use skysense_pipeline::dataset::{read_trajectory, ChannelFile, DatasetError};
 use skysense_pipeline::features::write_features;
-use skysense_pipeline::frontend::FrontEndConfig;
 use skysense_pipeline::run::RunConfig;
 use skysense_sim::Scene;
 

@@ -3,8 +3,8 @@
 //! written by `write_features` from an h5py fixture corpus; and the `skysense paths --json`
 //! form read with numpy, whose CFR recomputed the way Sionna's `cfr` does matches ours.
 
+use skysense_dsp::frontend::FrontEndConfig;
 use skysense_pipeline::features::write_features;
-use skysense_pipeline::frontend::FrontEndConfig;
 use skysense_sim::{subcarrier_frequencies, Scene, Simulator, SionnaPaths, TargetState, Vec3};
 
 use crate::util::{run_python, tempdir, write_fixtures};

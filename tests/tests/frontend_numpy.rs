@@ -2,7 +2,8 @@
 //! with and without clutter suppression; and a CFR with a known delay.
 
 use num_complex::Complex32;
-use skysense_pipeline::frontend::{ClutterKind, FrontEnd, FrontEndConfig, PhaseForm};
+use skysense_dsp::frontend::{ClutterKind, FrontEnd, FrontEndConfig, PhaseForm};
+use skysense_dsp::Named;
 
 use crate::util::{read_f32, run_python, tempdir};
 

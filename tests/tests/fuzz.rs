@@ -17,9 +17,9 @@ use std::time::{Duration, Instant};
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+use skysense_dsp::frontend::FrontEndConfig;
 use skysense_pipeline::dataset::{read_trajectory, scan_scenarios, ChannelFile};
 use skysense_pipeline::features::write_features;
-use skysense_pipeline::frontend::FrontEndConfig;
 use skysense_pipeline::run::RunConfig;
 use skysense_sim::scene::mesh_file::read_mesh;
 use skysense_sim::Scene;

@@ -4,6 +4,7 @@ mod util;
 
 mod bad_inputs;
 mod bound;
+mod classical;
 mod cli;
 mod crash;
 mod dataset_bad_files;

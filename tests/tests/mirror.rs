@@ -18,12 +18,12 @@ use std::path::Path;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use skysense_dsp::frontend::{ClutterKind, FrontEnd, FrontEndConfig, PhaseForm};
 use skysense_learn::consistency::{IctConfig, Objective};
 use skysense_learn::{
     BackboneConfig, BackboneKind, ConsistencyModel, CoordNormalizer, EncoderConfig, EncoderTraining, Fusion, Sampling,
     SkySenseConfig, Views,
 };
-use skysense_pipeline::frontend::{ClutterKind, FrontEnd, FrontEndConfig, PhaseForm};
 use skysense_pipeline::stress::ambiguity;
 use skysense_sim::{Scene, Simulator, TargetState, Vec3};
 use tch::{Kind, Tensor};

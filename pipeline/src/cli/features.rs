@@ -4,9 +4,10 @@ use std::path::PathBuf;
 
 use skysense_learn::atomic::AtomicError;
 
+use super::named;
 use crate::dataset::DatasetError;
 use crate::features::{write_features, FeaturesError};
-use crate::frontend::{ClutterKind, FrontEndConfig, PhaseForm};
+use skysense_dsp::frontend::{ClutterKind, FrontEndConfig, PhaseForm};
 
 /// Arguments of `skysense features`. The CFRs are streamed in chunks of 2,048 snapshots: peak
 /// memory is about `base + 3 x 2048 P K 8 B + 256 B x N` for any corpus size (see
@@ -22,14 +23,16 @@ pub struct FeaturesArgs {
     /// Delay taps L kept after the IFFT.
     #[arg(long, default_value_t = FrontEndConfig::default().taps)]
     pub taps: usize,
-    /// Static-clutter suppression along slow time.
-    #[arg(long, value_enum, default_value_t = ClutterKind::None)]
+    /// Static-clutter suppression along slow time: none; mean (subtract the mean of the W most
+    /// recent snapshots, the current one included: a causal moving-average canceller); diff (first
+    /// difference x[n] - x[n-1]; a flight's first snapshot becomes zero).
+    #[arg(long, value_parser = named::<ClutterKind>(), default_value = "none")]
     pub clutter: ClutterKind,
     /// Window of the `mean` clutter filter, snapshots.
     #[arg(long, default_value_t = FrontEndConfig::default().window)]
     pub window: usize,
     /// Phase as raw angle or as cos/sin.
-    #[arg(long, value_enum, default_value_t = PhaseForm::Raw)]
+    #[arg(long, value_parser = named::<PhaseForm>(), default_value = "raw")]
     pub phase: PhaseForm,
     /// Replace an existing output file.
     #[arg(long)]

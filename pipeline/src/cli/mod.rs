@@ -9,7 +9,9 @@ pub mod run;
 pub mod stress;
 mod synth;
 
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Parser, Subcommand};
+use skysense_dsp::Named;
 
 pub use inspect::describe;
 
@@ -47,6 +49,11 @@ pub enum Command {
     /// Sweep one knob of a scene (SNR, bandwidth, geometry, an outlier receiver, receiver
     /// subsets) and compare the methods' errors with the bound.
     Stress(stress::StressArgs),
+}
+
+/// The flag parser of a [`Named`] enum: accepts its names and lists them in `--help`.
+fn named<T: Named + Clone + Send + Sync>() -> impl TypedValueParser<Value = T> {
+    PossibleValuesParser::new(T::names()).map(|name| T::parse(&name).expect("a name the parser accepted"))
 }
 
 /// Runs the parsed command.

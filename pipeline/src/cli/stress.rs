@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use super::named;
 use crate::shipped::{self, Kind};
 use crate::stress::{run_stress, Knob, StressConfig, StressSettings};
 
@@ -14,7 +15,7 @@ pub struct StressArgs {
     /// The knob: snr (dB), bandwidth (used subcarriers), geometry (receiver spread t, 0
     /// collinear, 1 the scene's), outlier (one receiver's position error, m), receivers (test-time
     /// subsets such as RX0+RX2, or `all`).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = named::<Knob>())]
     pub knob: Knob,
     /// Comma-separated values of the knob, e.g. 0,10,20,30.
     #[arg(long, value_delimiter = ',', required = true, allow_hyphen_values = true)]

@@ -9,9 +9,9 @@ use serde::{Deserialize, Serialize};
 
 use super::predict::ViewPrediction;
 use super::{RunData, RunError};
-use crate::classical::{ClassicalConfig, ClassicalLocalizer, Geometry, SolverConfig};
 use crate::dataset::scan_scenarios;
 use crate::eval::FUSION_VIEW;
+use skysense_dsp::classical::{ClassicalConfig, ClassicalLocalizer, Geometry, SolverConfig};
 
 /// Settings of the classical method in a run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -45,7 +45,7 @@ use serde::{Deserialize, Serialize};
 use skysense_learn::SkySenseConfig;
 
 use super::method::{BaselineConfig, Method};
-use crate::frontend::FrontEndConfig;
+use skysense_dsp::frontend::FrontEndConfig;
 
 /// What is wrong with a run file.
 #[derive(Debug, thiserror::Error)]

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use tch::{Kind, Tensor};
 
 use crate::features::{write_features, Features, FeaturesError};
-use crate::frontend::FrontEndConfig;
+use skysense_dsp::frontend::FrontEndConfig;
 
 /// One corpus, ready for learning.
 #[derive(Debug)]

@@ -17,7 +17,7 @@ use tch::{Kind, Tensor};
 
 use crate::eval::plots::{chart, check_values, equal_aspect, render};
 use crate::eval::{PlotError, PlotOptions};
-use crate::frontend::PhaseForm;
+use skysense_dsp::frontend::PhaseForm;
 
 /// Amplitude columns of a feature vector of length `feature_len` (`[A, Phi]` or
 /// `[A, cos, sin]`, see the front end).

@@ -25,10 +25,12 @@
 
 use std::path::Path;
 
+use skysense_dsp::{Named, UnknownName};
+
 use super::StressError;
 
 /// A swept quantity.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Knob {
     /// Echo SNR via the scene's `noise.snr_db` (dB).
     Snr,
@@ -48,9 +50,21 @@ pub enum Knob {
     Dropout,
 }
 
-impl Knob {
+impl Named for Knob {
+    const WHAT: &'static str = "knob";
+    const ALL: &'static [Self] = &[
+        Knob::Snr,
+        Knob::Bandwidth,
+        Knob::Geometry,
+        Knob::Outlier,
+        Knob::Receivers,
+        Knob::Symmetry,
+        Knob::Multipath,
+        Knob::Dropout,
+    ];
+
     /// The name on the command line and in reports.
-    pub fn name(self) -> &'static str {
+    fn name(self) -> &'static str {
         match self {
             Knob::Snr => "snr",
             Knob::Bandwidth => "bandwidth",
@@ -62,7 +76,17 @@ impl Knob {
             Knob::Dropout => "dropout",
         }
     }
+}
 
+impl std::str::FromStr for Knob {
+    type Err = UnknownName;
+
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
+        Self::parse(s)
+    }
+}
+
+impl Knob {
     /// The axis label of the knob's curve.
     pub fn axis(self) -> &'static str {
         match self {

@@ -21,6 +21,7 @@ pub mod evaluate;
 pub mod knob;
 pub mod report;
 
+use skysense_dsp::Named;
 use std::path::{Path, PathBuf};
 
 use skysense_sim::{Scene, Simulator};

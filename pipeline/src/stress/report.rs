@@ -2,6 +2,7 @@
 //! method's RMSE) and `errors.png` (RMSE versus the knob's value, one line per method and the
 //! bound, log y).
 
+use skysense_dsp::Named;
 use std::fmt::Write as _;
 use std::path::Path;
 

@@ -3,7 +3,7 @@
 //! the position that best explains the M bistatic ranges ([`multilateration`]).
 //!
 //! ```no_run
-//! use skysense_pipeline::classical::{ClassicalConfig, ClassicalLocalizer, Geometry};
+//! use skysense_dsp::classical::{ClassicalConfig, ClassicalLocalizer, Geometry};
 //! use nalgebra::Vector3;
 //! # let cfrs: Vec<Vec<num_complex::Complex32>> = vec![];
 //! let geometry = Geometry {
@@ -16,13 +16,13 @@
 //!     Ok(fix) => println!("{:?} m", fix.position),
 //!     Err(e) => println!("{e}"), // e.g. degenerate geometry
 //! }
-//! # Ok::<(), skysense_pipeline::frontend::FrontEndError>(())
+//! # Ok::<(), skysense_dsp::frontend::FrontEndError>(())
 //! ```
 
 pub mod delay;
 pub mod multilateration;
 
-pub use delay::{DelayConfig, DelayEstimate, DelayEstimator, SPEED_OF_LIGHT};
+pub use delay::{DelayConfig, DelayEstimate, DelayEstimator};
 pub use multilateration::{multilaterate, Degenerate, Fix, SolverConfig};
 
 use nalgebra::Vector3;
@@ -125,6 +125,3 @@ impl ClassicalLocalizer {
         Ok(multilaterate(&self.geometry.tx, &rxs, &ranges, &self.config.solver)?)
     }
 }
-
-#[cfg(test)]
-mod tests;

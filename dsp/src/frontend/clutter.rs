@@ -5,8 +5,10 @@
 use num_complex::{Complex32, Complex64};
 use serde::{Deserialize, Serialize};
 
+use crate::{Named, UnknownName};
+
 /// Which static-clutter filter runs along slow time.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ClutterKind {
     /// No suppression.
@@ -19,14 +21,25 @@ pub enum ClutterKind {
     Diff,
 }
 
-impl ClutterKind {
+impl Named for ClutterKind {
+    const WHAT: &'static str = "clutter filter";
+    const ALL: &'static [Self] = &[ClutterKind::None, ClutterKind::Mean, ClutterKind::Diff];
+
     /// The lowercase name used on the command line and in file attributes.
-    pub fn name(self) -> &'static str {
+    fn name(self) -> &'static str {
         match self {
             ClutterKind::None => "none",
             ClutterKind::Mean => "mean",
             ClutterKind::Diff => "diff",
         }
+    }
+}
+
+impl std::str::FromStr for ClutterKind {
+    type Err = UnknownName;
+
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
+        Self::parse(s)
     }
 }
 

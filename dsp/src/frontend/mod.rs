@@ -19,8 +19,10 @@ use rayon::prelude::*;
 use rustfft::{Fft, FftPlanner};
 use serde::{Deserialize, Serialize};
 
+use crate::{Named, UnknownName};
+
 /// How the phase of each tap enters the feature vector.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PhaseForm {
     /// The angle in radians, (-pi, pi].
@@ -30,13 +32,24 @@ pub enum PhaseForm {
     Sincos,
 }
 
-impl PhaseForm {
+impl Named for PhaseForm {
+    const WHAT: &'static str = "phase form";
+    const ALL: &'static [Self] = &[PhaseForm::Raw, PhaseForm::Sincos];
+
     /// The lowercase name used on the command line and in file attributes.
-    pub fn name(self) -> &'static str {
+    fn name(self) -> &'static str {
         match self {
             PhaseForm::Raw => "raw",
             PhaseForm::Sincos => "sincos",
         }
+    }
+}
+
+impl std::str::FromStr for PhaseForm {
+    type Err = UnknownName;
+
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
+        Self::parse(s)
     }
 }
 

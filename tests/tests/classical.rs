@@ -4,7 +4,9 @@ use nalgebra::Vector3;
 use num_complex::Complex32;
 use skysense_sim::{Scene, Simulator, TargetState, Vec3};
 
-use super::*;
+use skysense_dsp::classical::*;
+use skysense_dsp::frontend::{ClutterKind, FrontEnd, FrontEndConfig};
+use skysense_dsp::SPEED_OF_LIGHT;
 
 fn v(p: Vec3) -> Vector3<f64> {
     Vector3::new(p.x, p.y, p.z)

@@ -20,9 +20,7 @@ use num_complex::{Complex32, Complex64};
 use serde::{Deserialize, Serialize};
 
 use crate::frontend::{ClutterFilter, FrontEnd};
-
-/// Speed of light in vacuum (m/s).
-pub const SPEED_OF_LIGHT: f64 = 299_792_458.0;
+use crate::SPEED_OF_LIGHT;
 
 /// Settings of the delay estimator.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
