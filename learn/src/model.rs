@@ -129,27 +129,22 @@ impl ConsistencyModel {
         let z = self.encoder.condition(&h, self.cfg.train.encoder);
         let loss =
             self.cfg.consistency.objective.loss(&self.net, &x0, &z, &mut self.rng, self.step, self.cfg.train.steps);
-        self.opt.zero_grad();
-        loss.backward();
-        self.opt.step();
+        let value = self.opt.minimize(&loss);
         self.step += 1;
-        Ok(loss.double_value(&[]))
+        Ok(value)
     }
 
     /// Trains until `train.steps` steps in total have been taken (so a resumed model only runs
     /// the rest), drawing `(h [B, d], x0 [B, 3] m)` batches from `batches` and printing progress
-    /// every `train.log_every` steps; returns the last loss (NaN if no step ran).
-    pub fn fit<I: IntoIterator<Item = (Tensor, Tensor)>>(&mut self, batches: I) -> Result<f64> {
+    /// every `train.log_every` steps; returns the last loss (`None` if no step ran).
+    pub fn fit<I: IntoIterator<Item = (Tensor, Tensor)>>(&mut self, batches: I) -> Result<Option<f64>> {
         let total = self.cfg.train.steps;
         let mut progress = Progress::new("consistency", self.cfg.train.log_every, self.step, total);
-        let mut last = f64::NAN;
-        let mut batches = batches.into_iter();
-        while self.step < total {
-            let Some((h, x0)) = batches.next() else { break };
-            last = self.train_step(&h, &x0)?;
-            progress.tick(self.step, last);
-        }
-        Ok(last)
+        let remaining = total.saturating_sub(self.step) as usize;
+        progress.run(batches.into_iter().take(remaining), |(h, x0)| {
+            let loss = self.train_step(&h, &x0)?;
+            Ok((self.step, loss))
+        })
     }
 
     /// Position estimates [N, 3] (metres) from S = `steps` steps with mean fusion; `per_bs`

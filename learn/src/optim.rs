@@ -67,8 +67,17 @@ impl Adam {
         Self::new(groups)
     }
 
+    /// One training step on `loss` (a scalar of the parameters): clears the gradients,
+    /// back-propagates and updates; returns the loss value before the update.
+    pub fn minimize(&mut self, loss: &Tensor) -> f64 {
+        self.zero_grad();
+        loss.backward();
+        self.step();
+        loss.double_value(&[])
+    }
+
     /// Clears the gradients of every parameter.
-    pub fn zero_grad(&mut self) {
+    fn zero_grad(&mut self) {
         for s in &self.slots {
             let mut g = s.param.grad();
             if g.defined() {
@@ -78,7 +87,7 @@ impl Adam {
     }
 
     /// One Adam update from the current gradients (parameters without a gradient are skipped).
-    pub fn step(&mut self) {
+    fn step(&mut self) {
         self.step += 1;
         let bc1 = 1.0 - BETA1.powi(self.step as i32);
         let bc2 = 1.0 - BETA2.powi(self.step as i32);

@@ -29,4 +29,20 @@ impl Progress {
         self.since = Instant::now();
         self.since_step = step;
     }
+
+    /// Runs `step` on each of `batches`, ticking after each with the global step count and
+    /// loss it returns; the last loss, `None` if no step ran.
+    pub fn run<B>(
+        &mut self,
+        batches: impl IntoIterator<Item = B>,
+        mut step: impl FnMut(B) -> crate::Result<(u64, f64)>,
+    ) -> crate::Result<Option<f64>> {
+        let mut last = None;
+        for batch in batches {
+            let (global, loss) = step(batch)?;
+            self.tick(global, loss);
+            last = Some(loss);
+        }
+        Ok(last)
+    }
 }

@@ -101,23 +101,19 @@ impl SslModel {
     /// One Adam step on `batch`; returns the loss before the step.
     pub fn ssl_step(&mut self, batch: &SslBatch) -> Result<f64> {
         let loss = self.loss(batch)?;
-        self.opt.zero_grad();
-        loss.backward();
-        self.opt.step();
+        let value = self.opt.minimize(&loss);
         self.step += 1;
-        Ok(loss.double_value(&[]))
+        Ok(value)
     }
 
     /// Runs at most `steps` SSL steps over `batches` (stopping early if it ends), printing
-    /// progress every `ssl.log_every` steps; returns the last loss (NaN if no step ran).
-    pub fn pretrain<I: IntoIterator<Item = SslBatch>>(&mut self, batches: I, steps: u64) -> Result<f64> {
+    /// progress every `ssl.log_every` steps; returns the last loss (`None` if no step ran).
+    pub fn pretrain<I: IntoIterator<Item = SslBatch>>(&mut self, batches: I, steps: u64) -> Result<Option<f64>> {
         let mut progress = Progress::new("ssl", self.cfg.ssl.log_every, self.step, self.step + steps);
-        let mut last = f64::NAN;
-        for batch in batches.into_iter().take(steps as usize) {
-            last = self.ssl_step(&batch)?;
-            progress.tick(self.step, last);
-        }
-        Ok(last)
+        progress.run(batches.into_iter().take(steps as usize), |batch| {
+            let loss = self.ssl_step(&batch)?;
+            Ok((self.step, loss))
+        })
     }
 
     /// Representations z = E(h): `h` [N, d] -> [N, latent_dim], without gradient.

@@ -11,9 +11,9 @@ use std::time::{Duration, Instant};
 
 use clap::Parser;
 use skysense_learn::DeviceChoice;
+use skysense_learn::{Method, Trained};
 use skysense_pipeline::cli::{self, Cli};
 use skysense_pipeline::dataset::ChannelFile;
-use skysense_pipeline::run::method::{Method, Trained};
 use skysense_pipeline::synth::Manifest;
 use tch::Tensor;
 

@@ -6,7 +6,7 @@
 use std::path::Path;
 use std::process::Stdio;
 
-use skysense_pipeline::run::method::Method;
+use skysense_learn::Method;
 use tch::Tensor;
 
 use crate::crash::{assert_same_checkpoint, tiny_corpus, tiny_run};

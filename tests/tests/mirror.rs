@@ -21,10 +21,9 @@ use rand_chacha::ChaCha8Rng;
 use skysense_dsp::frontend::{ClutterKind, FrontEnd, FrontEndConfig, PhaseForm};
 use skysense_learn::consistency::{IctConfig, Objective};
 use skysense_learn::{
-    BackboneConfig, BackboneKind, ConsistencyModel, CoordNormalizer, EncoderConfig, EncoderTraining, Fusion, Sampling,
-    SkySenseConfig, Views,
+    BackboneConfig, BackboneKind, ConsistencyModel, CoordNormalizer, EncoderConfig, EncoderTraining, Frames, Fusion,
+    ReceiverFeatures, Sampling, SkySenseConfig, Views,
 };
-use skysense_pipeline::stress::ambiguity;
 use skysense_sim::{Scene, Simulator, TargetState, Vec3};
 use tch::{Kind, Tensor};
 
@@ -77,11 +76,14 @@ fn positions(places: &[Vec3]) -> Tensor {
     Tensor::from_slice(&flat).view([places.len() as i64, 3])
 }
 
+/// Per-feature standard deviation of `train` ([N, d] -> [1, d]), at least 1e-12.
+fn standard_deviation(train: &Tensor) -> Tensor {
+    train.std_dim(0, false, true).clamp_min(1e-12)
+}
+
 /// Per-feature standardization with statistics of `train` ([N, d]), applied to `x`.
 fn standardize(x: &Tensor, train: &Tensor) -> Tensor {
-    let mean = train.mean_dim(0, true, Kind::Float);
-    let std = train.std_dim(0, false, true).clamp_min(1e-12);
-    (x - mean) / std
+    (x - train.mean_dim(0, true, Kind::Float)) / standard_deviation(train)
 }
 
 #[test]
@@ -179,7 +181,7 @@ fn on_plane_receiver_is_bimodal_and_fusion_keeps_the_true_mode() {
     assert!(fused_at_mirror <= 0.2, "fusion keeps {fused_at_mirror} of the hypotheses at the mirror");
 }
 
-/// The ambiguity score (`stress::ambiguity`) on the same scene: RX0's score is high far from the
+/// The ambiguity score (`skysense_learn::neighbours`, drawn by `stress`) on the same scene: RX0's score is high far from the
 /// symmetry plane, where a mirror twin far away has its features, and low near it; the off-plane
 /// RX1 has no mirror twin and scores low at the same far places.
 #[test]
@@ -189,15 +191,26 @@ fn ambiguity_score_is_high_at_mirrored_positions_only() {
     let train = places(4000, 0.0, &mut rng);
     let far = places(60, 18.0, &mut rng);
     let near: Vec<Vec3> = places(60, 0.0, &mut rng).into_iter().map(|p| Vec3::new(p.x, p.y / 10.0, p.z)).collect();
-    let amplitudes = ambiguity::amplitude_len(front_end.feature_len(), PhaseForm::Sincos);
+    let d = front_end.feature_len();
+    let amplitudes = FrontEndConfig { phase: PhaseForm::Sincos, ..FrontEndConfig::default() }.amplitude_len(d);
     let score = |rx: usize, test: &[Vec3], rng: &mut ChaCha8Rng| {
         let h_train = features(&sim, &front_end, rx, &train, rng);
-        let h_test = standardize(&features(&sim, &front_end, rx, test, rng), &h_train);
-        let s = ambiguity::scores(
-            &h_test,
-            &standardize(&h_train, &h_train),
-            &positions(test),
-            &positions(&train),
+        let h_test = features(&sim, &front_end, rx, test, rng);
+        // Both standardized with the training frames' statistics, as a run's corpus is.
+        let flat = |t: &Tensor| Vec::<f32>::try_from(t.flatten(0, -1)).unwrap();
+        let (mean, std) = (flat(&h_train.mean_dim(0, false, Kind::Float)), flat(&standard_deviation(&h_train)));
+        let frames = |h: &Tensor, places: &[Vec3]| {
+            let raw = flat(h);
+            let at: Vec<[f64; 3]> = places.iter().map(|p| [p.x, p.y, p.z]).collect();
+            let receiver = ReceiverFeatures { raw: &raw, mean: &mean, std: &std };
+            Frames::new(&[receiver], d, &at, vec![0; places.len()], vec![true; places.len()]).unwrap()
+        };
+        let rows: Vec<usize> = (0..test.len()).collect();
+        let s = skysense_learn::neighbours::ambiguity_scores(
+            &frames(&h_test, test),
+            &rows,
+            &frames(&h_train, &train),
+            0,
             amplitudes,
             8,
         );

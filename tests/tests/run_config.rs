@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use skysense_pipeline::run::batches::SslSampler;
-use skysense_pipeline::run::{RunConfig, RunData};
+use skysense_learn::SslSampler;
+use skysense_pipeline::run::{Run, RunConfig};
 
 use crate::util::{tempdir, torch_threads, write_fixtures};
 
@@ -46,7 +46,7 @@ fn receivers_that_disagree_across_corpora_fail_before_training() {
     let path = dir.path().join("run.toml");
     std::fs::write(&path, "source = [\"sim\"]\ntarget = [\"real\"]\n[frontend]\ntaps = 8\n").unwrap();
     let config = RunConfig::from_file(&path).unwrap();
-    let err = RunData::load(&config, &dir.path().join("out"), true).unwrap_err().to_string();
+    let err = Run::open(config, &dir.path().join("out"), true).unwrap_err().to_string();
     assert!(err.contains("sim") && err.contains("VGH1") && err.contains("the run needs"), "{err}");
     assert!(!dir.path().join("out/checkpoints").exists(), "nothing was trained");
 }
@@ -59,13 +59,14 @@ fn no_test_snapshot_reaches_a_training_stage() {
     let path = dir.path().join("run.toml");
     std::fs::write(&path, "target = [\"real\"]\nlabel_fraction = 0.05\nseed = 3\n[frontend]\ntaps = 8\n").unwrap();
     let config = RunConfig::from_file(&path).unwrap();
-    let data = RunData::load(&config, &dir.path().join("out"), true).unwrap();
+    let run = Run::open(config, &dir.path().join("out"), true).unwrap();
+    let data = run.data();
     let target = &data.target;
     // 300 snapshots in one flight: snapshots 30..270 train; 5% of 240 = 12 labels.
     assert_eq!(target.test_indices(), (0..30).chain(270..300).collect::<Vec<_>>());
     assert_eq!(data.labels.len(), 12);
     assert!(data.labels.iter().all(|&i| (30..270).contains(&i)), "{:?}", data.labels);
-    let sampler = SslSampler::new(vec![target], 4, 16, 9).unwrap();
+    let sampler = SslSampler::new(vec![&target.frames], 4, 16, 9).unwrap();
     for step in 1..=200 {
         for seg in sampler.segments(step) {
             assert!(seg.start >= 30 && seg.start + seg.len <= 270, "{seg:?} reaches test frames");

@@ -6,6 +6,7 @@
 
 use std::path::Path;
 
+use skysense_learn::Method;
 use skysense_pipeline::cli::run::{run_stage, RunArgs, Stage};
 use skysense_pipeline::eval::MethodResult;
 use skysense_pipeline::synth::{synthesize, SynthSettings};
@@ -81,7 +82,7 @@ fn sim2real_writes_a_report_that_beats_the_mean_position() {
     let table: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(report.join("table.json")).unwrap()).unwrap();
     assert_eq!(table["rows"].as_array().unwrap().len(), 3);
-    let classical = metrics.iter().find(|r| r.method == "classical").unwrap();
+    let classical = metrics.iter().find(|r| r.method == Method::Classical).unwrap();
     assert_eq!((classical.view.as_str(), classical.backbone.as_str()), ("fusion", "-"));
     assert!(std::fs::read_to_string(report.join("table.md")).unwrap().contains("| mlp | skysense |"));
     for png in ["error_cdf.png", "steps.png", "top_view.png", "label_curve.png"] {
@@ -103,21 +104,22 @@ fn sim2real_writes_a_report_that_beats_the_mean_position() {
         assert!(r.stats.mean_cm.is_finite() && r.stats.p90_cm.is_finite(), "{r:?}");
     }
     let fused_cm =
-        |method: &str| metrics.iter().find(|r| r.method == method && r.view == "fusion").unwrap().stats.mean_cm;
+        |method: Method| metrics.iter().find(|r| r.method == method && r.view == "fusion").unwrap().stats.mean_cm;
     record(
         "sim2real-plumbing",
         &[
-            ("skysense_over_mean", fused_cm("skysense") / reference),
-            ("discriminative_over_mean", fused_cm("discriminative") / reference),
+            ("skysense_over_mean", fused_cm(Method::Skysense) / reference),
+            ("discriminative_over_mean", fused_cm(Method::Discriminative) / reference),
         ],
     );
     // Measured over 5 seeds at 1 and 3 at 2 threads: SkySense 0.34-0.47 of the mean position's error,
     // discriminative 0.30-0.41 (BENCHMARKS.md); a model that learned nothing scores about 1.
-    for method in ["skysense", "discriminative"] {
+    for method in [Method::Skysense, Method::Discriminative] {
         let fused = metrics.iter().find(|r| r.method == method && r.view == "fusion").unwrap();
         assert!(
             fused.stats.mean_cm < 0.7 * reference,
-            "{method} fusion {:.1} cm is not below 0.7 x the mean position's {reference:.1} cm",
+            "{} fusion {:.1} cm is not below 0.7 x the mean position's {reference:.1} cm",
+            method.name(),
             fused.stats.mean_cm
         );
     }
@@ -130,7 +132,7 @@ fn sim2real_writes_a_report_that_beats_the_mean_position() {
     let eval = RunArgs { config: Some(dir.path().join("eval.toml")), latency: true, label_curve: vec![], ..args };
     let again = run_stage(&eval, Stage::Eval).unwrap().expect("eval evaluates");
     let discriminative = |results: &[MethodResult]| {
-        results.iter().find(|r| r.method == "discriminative" && r.view == "fusion").unwrap().stats.mean_cm
+        results.iter().find(|r| r.method == Method::Discriminative && r.view == "fusion").unwrap().stats.mean_cm
     };
     assert_eq!(
         discriminative(&again.results),

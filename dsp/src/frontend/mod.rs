@@ -67,6 +67,17 @@ pub struct FrontEndConfig {
     pub phase: PhaseForm,
 }
 
+impl FrontEndConfig {
+    /// The amplitude columns A at the start of a feature vector of length `feature_len`
+    /// (`[A, Phi]` or `[A, cos Phi, sin Phi]`).
+    pub fn amplitude_len(&self, feature_len: usize) -> usize {
+        match self.phase {
+            PhaseForm::Raw => feature_len / 2,
+            PhaseForm::Sincos => feature_len / 3,
+        }
+    }
+}
+
 impl Default for FrontEndConfig {
     fn default() -> Self {
         Self { taps: 64, clutter: ClutterKind::None, window: 64, phase: PhaseForm::Raw }

@@ -112,23 +112,19 @@ impl Autoencoder {
     /// One Adam step of reconstruction on `h` [B, d]; returns the loss before the step.
     pub fn reconstruction_step(&mut self, h: &Tensor) -> Result<f64> {
         let loss = self.reconstruction_loss(h)?;
-        self.opt.zero_grad();
-        loss.backward();
-        self.opt.step();
+        let value = self.opt.minimize(&loss);
         self.step += 1;
-        Ok(loss.double_value(&[]))
+        Ok(value)
     }
 
     /// At most `steps` reconstruction steps over the feature batches `batches` ([B, d] each),
-    /// printing progress every `log_every` steps; returns the last loss (NaN if none ran).
-    pub fn pretrain<I: IntoIterator<Item = Tensor>>(&mut self, batches: I, steps: u64) -> Result<f64> {
+    /// printing progress every `log_every` steps; returns the last loss (`None` if none ran).
+    pub fn pretrain<I: IntoIterator<Item = Tensor>>(&mut self, batches: I, steps: u64) -> Result<Option<f64>> {
         let mut progress = Progress::new("autoencoder", self.ae.log_every, self.step, self.step + steps);
-        let mut last = f64::NAN;
-        for h in batches.into_iter().take(steps as usize) {
-            last = self.reconstruction_step(&h)?;
-            progress.tick(self.step, last);
-        }
-        Ok(last)
+        progress.run(batches.into_iter().take(steps as usize), |h| {
+            let loss = self.reconstruction_step(&h)?;
+            Ok((self.step, loss))
+        })
     }
 
     /// Codes z = E(h): `h` [N, d] -> [N, latent_dim], without gradient.

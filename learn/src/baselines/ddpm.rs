@@ -215,11 +215,9 @@ impl Localizer for Ddpm {
         let xt = a.sqrt() * &x0 + (a.neg() + 1.0).sqrt() * &noise;
         let t = (idx + 1).to_kind(Kind::Float).unsqueeze(1);
         let loss = (self.eps(&xt, &t, &z) - noise).square().sum_dim_intlist(1, false, None).mean(None);
-        self.opt.zero_grad();
-        loss.backward();
-        self.opt.step();
+        let value = self.opt.minimize(&loss);
         self.step += 1;
-        Ok(loss.double_value(&[]))
+        Ok(value)
     }
 
     /// `steps >= T`: ancestral sampling over all T timesteps; fewer: DDIM over

@@ -123,11 +123,9 @@ impl Localizer for Discriminative {
         let x0 = self.normalizer.normalize(&x0.to_device(self.vs.device()));
         let pred = self.head.forward(&self.encoder.condition(&h, self.cfg.train.encoder));
         let loss = (pred - x0).square().sum_dim_intlist(1, false, None).mean(None);
-        self.opt.zero_grad();
-        loss.backward();
-        self.opt.step();
+        let value = self.opt.minimize(&loss);
         self.step += 1;
-        Ok(loss.double_value(&[]))
+        Ok(value)
     }
 
     fn predict(&mut self, per_bs: &[Option<Tensor>], _steps: usize) -> Result<Tensor> {

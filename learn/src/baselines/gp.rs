@@ -163,9 +163,7 @@ impl GaussianProcess {
         for _ in 0..cfg.steps {
             let (_, _, lml) = factor(&xf, &yf, &logs, cfg.jitter)?;
             let loss = -lml.sum(Kind::Double) / points;
-            opt.zero_grad();
-            loss.backward();
-            opt.step();
+            opt.minimize(&loss);
         }
         let idx = evenly(n, cfg.max_points, dev);
         Self::new(&x.index_select(0, &idx), &y.index_select(0, &idx), GpHyper::from_logs(&logs), cfg.jitter)

@@ -79,15 +79,20 @@ pub trait Localizer {
 
     /// Runs `steps` train steps over `batches` (`(h [B, d], x0 [B, 3] m)`, stopping early if it
     /// ends), printing a progress line every `log_every` steps (0: never); returns the last
-    /// loss (NaN if no step ran).
-    fn fit(&mut self, batches: &mut dyn Iterator<Item = (Tensor, Tensor)>, steps: u64, log_every: u64) -> Result<f64> {
+    /// loss (`None` if no step ran).
+    fn fit(
+        &mut self,
+        batches: &mut dyn Iterator<Item = (Tensor, Tensor)>,
+        steps: u64,
+        log_every: u64,
+    ) -> Result<Option<f64>> {
         let mut progress = Progress::new(self.name(), log_every, 0, steps);
-        let mut last = f64::NAN;
-        for (k, (h, x0)) in batches.take(steps as usize).enumerate() {
-            last = self.train_step(&h, &x0)?;
-            progress.tick(k as u64 + 1, last);
-        }
-        Ok(last)
+        let mut taken = 0;
+        progress.run(batches.take(steps as usize), |(h, x0)| {
+            let loss = self.train_step(&h, &x0)?;
+            taken += 1;
+            Ok((taken, loss))
+        })
     }
 }
 

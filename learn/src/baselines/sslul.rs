@@ -37,7 +37,7 @@ impl Sslul {
     /// The unlabelled stage: at most `steps` reconstruction steps over feature batches
     /// ([B, d] each, all stations' unlabelled snapshots), then the encoder is copied into the
     /// regressor; returns the last reconstruction loss (feature units^2).
-    pub fn pretrain<I: IntoIterator<Item = Tensor>>(&mut self, batches: I, steps: u64) -> Result<f64> {
+    pub fn pretrain<I: IntoIterator<Item = Tensor>>(&mut self, batches: I, steps: u64) -> Result<Option<f64>> {
         let loss = self.autoencoder.pretrain(batches, steps)?;
         self.regressor.copy_encoder_from(self.autoencoder.var_store())?;
         Ok(loss)

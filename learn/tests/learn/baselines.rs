@@ -78,7 +78,7 @@ fn sslul_pretrains_by_reconstruction_then_beats_the_mean_by_5x() {
     let mut data = NoiseRng::new(seed(3));
     let unlabelled: Vec<Tensor> = (0..150).map(|_| toy(128, 0.0, &mut data).0).collect();
     let first = model.autoencoder().reconstruction_loss(&unlabelled[0]).unwrap().double_value(&[]);
-    let last = model.pretrain(unlabelled, 150).unwrap();
+    let last = model.pretrain(unlabelled, 150).unwrap().expect("150 steps ran");
     println!("sslul reconstruction loss {first:.4} -> {last:.4}");
     record("baseline-sslul-reconstruction", &[("loss_last_over_first", last / first)]);
     assert!(last < 0.2 * first, "reconstruction did not improve: {first} -> {last}");
@@ -211,7 +211,7 @@ fn every_method_round_trips_its_checkpoint_through_the_common_interface() {
     let mut names = vec![];
     for m in methods.iter_mut() {
         let mut batches = std::iter::repeat_with(|| (h.shallow_clone(), x.shallow_clone()));
-        let loss = m.fit(&mut batches, 5, 0).unwrap();
+        let loss = m.fit(&mut batches, 5, 0).unwrap().expect("5 steps ran");
         assert!(loss.is_finite());
         m.finish_training(&h, &x).unwrap();
         let dir = tempfile::tempdir().unwrap();

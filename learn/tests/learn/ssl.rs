@@ -91,7 +91,7 @@ fn pretraining_lowers_the_loss_on_contiguous_segments() {
         SslBatch { features, segment, time }
     };
     let first = ssl.loss(&batch(0)).unwrap().double_value(&[]);
-    let last = ssl.pretrain((0..).map(|i| batch(4 * (i % 8))), 150).unwrap();
+    let last = ssl.pretrain((0..).map(|i| batch(4 * (i % 8))), 150).unwrap().expect("150 steps ran");
     assert!(last < first - 0.1, "loss {first} -> {last}");
     assert_eq!(ssl.step(), 150);
 }

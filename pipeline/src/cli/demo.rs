@@ -12,10 +12,12 @@ use std::path::{Path, PathBuf};
 
 use super::run::{run_stage, RunArgs, Stage};
 use super::synth::progress_bar;
-use crate::run::method::Method;
-use crate::run::{write_text, RunConfig};
-use crate::synth::{synthesize, SynthSettings};
+use skysense_learn::atomic::write_bytes;
+use skysense_learn::Method;
 use skysense_sim::Realism;
+
+use crate::run::RunConfig;
+use crate::synth::{synthesize, SynthSettings};
 
 /// Arguments of `skysense demo`.
 #[derive(Debug, clap::Args)]
@@ -109,7 +111,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
 
     let run_file = args.out.join("run.toml");
     let demo_run = crate::shipped::text(crate::shipped::Kind::Config, "demo").expect("configs/demo.toml is shipped");
-    write_text(&run_file, demo_run)?;
+    write_bytes(&run_file, demo_run.as_bytes())?;
     let config = RunConfig::from_file(&run_file)?;
     let with_sim = args.out.join("run");
     println!(
@@ -127,7 +129,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
 
     let only_skysense = RunConfig { methods: vec![Method::Skysense], ..config.clone() };
     let no_sim_file = args.out.join("run-no-sim.toml");
-    write_text(&no_sim_file, &toml::to_string(&only_skysense)?)?;
+    write_bytes(&no_sim_file, toml::to_string(&only_skysense)?.as_bytes())?;
     let without_sim = args.out.join("run-no-sim");
     println!("[demo] skysense sim2real --config {} --out {} --no-sim", no_sim_file.display(), without_sim.display());
     let target_only = stage(&no_sim_file, &without_sim, true, Vec::new())?;
@@ -144,7 +146,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         main.mean_predictor.mean_cm
     );
     report.push_str("Plots: `run/report/error_cdf.png`, `run/report/label_curve.png`, `run/report/steps.png`, `run/report/top_view.png`.\n");
-    write_text(&args.out.join("report.md"), &report)?;
+    write_bytes(&args.out.join("report.md"), report.as_bytes())?;
     println!("{}", main.summary);
     println!(
         "[demo] SkySense fusion: {:.1} cm with simulated pre-training, {:.1} cm without",

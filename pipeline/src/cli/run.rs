@@ -1,9 +1,9 @@
 //! `skysense pretrain`, `train`, `eval` and `sim2real`: the stages of a run described by a run
-//! file (see [`crate::run::config`]), into one run folder.
+//! file (see [`crate::run::RunConfig`]), into one run folder ([`crate::run::Run`]).
 
 use std::path::PathBuf;
 
-use crate::run::{self, labels::select_labels, report, RunConfig, RunData};
+use crate::run::{Evaluation, Run, RunConfig};
 
 /// Arguments shared by the run commands.
 #[derive(Debug, clap::Args)]
@@ -46,12 +46,12 @@ pub enum Stage {
 }
 
 /// Runs `stage` of the run in `args`; returns the evaluation where one ran.
-pub fn run_stage(args: &RunArgs, stage: Stage) -> anyhow::Result<Option<report::Evaluation>> {
+pub fn run_stage(args: &RunArgs, stage: Stage) -> anyhow::Result<Option<Evaluation>> {
     if (args.table || args.latency) && stage != Stage::Eval {
         anyhow::bail!("--table and --latency belong to `skysense eval`");
     }
     if args.table {
-        println!("{}", run::table::merge_tables(&args.out)?);
+        println!("{}", Run::merge_tables(&args.out)?);
         return Ok(None);
     }
     let config = args.config.as_deref().expect("clap requires --config without --table");
@@ -59,47 +59,28 @@ pub fn run_stage(args: &RunArgs, stage: Stage) -> anyhow::Result<Option<report::
     if let Some(bad) = args.label_curve.iter().find(|f| !(**f > 0.0 && **f <= 1.0)) {
         anyhow::bail!("--label-curve {bad}: label fractions must lie in (0, 1]");
     }
-    skysense_learn::threads::set_torch_threads(config.torch_threads)?;
-    let use_sources = !args.no_sim;
-    run::write_run_header(&config, &args.out, use_sources)?;
-    let mut data = RunData::load(&config, &args.out, use_sources)?;
-    eprintln!(
-        "[run] target: {} snapshots, {} receivers ({}), {} labelled; {} source corpora",
-        data.target.snapshots(),
-        data.target.receivers.len(),
-        data.target.receivers.join(", "),
-        data.labels.len(),
-        data.sources.len()
-    );
-    let ssl = match stage {
-        Stage::Pretrain | Stage::Sim2Real => run::run_pretrain(&config, &data, &args.out)?,
-        Stage::Train | Stage::Eval => None,
-    };
-    let mut models = match stage {
-        Stage::Pretrain => return Ok(None),
-        Stage::Train => {
-            run::run_train(&config, &data, ssl.as_ref(), &args.out)?;
+    let mut run = Run::open(config, &args.out, !args.no_sim)?;
+    match stage {
+        Stage::Pretrain => {
+            run.pretrain()?;
             return Ok(None);
         }
-        Stage::Sim2Real => run::run_train(&config, &data, ssl.as_ref(), &args.out)?,
-        Stage::Eval => run::load_trained(&config, &args.out)?,
-    };
-    let evaluation = run::run_eval(&config, &data, &mut models, &args.out)?;
+        Stage::Train => {
+            run.train()?;
+            return Ok(None);
+        }
+        Stage::Sim2Real => {
+            run.pretrain()?;
+            run.train()?;
+        }
+        Stage::Eval => run.load_trained()?,
+    }
+    let evaluation = run.evaluate()?;
     if args.latency {
-        println!("{}", report::write_latency(&config, &data, &mut models, &args.out)?);
+        println!("{}", run.latency()?);
     }
     if stage == Stage::Sim2Real && !args.label_curve.is_empty() {
-        let mut points = vec![(config.label_fraction, evaluation.headline_mean_cm())];
-        for &fraction in args.label_curve.iter().filter(|f| **f != config.label_fraction) {
-            let sub = args.out.join(format!("labels-{fraction}"));
-            let swept = RunConfig { label_fraction: fraction, methods: vec![config.methods[0]], ..config.clone() };
-            data.labels = select_labels(&data.target.flights, &data.target.train, fraction, config.seed);
-            eprintln!("[run] label curve: {fraction} ({} labels) into {}", data.labels.len(), sub.display());
-            let mut models = run::run_train(&swept, &data, ssl.as_ref(), &sub)?;
-            points.push((fraction, run::run_eval(&swept, &data, &mut models, &sub)?.headline_mean_cm()));
-        }
-        points.sort_by(|a, b| a.0.total_cmp(&b.0));
-        report::write_label_curve(&args.out, config.methods[0].name(), &points)?;
+        run.label_curve(&args.label_curve, &evaluation)?;
     }
     Ok(Some(evaluation))
 }

@@ -6,13 +6,14 @@
 //! reported errors are in centimetres.
 //!
 //! ```
+//! use skysense_learn::Method;
 //! use skysense_pipeline::eval::{paper_table, ErrorStats, MethodResult, Supervision};
 //! let truth = [[0.0, 0.0, 10.0], [1.0, 0.0, 10.0]];
 //! let predicted = [[0.03, 0.04, 10.0], [1.0, 0.0, 10.12]];
 //! let stats = ErrorStats::from_positions(&predicted, &truth)?;
 //! assert!((stats.mean_cm - 8.5).abs() < 1e-9); // (5 + 12) / 2
 //! let result = MethodResult {
-//!     method: "skysense".into(), backbone: "unet".into(), supervision: Supervision::Semi,
+//!     method: Method::Skysense, backbone: "unet".into(), supervision: Supervision::Semi,
 //!     view: "fusion".into(), stats, calibration: None, label_fraction: 0.01, steps: Some(2),
 //! };
 //! let (markdown, _json) = paper_table(&[result], &["VGH0", "VGH1", "VGH2"])?;

@@ -7,6 +7,8 @@ use std::fmt::Write as _;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 
+use skysense_learn::Method;
+
 use super::metrics::{Calibration, ErrorStats};
 
 /// The view name of results fused over all receivers.
@@ -33,14 +35,23 @@ impl Supervision {
             Supervision::Semi => "semi",
         }
     }
+
+    /// The table column of `method` in a run with or without unlabelled pre-training.
+    pub fn of(method: Method, pretrained: bool) -> Supervision {
+        match method {
+            Method::FcAeGpr | Method::Classical => Supervision::Full,
+            _ if pretrained => Supervision::Semi,
+            _ => Supervision::Full,
+        }
+    }
 }
 
 /// One evaluated configuration on the test split.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MethodResult {
-    /// Method name: `"skysense"`, `"discriminative"`, `"ddpm"`, `"fc-ae-gpr"`, `"sslul"`,
-    /// `"classical"`, ...
-    pub method: String,
+    /// The method (in JSON by its name: `"skysense"`, `"discriminative"`, `"ddpm"`,
+    /// `"fc-ae-gpr"`, `"sslul"`, `"classical"`).
+    pub method: Method,
     /// Backbone of the method's head: `"mlp"`, `"cnn"`, `"unet"`, or `"-"` where there is none.
     pub backbone: String,
     /// Whether unlabeled snapshots were used.
@@ -104,7 +115,7 @@ pub fn paper_table(results: &[MethodResult], receivers: &[&str]) -> Result<(Stri
                 receivers: receivers.iter().map(|s| s.to_string()).collect(),
             });
         }
-        let row = (r.backbone.as_str(), r.method.as_str());
+        let row = (r.backbone.as_str(), r.method.name());
         if !rows.contains(&row) {
             // Insert after the last row of the same backbone, so backbones stay grouped.
             let at = rows.iter().rposition(|(b, _)| *b == row.0).map_or(rows.len(), |i| i + 1);
@@ -114,7 +125,7 @@ pub fn paper_table(results: &[MethodResult], receivers: &[&str]) -> Result<(Stri
         if cells.insert(key, r.stats.mean_cm).is_some() {
             return Err(TableError::DuplicateCell {
                 backbone: r.backbone.clone(),
-                method: r.method.clone(),
+                method: r.method.name().into(),
                 supervision: r.supervision.name(),
                 view: r.view.clone(),
             });
@@ -161,7 +172,7 @@ pub fn paper_table(results: &[MethodResult], receivers: &[&str]) -> Result<(Stri
 mod tests {
     use super::*;
 
-    fn result(backbone: &str, method: &str, supervision: Supervision, view: &str, mean_cm: f64) -> MethodResult {
+    fn result(backbone: &str, method: Method, supervision: Supervision, view: &str, mean_cm: f64) -> MethodResult {
         let stats = ErrorStats {
             count: 10,
             mean_cm,
@@ -171,7 +182,7 @@ mod tests {
             vertical_mean_cm: 0.0,
         };
         MethodResult {
-            method: method.into(),
+            method,
             backbone: backbone.into(),
             supervision,
             view: view.into(),
@@ -186,10 +197,10 @@ mod tests {
     fn markdown_and_json_of_a_small_set() {
         use Supervision::{Full, Semi};
         let results = [
-            result("unet", "skysense", Semi, "fusion", 9.774),
-            result("mlp", "discriminative", Full, "VGH0", 174.5),
-            result("unet", "skysense", Full, "VGH1", 46.2),
-            result("unet", "discriminative", Semi, "VGH0", 38.5),
+            result("unet", Method::Skysense, Semi, "fusion", 9.774),
+            result("mlp", Method::Discriminative, Full, "VGH0", 174.5),
+            result("unet", Method::Skysense, Full, "VGH1", 46.2),
+            result("unet", Method::Discriminative, Semi, "VGH0", 38.5),
         ];
         let (md, json) = paper_table(&results, &["VGH0", "VGH1"]).unwrap();
         let expected = "Mean 3D test error (cm); `-`: not run.\n\n\
@@ -214,7 +225,7 @@ mod tests {
         let (md, json) = paper_table(&[], &["VGH0"]).unwrap();
         assert!(md.ends_with("|---|---|---:|---:|---:|---:|\n"), "{md}");
         assert_eq!(json["rows"], json!([]));
-        let r = result("-", "classical", Supervision::Full, "VGH0", 1.0);
+        let r = result("-", Method::Classical, Supervision::Full, "VGH0", 1.0);
         assert!(matches!(paper_table(&[r.clone(), r.clone()], &["VGH0"]), Err(TableError::DuplicateCell { .. })));
         assert!(matches!(paper_table(&[r], &["VGH1"]), Err(TableError::UnknownView { .. })));
     }

@@ -32,51 +32,42 @@ impl Default for ClassicalRunConfig {
     }
 }
 
-fn failed(path: &std::path::Path, e: impl ToString) -> RunError {
-    RunError::Output { path: path.into(), message: e.to_string() }
-}
-
-/// The fused classical estimates of the target's test snapshots `test` (ascending), and how many
-/// of them had no fix.
+/// The fused classical estimates of the target's snapshots `test` (ascending), with only the
+/// receivers `taking_part` (indices into the target's receivers) observing and the receivers
+/// believed at `rx_positions` (m, in the target's receiver order), and how many of them had no
+/// fix.
 pub fn classical_prediction(
     config: &ClassicalRunConfig,
     data: &RunData,
     test: &[usize],
-) -> Result<(ViewPrediction, usize), RunError> {
-    let all: Vec<usize> = (0..data.target.receivers.len()).collect();
-    classical_prediction_with(config, data, test, &all)
-}
-
-/// As [`classical_prediction`], with only the receivers `taking_part` (indices into the target's
-/// receivers) observing.
-pub fn classical_prediction_with(
-    config: &ClassicalRunConfig,
-    data: &RunData,
-    test: &[usize],
     taking_part: &[usize],
+    rx_positions: &[[f64; 3]],
 ) -> Result<(ViewPrediction, usize), RunError> {
     let target = &data.target;
     let fallback = data.labelled_mean();
     let geometry = Geometry {
         tx: Vector3::from(target.tx_position),
-        rxs: target.rx_positions.iter().map(|p| Vector3::from(*p)).collect(),
+        rxs: rx_positions.iter().map(|p| Vector3::from(*p)).collect(),
     };
     let is_test: std::collections::HashSet<usize> = test.iter().copied().collect();
     let mut positions = Vec::with_capacity(test.len());
     let mut unresolved = 0;
     let mut offset = 0;
-    for scenario in scan_scenarios(&target.dir).map_err(|e| failed(&target.dir, e))? {
+    for scenario in scan_scenarios(&target.dir)? {
         let channels = target
             .receivers
             .iter()
             .map(|name| {
-                let files =
-                    scenario.receivers.iter().find(|r| &r.receiver == name).ok_or_else(|| {
-                        failed(&target.dir, format!("scenario {} lacks receiver {name}", scenario.name))
-                    })?;
-                crate::dataset::ChannelFile::open(&files.channel).map_err(|e| failed(&files.channel, e))
+                let files = scenario.receivers.iter().find(|r| &r.receiver == name).ok_or_else(|| {
+                    RunError::MissingReceiver {
+                        corpus: target.dir.clone(),
+                        scenario: scenario.name.clone(),
+                        receiver: name.clone(),
+                    }
+                })?;
+                Ok(crate::dataset::ChannelFile::open(&files.channel)?)
             })
-            .collect::<Result<Vec<_>, _>>()?;
+            .collect::<Result<Vec<_>, RunError>>()?;
         let shape = channels[0].shape();
         let mut localizer = ClassicalLocalizer::new(
             &config.localizer,
@@ -85,15 +76,15 @@ pub fn classical_prediction_with(
             shape.subcarriers,
             config.subcarrier_spacing_hz,
         )
-        .map_err(|e| failed(&target.dir, e))?;
+        .map_err(|source| RunError::Classical { corpus: target.dir.clone(), source })?;
         let width = shape.per_snapshot();
         const CHUNK: usize = 1024;
         for start in (0..shape.snapshots).step_by(CHUNK) {
             let end = (start + CHUNK).min(shape.snapshots);
             let cfrs = channels
                 .iter()
-                .map(|c| c.read_cfr(start..end).map_err(|e| failed(c.path(), e)))
-                .collect::<Result<Vec<_>, _>>()?;
+                .map(|c| c.read_cfr(start..end).map_err(RunError::from))
+                .collect::<Result<Vec<_>, RunError>>()?;
             for s in 0..end - start {
                 let views: Vec<Option<&[num_complex::Complex32]>> = cfrs
                     .iter()
@@ -115,13 +106,11 @@ pub fn classical_prediction_with(
         offset += shape.snapshots;
     }
     if offset != target.snapshots() || positions.len() != test.len() {
-        return Err(failed(
-            &target.dir,
-            format!(
-                "the corpus changed since its features were computed ({offset} snapshots, {} in the features)",
-                target.snapshots()
-            ),
-        ));
+        return Err(RunError::CorpusChanged {
+            corpus: target.dir.clone(),
+            found: offset,
+            expected: target.snapshots(),
+        });
     }
     Ok((ViewPrediction { view: FUSION_VIEW.into(), steps: None, positions, uncertainty: None }, unresolved))
 }

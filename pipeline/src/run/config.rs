@@ -44,8 +44,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use skysense_learn::SkySenseConfig;
 
-use super::method::{BaselineConfig, Method};
 use skysense_dsp::frontend::FrontEndConfig;
+use skysense_learn::{BaselineConfig, Method};
 
 /// What is wrong with a run file.
 #[derive(Debug, thiserror::Error)]

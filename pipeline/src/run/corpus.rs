@@ -1,13 +1,13 @@
-//! Corpora of a run, through the front end into normalized per-receiver tensors: each corpus'
+//! Corpora of a run, through the front end into the learner's frames ([`Frames`]): each corpus'
 //! features are normalized with its own training-split statistics (per receiver), which also
 //! absorbs the gain difference between simulated and measured CFRs.
 
 use std::path::{Path, PathBuf};
 
-use tch::{Kind, Tensor};
+use skysense_dsp::frontend::FrontEndConfig;
+use skysense_learn::{Frames, ReceiverFeatures};
 
 use crate::features::{write_features, Features, FeaturesError};
-use skysense_dsp::frontend::FrontEndConfig;
 
 /// One corpus, ready for learning.
 #[derive(Debug)]
@@ -16,17 +16,11 @@ pub struct Corpus {
     pub dir: PathBuf,
     /// Receiver names, in the run's order.
     pub receivers: Vec<String>,
-    /// Normalized features per receiver, each [N, d] float32.
-    pub features: Vec<Tensor>,
-    /// UAV positions, [N, 3] float32, metres.
-    pub positions: Tensor,
-    /// Flight index per snapshot.
-    pub flights: Vec<i32>,
-    /// Snapshot index within its flight.
-    pub frame: Vec<i64>,
-    /// Training-split mask (the middle 80% of each flight).
-    pub train: Vec<bool>,
-    /// Positions as f64, for metrics.
+    /// Normalized features per receiver (in the order of `receivers`), positions, flights, the
+    /// index of each snapshot within its flight, and the training split (the middle 80% of each
+    /// flight).
+    pub frames: Frames,
+    /// UAV positions, metres.
     pub positions_m: Vec<[f64; 3]>,
     /// Transmitter position, metres (from the first scenario's channel files).
     pub tx_position: [f64; 3],
@@ -49,6 +43,14 @@ pub enum CorpusError {
         found: Vec<String>,
         /// The run's receivers.
         wanted: Vec<String>,
+    },
+    /// The features do not fit together (a corrupt features file).
+    #[error("{corpus}: {source}")]
+    Frames {
+        /// The corpus folder.
+        corpus: PathBuf,
+        /// What does not fit.
+        source: skysense_learn::LearnError,
     },
     /// Corpora disagree on the feature length (e.g. different port counts).
     #[error("{corpus}: feature length {found} differs from {expected} of the first corpus")]
@@ -75,16 +77,19 @@ impl Corpus {
         let f = Features::read(features_file)?;
         let wanted: Vec<String> = if receivers.is_empty() { f.receivers.clone() } else { receivers.to_vec() };
         let (n, d) = (f.snapshots(), f.feature_len);
-        let mut features = Vec::with_capacity(wanted.len());
+        let mut per_receiver = Vec::with_capacity(wanted.len());
         for name in &wanted {
             let Some(m) = f.receivers.iter().position(|r| r == name) else {
                 return Err(CorpusError::Receivers { corpus: dir.into(), found: f.receivers.clone(), wanted });
             };
-            let raw = Tensor::from_slice(&f.data[m * n * d..(m + 1) * n * d]).view([n as i64, d as i64]);
-            let mean = Tensor::from_slice(&f.mean[m * d..(m + 1) * d]);
-            let std = Tensor::from_slice(&f.std[m * d..(m + 1) * d]);
-            features.push(((raw - mean) / std).to_kind(Kind::Float));
+            per_receiver.push(ReceiverFeatures {
+                raw: &f.data[m * n * d..(m + 1) * n * d],
+                mean: &f.mean[m * d..(m + 1) * d],
+                std: &f.std[m * d..(m + 1) * d],
+            });
         }
+        let frames = Frames::new(&per_receiver, d, &f.positions, f.flights.clone(), f.train.clone())
+            .map_err(|source| CorpusError::Frames { corpus: dir.into(), source })?;
         let scenario = &crate::dataset::scan_scenarios(dir).map_err(FeaturesError::from)?[0];
         let mut rx_positions = Vec::with_capacity(wanted.len());
         let mut tx_position = [0.0; 3];
@@ -94,38 +99,22 @@ impl Corpus {
             tx_position = channel.tx_position().map_err(FeaturesError::from)?;
             rx_positions.push(channel.rx_position().map_err(FeaturesError::from)?);
         }
-        let flat: Vec<f32> = f.positions.iter().flatten().map(|&v| v as f32).collect();
-        let mut frame = Vec::with_capacity(n);
-        for (i, flight) in f.flights.iter().enumerate() {
-            frame.push(if i > 0 && f.flights[i - 1] == *flight { frame[i - 1] + 1 } else { 0 });
-        }
-        Ok(Self {
-            dir: dir.into(),
-            receivers: wanted,
-            features,
-            positions: Tensor::from_slice(&flat).view([n as i64, 3]),
-            flights: f.flights,
-            frame,
-            train: f.train,
-            positions_m: f.positions,
-            tx_position,
-            rx_positions,
-        })
+        Ok(Self { dir: dir.into(), receivers: wanted, frames, positions_m: f.positions, tx_position, rx_positions })
     }
 
     /// Number of snapshots N.
     pub fn snapshots(&self) -> usize {
-        self.flights.len()
+        self.frames.snapshots()
     }
 
     /// Feature length d.
     pub fn feature_len(&self) -> usize {
-        self.features[0].size()[1] as usize
+        self.frames.feature_len()
     }
 
     /// Indices of the test snapshots (first and last 10% of each flight).
     pub fn test_indices(&self) -> Vec<usize> {
-        (0..self.snapshots()).filter(|&i| !self.train[i]).collect()
+        self.frames.test_indices()
     }
 }
 
@@ -139,10 +128,4 @@ pub fn check_compatible(corpora: &[&Corpus]) -> Result<(), CorpusError> {
         }
     }
     Ok(())
-}
-
-/// Rows `indices` of `t` (along axis 0).
-pub fn rows(t: &Tensor, indices: &[usize]) -> Tensor {
-    let idx: Vec<i64> = indices.iter().map(|&i| i as i64).collect();
-    t.index_select(0, &Tensor::from_slice(&idx))
 }

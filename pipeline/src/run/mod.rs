@@ -7,76 +7,48 @@
 //! `features/` (one features file per corpus), `checkpoints/` (stage I and one folder per method,
 //! plus `<method>-resume` while a method's stage II is unfinished), and what evaluation writes
 //! (`report/`).
+//!
+//! [`Run`] is the one public face: open a run folder (which computes the features), pretrain,
+//! train, evaluate, time, sweep the label fraction, and estimate over receiver subsets; the
+//! submodules are private.
+//!
+//! ```no_run
+//! use skysense_pipeline::run::{Run, RunConfig};
+//! let config = RunConfig::from_file("run.toml".as_ref())?;
+//! let mut run = Run::open(config, "out/run".as_ref(), true)?;
+//! run.pretrain()?;
+//! run.train()?;
+//! println!("{}", run.evaluate()?.summary);
+//! # Ok::<(), skysense_pipeline::run::RunError>(())
+//! ```
 
-pub mod batches;
-pub mod classical;
-pub mod config;
-pub mod corpus;
-pub mod labels;
-pub mod method;
+mod classical;
+mod config;
+mod corpus;
+mod error;
+mod evaluate;
+mod labels;
 mod plots;
-pub mod predict;
-pub mod report;
-pub mod resume;
-pub mod stages;
-pub mod table;
+mod predict;
+mod report;
+mod resume;
+mod stages;
+mod table;
 
 use std::path::{Path, PathBuf};
 
-pub use config::RunConfig;
-pub use corpus::Corpus;
+use skysense_learn::{Fusion, Method, SslModel, Trained};
 
-use skysense_learn::atomic::AtomicPath;
-
-/// What can stop a run.
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    /// The run file is bad.
-    #[error(transparent)]
-    Config(#[from] config::RunConfigError),
-    /// A corpus is bad or does not fit the run.
-    #[error(transparent)]
-    Corpus(#[from] corpus::CorpusError),
-    /// The learner failed.
-    #[error(transparent)]
-    Learn(#[from] skysense_learn::LearnError),
-    /// Training diverged; nothing was saved for the diverged state.
-    #[error("{stage}: the loss became {loss} at stage II step {step} (batch {batch} of {on}); no checkpoint was written for it")]
-    NonFinite {
-        /// The method.
-        stage: &'static str,
-        /// Which batches: `simulated corpora` or `the target's labels`.
-        on: &'static str,
-        /// The batch index within `on` (1-based; its rows come from the stream (seed, batch)).
-        batch: u64,
-        /// The stage II step, counted over both phases (1-based).
-        step: u64,
-        /// The loss value.
-        loss: f64,
-    },
-    /// Metrics could not be computed (e.g. no test snapshots).
-    #[error("metrics: {0}")]
-    Metrics(#[from] crate::eval::MetricsError),
-    /// The report table could not be built.
-    #[error("report table: {0}")]
-    Table(#[from] crate::eval::TableError),
-    /// Writing the run folder failed.
-    #[error("{path}: {message}")]
-    Output {
-        /// The file.
-        path: PathBuf,
-        /// What went wrong.
-        message: String,
-    },
-}
+pub use classical::ClassicalRunConfig;
+pub use config::{EvalConfig, PretrainConfig, RunConfig, RunConfigError, StageTwoConfig};
+pub use corpus::{Corpus, CorpusError};
+pub use error::RunError;
+pub use evaluate::{fusion_name, Estimates};
+pub use report::Evaluation;
 
 /// Writes `text` to `path` atomically (replacing an earlier run's file of the same name).
-pub fn write_text(path: &Path, text: &str) -> Result<(), RunError> {
-    let fail = |message: String| RunError::Output { path: path.into(), message };
-    let out = AtomicPath::new(path, true).map_err(|e| fail(e.to_string()))?;
-    std::fs::write(out.temp_path(), text).map_err(|e| fail(e.to_string()))?;
-    out.commit().map_err(|e| fail(e.to_string()))?;
-    Ok(())
+fn write_text(path: &Path, text: &str) -> Result<(), RunError> {
+    Ok(skysense_learn::atomic::write_bytes(path, text.as_bytes())?)
 }
 
 /// The data of a run, loaded and checked before any training.
@@ -93,14 +65,11 @@ pub struct RunData {
 impl RunData {
     /// Computes features for every corpus into `out/features`, checks that they share receivers
     /// and feature length, and draws the target's labels.
-    pub fn load(config: &RunConfig, out: &Path, use_sources: bool) -> Result<Self, RunError> {
+    fn load(config: &RunConfig, out: &Path, use_sources: bool) -> Result<Self, RunError> {
         let features_dir = out.join("features");
         let file = |kind: &str, i: usize| features_dir.join(format!("{kind}-{i}.h5"));
         if config.target.len() != 1 {
-            return Err(RunError::Output {
-                path: out.into(),
-                message: format!("one target corpus is supported, the run names {}", config.target.len()),
-            });
+            return Err(RunError::TargetCount { run: out.into(), count: config.target.len() });
         }
         eprintln!("[run] front end over the target corpus {}", config.target[0].display());
         let target = Corpus::load(&config.target[0], &file("target", 0), &config.frontend, &config.receivers)?;
@@ -111,13 +80,14 @@ impl RunData {
                 let mut source = Corpus::load(dir, &file("source", i), &config.frontend, &target.receivers)?;
                 // A source corpus is never evaluated, so it has no test split: every snapshot
                 // serves stage I and stage II (its labels are all kept).
-                source.train.fill(true);
+                source.frames.train.fill(true);
                 sources.push(source);
             }
         }
         let all: Vec<&Corpus> = sources.iter().chain(std::iter::once(&target)).collect();
         corpus::check_compatible(&all)?;
-        let labels = labels::select_labels(&target.flights, &target.train, config.label_fraction, config.seed);
+        let labels =
+            labels::select_labels(&target.frames.flights, &target.frames.train, config.label_fraction, config.seed);
         Ok(Self { sources, target, labels })
     }
 
@@ -137,57 +107,195 @@ impl RunData {
 
 /// Where a run keeps its checkpoints: `checkpoints/ssl.safetensors` (stage I weights) and one
 /// folder per method, e.g. `checkpoints/skysense` (the whole stage II model).
-pub fn checkpoint_path(out: &Path, name: &str) -> PathBuf {
+fn checkpoint_path(out: &Path, name: &str) -> PathBuf {
     out.join("checkpoints").join(name)
 }
 
+/// A sim-to-real run in its folder: its config, its loaded data, and the models it has trained
+/// or loaded so far.
+#[derive(Debug)]
+pub struct Run {
+    config: RunConfig,
+    out: PathBuf,
+    data: RunData,
+    ssl: Option<SslModel>,
+    models: Vec<Trained>,
+}
+
+impl Run {
+    /// Opens the run of `config` in the folder `out` (created; earlier outputs of the same names
+    /// are replaced): sets libtorch's thread count, writes the resolved config (`run.toml`) and
+    /// `versions.json`, computes the features of every corpus into `out/features` and draws the
+    /// target's labels. `use_sources = false` leaves the simulated corpora out (`--no-sim`).
+    pub fn open(config: RunConfig, out: &Path, use_sources: bool) -> Result<Self, RunError> {
+        skysense_learn::threads::set_torch_threads(config.torch_threads)?;
+        write_run_header(&config, out, use_sources)?;
+        let data = RunData::load(&config, out, use_sources)?;
+        eprintln!(
+            "[run] target: {} snapshots, {} receivers ({}), {} labelled; {} source corpora",
+            data.target.snapshots(),
+            data.target.receivers.len(),
+            data.target.receivers.join(", "),
+            data.labels.len(),
+            data.sources.len()
+        );
+        Ok(Self { config, out: out.into(), data, ssl: None, models: Vec::new() })
+    }
+
+    /// The run's config.
+    pub fn config(&self) -> &RunConfig {
+        &self.config
+    }
+
+    /// The run's data.
+    pub fn data(&self) -> &RunData {
+        &self.data
+    }
+
+    /// Stage I on the unlabelled training frames of every corpus; the SSL checkpoint goes to
+    /// `checkpoints/ssl.safetensors` (nothing happens when the run asks for no pre-training).
+    pub fn pretrain(&mut self) -> Result<(), RunError> {
+        let data = &self.data;
+        let cfg = stages::model_config(
+            &self.config,
+            data.target.feature_len(),
+            !data.sources.is_empty(),
+            self.config.pretrain.steps > 0,
+        );
+        let corpora: Vec<&Corpus> = data.sources.iter().chain(std::iter::once(&data.target)).collect();
+        let path = checkpoint_path(&self.out, "ssl.safetensors");
+        let dir = self.out.join("checkpoints");
+        std::fs::create_dir_all(&dir).map_err(RunError::io(dir))?;
+        self.ssl = stages::pretrain(&self.config, &cfg, corpora, &path)?;
+        Ok(())
+    }
+
+    /// Stage II of every learned method of the run, after stage I (this run's, or the folder's
+    /// SSL checkpoint if there is one); writes `checkpoints/<method>` and `labels.json`.
+    pub fn train(&mut self) -> Result<(), RunError> {
+        self.models = train_methods(&self.config, &self.data, self.ssl.as_ref(), &self.out)?;
+        Ok(())
+    }
+
+    /// Loads the folder's checkpoint of every learned method of the run.
+    pub fn load_trained(&mut self) -> Result<(), RunError> {
+        self.models = self
+            .config
+            .methods
+            .iter()
+            .filter(|m| m.is_learned())
+            .map(|&m| Ok(Trained::load(m, &checkpoint_path(&self.out, m.name()), self.config.model.device)?))
+            .collect::<Result<_, RunError>>()?;
+        Ok(())
+    }
+
+    /// Evaluates every trained method (and the classical one, if the run has it) on the target's
+    /// test split and writes the report into `report/`.
+    pub fn evaluate(&mut self) -> Result<Evaluation, RunError> {
+        evaluate_methods(&self.config, &self.data, &mut self.models, &self.out)
+    }
+
+    /// Times inference per sample of every trained method (batch 1 and 1,024, every step count,
+    /// alone and fused) into `report/latency.json`; returns a Markdown table.
+    pub fn latency(&mut self) -> Result<String, RunError> {
+        report::write_latency(&self.config, &self.data, &mut self.models, &self.out)
+    }
+
+    /// Trains and evaluates the run's first method again at each label fraction of `fractions`
+    /// (other than the run's own, whose headline error `evaluated` gives) into `labels-<fraction>/`,
+    /// sharing this run's stage I; writes `report/label_curve.json` and `report/label_curve.png`.
+    pub fn label_curve(&mut self, fractions: &[f64], evaluated: &Evaluation) -> Result<(), RunError> {
+        let config = &self.config;
+        let mut points = vec![(config.label_fraction, evaluated.headline_mean_cm())];
+        let own_labels = std::mem::take(&mut self.data.labels);
+        for &fraction in fractions.iter().filter(|f| **f != config.label_fraction) {
+            let sub = self.out.join(format!("labels-{fraction}"));
+            let swept = RunConfig { label_fraction: fraction, methods: vec![config.methods[0]], ..config.clone() };
+            let target = &self.data.target.frames;
+            self.data.labels = labels::select_labels(&target.flights, &target.train, fraction, config.seed);
+            eprintln!("[run] label curve: {fraction} ({} labels) into {}", self.data.labels.len(), sub.display());
+            let mut models = train_methods(&swept, &self.data, self.ssl.as_ref(), &sub)?;
+            points.push((fraction, evaluate_methods(&swept, &self.data, &mut models, &sub)?.headline_mean_cm()));
+        }
+        self.data.labels = own_labels;
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        report::write_label_curve(&self.out, config.methods[0].name(), &points)
+    }
+
+    /// Every method's fused estimates (m) at the target snapshots `snapshots` (ascending) with
+    /// the receivers `taking_part` (indices into the target's receivers), the classical one
+    /// believing the receivers at `rx_positions` (m): see [`Estimates`].
+    pub fn estimates(
+        &mut self,
+        fusions: &[Fusion],
+        snapshots: &[usize],
+        taking_part: &[usize],
+        rx_positions: &[[f64; 3]],
+    ) -> Result<Estimates, RunError> {
+        evaluate::estimates(&self.config, &self.data, &mut self.models, fusions, snapshots, taking_part, rx_positions)
+    }
+
+    /// The ambiguity score (m) of every receiver at the target snapshots `snapshots` against
+    /// every frame of the first source corpus, over the amplitude part of the features with `k`
+    /// neighbours ([`skysense_learn::neighbours`]); one list per receiver.
+    pub fn ambiguity(&self, snapshots: &[usize], k: usize) -> Vec<Vec<f64>> {
+        let (target, source) = (&self.data.target, &self.data.sources[0]);
+        let amplitudes = self.config.frontend.amplitude_len(target.feature_len());
+        (0..target.receivers.len())
+            .map(|m| {
+                skysense_learn::neighbours::ambiguity_scores(
+                    &target.frames,
+                    snapshots,
+                    &source.frames,
+                    m,
+                    amplitudes,
+                    k,
+                )
+            })
+            .collect()
+    }
+
+    /// Reads the headline results of every `PARENT/<run>/report/metrics.json` (runs in name
+    /// order) and writes the paper's table, `PARENT/table.md` and `PARENT/table.json`; returns
+    /// the Markdown.
+    pub fn merge_tables(parent: &Path) -> Result<String, RunError> {
+        table::merge_tables(parent)
+    }
+}
+
 /// Writes the resolved config and the versions into the run folder.
-pub fn write_run_header(config: &RunConfig, out: &Path, use_sources: bool) -> Result<(), RunError> {
-    let fail = |message: String| RunError::Output { path: out.into(), message };
-    std::fs::create_dir_all(out).map_err(|e| fail(e.to_string()))?;
+fn write_run_header(config: &RunConfig, out: &Path, use_sources: bool) -> Result<(), RunError> {
+    std::fs::create_dir_all(out).map_err(RunError::io(out))?;
     let mut resolved = config.clone();
     if !use_sources {
         resolved.source.clear();
     }
-    write_text(&out.join("run.toml"), &toml::to_string(&resolved).map_err(|e| fail(e.to_string()))?)?;
+    let path = out.join("run.toml");
+    let text = toml::to_string(&resolved).map_err(|source| RunError::Toml { path: path.clone(), source })?;
+    write_text(&path, &text)?;
     let versions = serde_json::json!({
         "skysense": env!("CARGO_PKG_VERSION"),
-        "torch_threads": tch::get_num_threads(),
+        "torch_threads": skysense_learn::threads::torch_threads(),
         "seed": config.seed,
         "model_seed": config.model.seed,
         "sim_pretraining": use_sources,
     });
-    write_text(&out.join("versions.json"), &serde_json::to_string_pretty(&versions).expect("json"))
+    write_text(&out.join("versions.json"), &serde_json::to_string_pretty(&versions).expect("versions serialize"))
 }
 
-/// Stage I of a run on its loaded data; the SSL checkpoint goes to `checkpoints/ssl`.
-pub fn run_pretrain(
+/// Stage II of every method of `config` on `data`; uses `ssl` (or the folder's SSL checkpoint,
+/// if there is one) and writes `checkpoints/<method>` and `labels.json` into `out`.
+fn train_methods(
     config: &RunConfig,
     data: &RunData,
+    ssl: Option<&SslModel>,
     out: &Path,
-) -> Result<Option<skysense_learn::SslModel>, RunError> {
-    let cfg =
-        stages::model_config(config, data.target.feature_len(), !data.sources.is_empty(), config.pretrain.steps > 0);
-    let corpora: Vec<&Corpus> = data.sources.iter().chain(std::iter::once(&data.target)).collect();
-    let path = checkpoint_path(out, "ssl.safetensors");
-    std::fs::create_dir_all(out.join("checkpoints"))
-        .map_err(|e| RunError::Output { path: path.clone(), message: e.to_string() })?;
-    stages::pretrain(config, &cfg, corpora, &path)
-}
-
-/// Stage II of every method of the run; uses `ssl` (or the run folder's SSL checkpoint, if
-/// there is one) and writes `checkpoints/<method>` and `labels.json` into `out`.
-pub fn run_train(
-    config: &RunConfig,
-    data: &RunData,
-    ssl: Option<&skysense_learn::SslModel>,
-    out: &Path,
-) -> Result<Vec<method::Trained>, RunError> {
+) -> Result<Vec<Trained>, RunError> {
     let ssl_path = checkpoint_path(out, "ssl.safetensors");
     let with_ssl = ssl.is_some() || ssl_path.exists();
     let cfg = stages::model_config(config, data.target.feature_len(), !data.sources.is_empty(), with_ssl);
     let loaded = match ssl {
-        None if with_ssl => Some(skysense_learn::SslModel::load(&ssl_path, &cfg)?),
+        None if with_ssl => Some(SslModel::load(&ssl_path, &cfg)?),
         _ => None,
     };
     let ssl = ssl.or(loaded.as_ref());
@@ -205,29 +313,20 @@ pub fn run_train(
         .collect()
 }
 
-/// Loads the run folder's checkpoint of every method of the run.
-pub fn load_trained(config: &RunConfig, out: &Path) -> Result<Vec<method::Trained>, RunError> {
-    config
-        .methods
-        .iter()
-        .filter(|m| m.is_learned())
-        .map(|&m| Ok(method::Trained::load(m, &checkpoint_path(out, m.name()), config.model.device)?))
-        .collect()
-}
-
-/// Evaluates every trained method and writes the report into `out/report`.
-pub fn run_eval(
+/// Evaluates every trained method of `models` (and the classical one, if `config` has it) and
+/// writes the report into `out/report`.
+fn evaluate_methods(
     config: &RunConfig,
     data: &RunData,
-    models: &mut [method::Trained],
+    models: &mut [Trained],
     out: &Path,
-) -> Result<report::Evaluation, RunError> {
+) -> Result<Evaluation, RunError> {
     let mut evaluated = Vec::new();
     for trained in models.iter_mut() {
-        evaluated.extend(report::evaluate_method(config, data, trained)?);
+        evaluated.extend(evaluate::evaluate_method(config, data, trained)?);
     }
-    if config.methods.contains(&method::Method::Classical) {
-        evaluated.push(report::evaluate_classical(config, data)?);
+    if config.methods.contains(&Method::Classical) {
+        evaluated.push(evaluate::evaluate_classical(config, data)?);
     }
     report::write_report(config, data, &evaluated, out)
 }

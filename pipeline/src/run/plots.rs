@@ -4,9 +4,11 @@
 
 use std::path::Path;
 
-use super::report::{is_headline, Evaluated};
+use skysense_learn::Method;
+
+use super::evaluate::{is_headline, Evaluated};
 use super::{RunConfig, RunData, RunError};
-use crate::eval::{error_cdf_png, point_errors, steps_curve_png, top_view_png, PlotError, PlotOptions, FUSION_VIEW};
+use crate::eval::{error_cdf_png, point_errors, steps_curve_png, top_view_png, PlotOptions, FUSION_VIEW};
 
 /// Writes `error_cdf.png`, `steps.png` (if a method has steps) and `top_view.png` into `dir`.
 pub fn write_plots(
@@ -17,15 +19,14 @@ pub fn write_plots(
     evaluated: &[Evaluated],
 ) -> Result<(), RunError> {
     let options = PlotOptions { overwrite: true, ..Default::default() };
-    let output =
-        |name: &'static str| move |e: PlotError| RunError::Output { path: dir.join(name), message: e.to_string() };
+    let output = |name: &str| RunError::plot(dir.join(name));
     let single = data.target.receivers.len() == 1;
     let shown = |e: &Evaluated| e.result.view == FUSION_VIEW || single;
     let mut cdf: Vec<(String, Vec<f64>)> = Vec::new();
     let mut steps: Vec<(String, Vec<(usize, f64)>)> = Vec::new();
     for e in evaluated {
-        let label = format!("{} {}", e.result.method, e.result.view);
-        if is_headline(e, config) && (shown(e) || e.result.method == "skysense") {
+        let label = format!("{} {}", e.result.method.name(), e.result.view);
+        if is_headline(e, config) && (shown(e) || e.result.method == Method::Skysense) {
             let errors_cm = point_errors(&e.prediction.positions, truth)?.iter().map(|p| p.total_m * 100.0).collect();
             cdf.push((label.clone(), errors_cm));
         }
@@ -48,9 +49,9 @@ pub fn write_plots(
     let estimates: Vec<(String, &[[f64; 3]])> = evaluated
         .iter()
         .filter(|e| {
-            is_headline(e, config) && shown(e) && matches!(e.result.method.as_str(), "skysense" | "discriminative")
+            is_headline(e, config) && shown(e) && matches!(e.result.method, Method::Skysense | Method::Discriminative)
         })
-        .map(|e| (format!("{} {}", e.result.method, e.result.view), e.prediction.positions.as_slice()))
+        .map(|e| (format!("{} {}", e.result.method.name(), e.result.view), e.prediction.positions.as_slice()))
         .collect();
     let estimates: Vec<(&str, &[[f64; 3]])> = estimates.iter().map(|(l, p)| (l.as_str(), *p)).collect();
     let stations: Vec<(&str, [f64; 3])> =

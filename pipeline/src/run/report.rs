@@ -7,92 +7,11 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::method::{Method, Trained};
-use super::predict::{add_uncertainty, predict_views, ViewPrediction};
+use skysense_learn::{Inputs, Trained};
+
+use super::evaluate::{is_headline, steps_of, Evaluated};
 use super::{write_text, RunConfig, RunData, RunError};
-use crate::eval::{calibration, paper_table, ErrorStats, MethodResult, FUSION_VIEW};
-
-/// One evaluated prediction: its record and the estimates behind it.
-#[derive(Debug, Clone)]
-pub struct Evaluated {
-    /// The record (method, view, steps, statistics, calibration).
-    pub result: MethodResult,
-    /// The estimates.
-    pub prediction: ViewPrediction,
-}
-
-/// The step counts a method is evaluated at; the first is its headline.
-pub fn steps_of(method: Method, config: &RunConfig) -> Vec<Option<usize>> {
-    match method {
-        Method::Skysense => config.eval.steps.iter().map(|&s| Some(s)).collect(),
-        Method::Ddpm => config.eval.ddpm_steps.iter().map(|&s| Some(s)).collect(),
-        _ => vec![None],
-    }
-}
-
-/// Evaluates one trained method on the target's test snapshots (views x step counts), with
-/// SkySense's uncertainty at its headline step count.
-pub fn evaluate_method(config: &RunConfig, data: &RunData, trained: &mut Trained) -> Result<Vec<Evaluated>, RunError> {
-    let method = trained.method();
-    let (test, truth) = data.test_truth();
-    let steps = steps_of(method, config);
-    eprintln!("[run] evaluating {} on {} test snapshots, steps {:?}", method.name(), test.len(), steps);
-    let mut predictions = predict_views(trained.localizer(), &data.target, &test, &steps)?;
-    if let (Trained::Skysense(model), Some(headline)) = (&mut *trained, steps[0]) {
-        if config.eval.hypotheses > 0 {
-            add_uncertainty(model, &data.target, &test, headline, config.eval.hypotheses, &mut predictions)?;
-        }
-    }
-    predictions
-        .into_iter()
-        .map(|prediction| {
-            let calibration = match &prediction.uncertainty {
-                Some(u) => {
-                    let (mean, cov): (Vec<[f64; 3]>, Vec<[[f64; 3]; 3]>) = u.iter().copied().unzip();
-                    Some(calibration(&truth, &mean, &cov)?)
-                }
-                None => None,
-            };
-            let result = MethodResult {
-                method: method.name().into(),
-                backbone: if matches!(method, Method::FcAeGpr | Method::Classical) {
-                    "-".into()
-                } else {
-                    config.model.backbone.kind.name().into()
-                },
-                supervision: method.supervision(config.pretrain.steps > 0),
-                view: prediction.view.clone(),
-                stats: ErrorStats::from_positions(&prediction.positions, &truth)?,
-                calibration,
-                label_fraction: config.label_fraction,
-                steps: prediction.steps,
-            };
-            Ok(Evaluated { result, prediction })
-        })
-        .collect()
-}
-
-/// Evaluates the classical localizer (fused view only) on the target's test snapshots.
-pub fn evaluate_classical(config: &RunConfig, data: &RunData) -> Result<Evaluated, RunError> {
-    let (test, truth) = data.test_truth();
-    eprintln!("[run] evaluating classical on {} test snapshots", test.len());
-    let (prediction, unresolved) = super::classical::classical_prediction(&config.classical, data, &test)?;
-    eprintln!(
-        "[run] classical: {unresolved} of {} test snapshots had no fix (placed at the mean labelled position)",
-        test.len()
-    );
-    let result = MethodResult {
-        method: Method::Classical.name().into(),
-        backbone: "-".into(),
-        supervision: Method::Classical.supervision(false),
-        view: prediction.view.clone(),
-        stats: ErrorStats::from_positions(&prediction.positions, &truth)?,
-        calibration: None,
-        label_fraction: config.label_fraction,
-        steps: None,
-    };
-    Ok(Evaluated { result, prediction })
-}
+use crate::eval::{paper_table, ErrorStats, MethodResult, FUSION_VIEW};
 
 /// A run's evaluation: every record and a short text summary.
 #[derive(Debug, Clone)]
@@ -119,11 +38,6 @@ impl Evaluation {
     }
 }
 
-/// Whether `e` is at its method's headline step count.
-pub fn is_headline(e: &Evaluated, config: &RunConfig) -> bool {
-    Method::ALL.iter().any(|m| m.name() == e.result.method && steps_of(*m, config)[0] == e.result.steps)
-}
-
 /// Writes the report of `evaluated` (all methods) into `out/report`.
 pub fn write_report(
     config: &RunConfig,
@@ -133,7 +47,7 @@ pub fn write_report(
 ) -> Result<Evaluation, RunError> {
     let dir = out.join("report");
     let results: Vec<MethodResult> = evaluated.iter().map(|e| e.result.clone()).collect();
-    write_text(&dir.join("metrics.json"), &serde_json::to_string_pretty(&results).expect("json"))?;
+    write_text(&dir.join("metrics.json"), &serde_json::to_string_pretty(&results).expect("records serialize"))?;
     let headline: Vec<MethodResult> =
         evaluated.iter().filter(|e| is_headline(e, config)).map(|e| e.result.clone()).collect();
     let receivers: Vec<&str> = data.target.receivers.iter().map(String::as_str).collect();
@@ -151,7 +65,7 @@ pub fn write_report(
         let _ = write!(
             summary,
             "\n{:>15} {:>7}{steps}: mean {:.1} cm, median {:.1} cm, p90 {:.1} cm (horizontal {:.1}, vertical {:.1})",
-            r.method,
+            r.method.name(),
             r.view,
             r.stats.mean_cm,
             r.stats.median_cm,
@@ -183,8 +97,8 @@ pub fn write_label_curve(out: &Path, label: &str, points: &[(f64, f64)]) -> Resu
     let json = serde_json::json!({ "series": label, "points": points.iter().map(|(f, e)| serde_json::json!({"label_fraction": f, "mean_cm": e})).collect::<Vec<_>>() });
     write_text(&dir.join("label_curve.json"), &serde_json::to_string_pretty(&json).expect("json"))?;
     let options = crate::eval::PlotOptions { overwrite: true, ..Default::default() };
-    crate::eval::label_curve_png(&dir.join("label_curve.png"), &[(label, points.to_vec())], &options)
-        .map_err(|e| RunError::Output { path: dir.join("label_curve.png"), message: e.to_string() })?;
+    let png = dir.join("label_curve.png");
+    crate::eval::label_curve_png(&png, &[(label, points.to_vec())], &options).map_err(RunError::plot(&png))?;
     Ok(())
 }
 
@@ -198,25 +112,24 @@ pub fn write_latency(
     out: &Path,
 ) -> Result<String, RunError> {
     let test = data.target.test_indices();
-    let m = data.target.features.len();
+    let m = data.target.receivers.len();
+    let all: Vec<usize> = (0..m).collect();
     let mut rows = Vec::new();
     let mut text =
         String::from("| method | view | steps | batch | latency per sample (us) |\n|---|---|---:|---:|---:|");
     for batch in [1usize, 1024] {
         let indices: Vec<usize> = (0..batch).map(|i| test[i % test.len()]).collect();
-        let per_bs: Vec<tch::Tensor> = data.target.features.iter().map(|h| super::corpus::rows(h, &indices)).collect();
-        let alone: Vec<Option<tch::Tensor>> = (0..m).map(|j| (j == 0).then(|| per_bs[0].shallow_clone())).collect();
-        let fused: Vec<Option<tch::Tensor>> = per_bs.iter().map(|h| Some(h.shallow_clone())).collect();
+        let alone = Inputs::new(&data.target.frames, &indices, &[0]);
+        let fused = Inputs::new(&data.target.frames, &indices, &all);
         for trained in models.iter_mut() {
             let method = trained.method();
             for (view, inputs) in [(data.target.receivers[0].as_str(), &alone), (FUSION_VIEW, &fused)] {
                 for steps in steps_of(method, config) {
-                    let model = trained.localizer();
-                    let _warm_up = model.predict(inputs, steps.unwrap_or(1))?;
+                    let _warm_up = trained.predict(inputs, steps.unwrap_or(1))?;
                     let mut best = f64::INFINITY;
                     for _ in 0..3 {
                         let t = std::time::Instant::now();
-                        let _estimate = model.predict(inputs, steps.unwrap_or(1))?;
+                        let _estimate = trained.predict(inputs, steps.unwrap_or(1))?;
                         best = best.min(t.elapsed().as_secs_f64());
                     }
                     let us = best / batch as f64 * 1e6;

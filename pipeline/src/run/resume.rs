@@ -1,7 +1,7 @@
 //! Resumable stage II: every `train.checkpoint_every` steps a method's model is saved, with the
 //! stage II step it reached, into `checkpoints/<method>-resume` (atomically, like every
 //! checkpoint); a re-run of the same run into the same folder continues from there. Batches are
-//! drawn per (seed, step) ([`super::batches::step_rng`]) and the model's checkpoint holds its
+//! drawn per (seed, step) ([`skysense_learn::data::step_rng`]) and the model's checkpoint holds its
 //! optimizer state and noise-stream position, so the resumed run ends with the same weights as an
 //! uninterrupted one (on the CPU, with the same thread count).
 //!
@@ -13,9 +13,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use skysense_learn::atomic::write_folder;
-use skysense_learn::{DeviceChoice, LearnError};
+use skysense_learn::{DeviceChoice, LearnError, Method, Trained};
 
-use super::method::{Method, Trained};
 use super::RunError;
 
 const STATE: &str = "resume.json";
@@ -57,10 +56,10 @@ impl Resume {
         let text = match std::fs::read_to_string(&path) {
             Ok(text) => text,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-            Err(e) => return Err(RunError::Output { path, message: e.to_string() }),
+            Err(source) => return Err(RunError::Io { path, source }),
         };
         let state: ResumeState =
-            serde_json::from_str(&text).map_err(|e| RunError::Output { path: path.clone(), message: e.to_string() })?;
+            serde_json::from_str(&text).map_err(|source| RunError::Json { path: path.clone(), source })?;
         if state.method != self.method || state.run != self.run {
             eprintln!("[run] {}: ignoring {}: it was saved by another run", self.method.name(), self.dir.display());
             return Ok(None);
@@ -75,7 +74,7 @@ impl Resume {
         let state = ResumeState { method: self.method, step, run: self.run.clone() };
         let json = serde_json::to_string_pretty(&state).expect("resume state serializes");
         write_folder(&self.dir, |dir| {
-            model.localizer().save(dir)?;
+            model.save(dir)?;
             let path = dir.join(STATE);
             std::fs::write(&path, &json).map_err(|source| LearnError::Io { path, source })
         })?;
@@ -91,9 +90,7 @@ impl Resume {
 /// Removes the folder `dir` if it exists.
 pub fn remove_folder(dir: &Path) -> Result<(), RunError> {
     match std::fs::remove_dir_all(dir) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-            Err(RunError::Output { path: dir.into(), message: e.to_string() })
-        }
+        Err(source) if source.kind() != std::io::ErrorKind::NotFound => Err(RunError::Io { path: dir.into(), source }),
         _ => Ok(()),
     }
 }

@@ -4,12 +4,10 @@
 
 use std::path::Path;
 
-use skysense_learn::{CoordNormalizer, EncoderTraining, SkySenseConfig, SslModel};
+use skysense_learn::{EncoderTraining, LabelledPool, Method, SkySenseConfig, SslModel, SslSampler, Trained};
 
-use super::batches::{LabelledPool, SslSampler};
 use super::config::RunConfig;
 use super::corpus::Corpus;
-use super::method::{Method, Trained};
 use super::resume::{remove_folder, Resume};
 use super::RunError;
 
@@ -38,29 +36,28 @@ pub fn pretrain(
     if run.pretrain.steps == 0 {
         return Ok(None);
     }
-    let Some(sampler) = SslSampler::new(corpora, run.pretrain.segments, run.pretrain.segment_len, run.seed ^ 0x551)
+    let frames = corpora.iter().map(|c| &c.frames).collect();
+    let Some(sampler) = SslSampler::new(frames, run.pretrain.segments, run.pretrain.segment_len, run.seed ^ 0x551)
     else {
         eprintln!("[run] stage I skipped: no flight has {} consecutive training frames", run.pretrain.segment_len);
         return Ok(None);
     };
     let mut ssl = SslModel::new(cfg)?;
-    let loss = ssl.pretrain(sampler, run.pretrain.steps)?;
-    eprintln!("[run] stage I: {} steps, final SSL loss {loss:.4}", ssl.step());
+    if let Some(loss) = ssl.pretrain(sampler, run.pretrain.steps)? {
+        eprintln!("[run] stage I: {} steps, final SSL loss {loss:.4}", ssl.step());
+    }
     ssl.save(path)?;
     Ok(Some(ssl))
 }
 
-/// Unlabelled feature batches (all receivers' training frames of `corpora`), for SSLUL's
-/// reconstruction stage.
-fn unlabelled_batches<'a>(
-    corpora: &'a [&'a Corpus],
-    batch_size: usize,
-    seed: u64,
-) -> impl Iterator<Item = tch::Tensor> + 'a {
+/// Unlabelled batches (all receivers' training frames of `corpora`; their positions unused), for
+/// SSLUL's reconstruction stage.
+fn unlabelled_batches(corpora: &[&Corpus], batch_size: usize, seed: u64) -> LabelledPool {
     let parts: Vec<(&Corpus, Vec<usize>)> =
-        corpora.iter().map(|c| (*c, (0..c.snapshots()).filter(|&i| c.train[i]).collect())).collect();
-    let borrowed: Vec<(&Corpus, &[usize])> = parts.iter().map(|(c, l)| (*c, l.as_slice())).collect();
-    LabelledPool::new(&borrowed, batch_size, seed).map(|(h, _)| h)
+        corpora.iter().map(|c| (*c, (0..c.snapshots()).filter(|&i| c.frames.train[i]).collect())).collect();
+    let borrowed: Vec<(&skysense_learn::Frames, &[usize])> =
+        parts.iter().map(|(c, l)| (&c.frames, l.as_slice())).collect();
+    LabelledPool::new(&borrowed, batch_size, seed)
 }
 
 /// Stage II of `method`: on the source corpora with all their labels (if any), then on
@@ -80,13 +77,13 @@ pub fn train(
     dir: &Path,
 ) -> Result<Trained, RunError> {
     let source_labels: Vec<Vec<usize>> =
-        sources.iter().map(|s| (0..s.snapshots()).filter(|&i| s.train[i]).collect()).collect();
-    let source_parts: Vec<(&Corpus, &[usize])> =
-        sources.iter().zip(&source_labels).map(|(c, l)| (c, l.as_slice())).collect();
-    let target_part = [(target, target_labels)];
+        sources.iter().map(|s| (0..s.snapshots()).filter(|&i| s.frames.train[i]).collect()).collect();
+    let source_parts: Vec<(&skysense_learn::Frames, &[usize])> =
+        sources.iter().zip(&source_labels).map(|(c, l)| (&c.frames, l.as_slice())).collect();
+    let target_part = [(&target.frames, target_labels)];
     let mut everything = source_parts.clone();
-    everything.push((target, target_labels));
-    let normalizer = CoordNormalizer::fit(LabelledPool::new(&everything, 1, 0).positions())?;
+    everything.push((&target.frames, target_labels));
+    let normalizer = LabelledPool::new(&everything, 1, 0).normalizer()?;
     let source_steps = if sources.is_empty() { 0 } else { run.train.source_steps };
     let identity =
         serde_json::json!({ "run": run, "sources": sources.len(), "ssl": ssl.is_some(), "labels": target_labels });
@@ -116,9 +113,8 @@ pub fn train(
     }
     let pool = LabelledPool::new(&target_part, run.train.batch_size, run.seed ^ 0x7a);
     steps.run(&mut model, &pool, "the target's labels", source_steps, run.train.target_steps)?;
-    let all = LabelledPool::new(&target_part, 1, 0);
-    model.localizer().finish_training(all.features(), all.positions())?;
-    model.localizer().save(dir)?;
+    model.finish_training(&LabelledPool::new(&target_part, 1, 0))?;
+    model.save(dir)?;
     resume.clear()?;
     Ok(model)
 }
@@ -150,8 +146,7 @@ impl StageTwo<'_> {
         let started = std::time::Instant::now();
         for batch in first..=steps {
             let step = offset + batch;
-            let (h, x0) = pool.batch(batch);
-            let loss = model.localizer().train_step(&h, &x0)?;
+            let loss = model.train_step(&pool.batch(batch))?;
             if !loss.is_finite() {
                 return Err(RunError::NonFinite { stage: self.method.name(), on, batch, step, loss });
             }

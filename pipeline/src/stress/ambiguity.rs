@@ -13,53 +13,9 @@
 use std::path::Path;
 
 use plotters::prelude::*;
-use tch::{Kind, Tensor};
 
 use crate::eval::plots::{chart, check_values, equal_aspect, render};
 use crate::eval::{PlotError, PlotOptions};
-use skysense_dsp::frontend::PhaseForm;
-
-/// Amplitude columns of a feature vector of length `feature_len` (`[A, Phi]` or
-/// `[A, cos, sin]`, see the front end).
-pub fn amplitude_len(feature_len: usize, phase: PhaseForm) -> usize {
-    match phase {
-        PhaseForm::Raw => feature_len / 2,
-        PhaseForm::Sincos => feature_len / 3,
-    }
-}
-
-/// Scores [N_test] (m) of one receiver: `test` [N_test, d] and `train` [N_train, d] features,
-/// `train_positions` [N_train, 3] and `test_positions` [N_test, 3] (m); the first `amplitudes`
-/// columns are compared, with `k` neighbours (at most N_train).
-pub fn scores(
-    test: &Tensor,
-    train: &Tensor,
-    test_positions: &Tensor,
-    train_positions: &Tensor,
-    amplitudes: usize,
-    k: usize,
-) -> Vec<f64> {
-    let a = amplitudes as i64;
-    let (test, train) = (test.narrow(1, 0, a).to_kind(Kind::Float), train.narrow(1, 0, a).to_kind(Kind::Float));
-    let k = (k as i64).min(train.size()[0]).max(1);
-    // Squared distances |t|^2 + |r|^2 - 2 t.r, in chunks of test rows to bound memory.
-    let train_sq = train.square().sum_dim_intlist(1, false, None).unsqueeze(0);
-    let mut out = Vec::with_capacity(test.size()[0] as usize);
-    let n = test.size()[0];
-    let mut start = 0;
-    while start < n {
-        let len = 1024.min(n - start);
-        let t = test.narrow(0, start, len);
-        let d = t.square().sum_dim_intlist(1, false, None).unsqueeze(1) + &train_sq - t.matmul(&train.tr()) * 2.0;
-        let (_, idx) = d.topk(k, 1, false, true);
-        let neighbours = train_positions.to_kind(Kind::Double).index_select(0, &idx.flatten(0, -1)).view([len, k, 3]);
-        let truth = test_positions.to_kind(Kind::Double).narrow(0, start, len).unsqueeze(1);
-        let s = (neighbours - truth).square().sum_dim_intlist(2, false, None).sqrt().mean_dim(1, false, Kind::Double);
-        out.extend(Vec::<f64>::try_from(s).expect("a double tensor"));
-        start += len;
-    }
-    out
-}
 
 /// Top-view maps of the scores, one panel per receiver: test positions coloured by their score
 /// (dark blue 0, yellow the largest score of all panels), the receivers (the panel's own filled,
@@ -117,32 +73,4 @@ fn colormap(v: f64) -> RGBColor {
     let (a, b) = (STOPS[i], STOPS[i + 1]);
     let mix = |p: f64, q: f64| (p + f * (q - p)).round() as u8;
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_twin_far_away_raises_the_score() {
-        // Training frames along x at y = +-10 m; features depend on x only (and on |y| for the
-        // "unambiguous" receiver): the ambiguous one sees the mirror twin as a neighbour.
-        let xs: Vec<f64> = (0..40).map(|i| i as f64).collect();
-        let mut pos = Vec::new();
-        let (mut blind, mut sighted) = (Vec::new(), Vec::new());
-        for &x in &xs {
-            for y in [-10.0, 10.0] {
-                pos.extend([x, y, 20.0]);
-                blind.extend([x, 0.0]);
-                sighted.extend([x, y]);
-            }
-        }
-        let t = |v: &[f64], c: i64| Tensor::from_slice(v).view([-1, c]);
-        let (train_pos, blind, sighted) = (t(&pos, 3), t(&blind, 2), t(&sighted, 2));
-        let test_pos = t(&[20.0, 10.0, 20.0], 3);
-        let s_blind = scores(&t(&[20.0, 0.0], 2), &blind, &test_pos, &train_pos, 2, 2)[0];
-        let s_sighted = scores(&t(&[20.0, 10.0], 2), &sighted, &test_pos, &train_pos, 2, 2)[0];
-        assert!((s_blind - 10.0).abs() < 1e-9, "the twin 20 m away and the frame itself: {s_blind}");
-        assert!(s_sighted < 1.0, "{s_sighted}");
-    }
 }

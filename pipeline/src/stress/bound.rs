@@ -29,15 +29,13 @@ pub fn bound_over(
     positions: &[[f64; 3]],
     dropout: Option<(usize, &[bool])>,
 ) -> Result<BoundSummary, StressError> {
-    let fail = |e: skysense_sim::BoundError| StressError::Bound(e.to_string());
     let (mut sum, mut bounded, mut unbounded) = (0.0, 0usize, 0usize);
     let without: Vec<usize> = receivers.iter().copied().filter(|&r| Some(r) != dropout.map(|d| d.0)).collect();
     for (i, p) in positions.iter().enumerate() {
         let receivers = if dropout.is_some_and(|(_, missing)| missing[i]) { &without } else { receivers };
         let state = TargetState { position: Vec3::new(p[0], p[1], p[2]), velocity: Vec3::ZERO };
-        let snr =
-            receivers.iter().map(|&m| echo_snr(sim, m, &state, 1)).collect::<Result<Vec<_>, _>>().map_err(fail)?;
-        match simulator_crb(sim, state.position, receivers, &snr, Axes::Full3d).map_err(fail)?.rmse_m() {
+        let snr = receivers.iter().map(|&m| echo_snr(sim, m, &state, 1)).collect::<Result<Vec<_>, _>>()?;
+        match simulator_crb(sim, state.position, receivers, &snr, Axes::Full3d)?.rmse_m() {
             Some(r) => {
                 sum += r * r;
                 bounded += 1;

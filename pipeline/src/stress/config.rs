@@ -9,8 +9,8 @@ use serde::Deserialize;
 use skysense_learn::Fusion;
 use skysense_sim::Realism;
 
-use crate::run::config::RunConfigError;
 use crate::run::RunConfig;
+use crate::run::RunConfigError;
 
 /// What is wrong with a stress file.
 #[derive(Debug, thiserror::Error)]
@@ -173,7 +173,7 @@ impl StressConfig {
         for fusion in &file.fusions {
             if let Fusion::InverseSpread { probes } | Fusion::Product { probes } = *fusion {
                 if probes < 2 {
-                    let name = super::evaluate::fusion_name(*fusion);
+                    let name = crate::run::fusion_name(*fusion);
                     return Err(invalid(format!("`fusions`: {name} needs probes >= 2, found {probes}")));
                 }
             }

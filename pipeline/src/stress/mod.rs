@@ -14,27 +14,30 @@
 //! `<out>` receives `table.md`, `table.json` and `errors.png` ([`report`]); an existing non-empty
 //! `<out>` is refused.
 
-pub mod ambiguity;
-pub mod bound;
-pub mod config;
-pub mod evaluate;
-pub mod knob;
-pub mod report;
+mod ambiguity;
+mod bound;
+mod config;
+mod knob;
+mod report;
+mod score;
 
 use skysense_dsp::Named;
 use std::path::{Path, PathBuf};
 
 use skysense_sim::{Scene, Simulator};
 
-pub use config::StressConfig;
+pub use bound::BoundSummary;
+pub use config::{StressConfig, StressConfigError};
 pub use knob::Knob;
+pub use report::Row;
+pub use score::MethodError;
+
+use skysense_learn::atomic::{write_bytes, AtomicError};
 
 use crate::eval::PlotOptions;
-use crate::run::method::Trained;
-use crate::run::{RunConfig, RunData, RunError};
+use crate::run::{Estimates, Run, RunError};
 use crate::synth::{synthesize, SynthError, SynthSettings};
 use knob::{SceneEdit, Setting};
-use report::Row;
 
 /// Why a sweep failed.
 #[derive(Debug, thiserror::Error)]
@@ -69,19 +72,27 @@ pub enum StressError {
     /// A run stage failed.
     #[error(transparent)]
     Run(Box<RunError>),
-    /// libtorch's thread count differs from the one this process set.
-    #[error(transparent)]
-    Threads(#[from] skysense_learn::threads::ThreadsError),
     /// The bound could not be computed.
     #[error("bound: {0}")]
-    Bound(String),
-    /// Writing an output failed.
-    #[error("{path}: {message}")]
-    Output {
-        /// The file.
+    Bound(#[from] skysense_sim::BoundError),
+    /// A folder could not be read or created.
+    #[error("{path}: {source}")]
+    Io {
+        /// The folder.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// A file could not be written into place.
+    #[error(transparent)]
+    Atomic(#[from] AtomicError),
+    /// A figure could not be drawn.
+    #[error("{path}: {source}")]
+    Plot {
+        /// The figure's file.
         path: PathBuf,
         /// What went wrong.
-        message: String,
+        source: crate::eval::PlotError,
     },
 }
 
@@ -94,12 +105,6 @@ impl From<SynthError> for StressError {
 impl From<RunError> for StressError {
     fn from(e: RunError) -> Self {
         StressError::Run(Box::new(e))
-    }
-}
-
-impl From<skysense_learn::LearnError> for StressError {
-    fn from(e: skysense_learn::LearnError) -> Self {
-        StressError::Run(Box::new(e.into()))
     }
 }
 
@@ -118,19 +123,21 @@ pub struct StressSettings {
     pub out: PathBuf,
 }
 
-/// One prepared setting: its run, data, trained models and test simulator.
+/// One prepared setting: its trained run, the test corpus' snapshots that are scored (every
+/// unlabelled one), the receiver positions as surveyed (the training scene's), and the test
+/// scene's simulator.
 struct Prepared {
     key: (SceneEdit, SceneEdit),
     dir: PathBuf,
-    run: RunConfig,
-    data: RunData,
-    models: Vec<Trained>,
+    run: Run,
+    scored: Vec<usize>,
+    surveyed: Vec<[f64; 3]>,
     test_sim: Simulator,
     ambiguity: Vec<(String, f64)>,
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> StressError + '_ {
-    move |e| StressError::Output { path: path.into(), message: e.to_string() }
+    move |source| StressError::Io { path: path.into(), source }
 }
 
 /// Runs the sweep and writes its report; returns the rows and the Markdown table.
@@ -196,7 +203,7 @@ fn prepare(
     ] {
         let scene = dir.join(format!("scene-{name}.toml"));
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-        crate::run::write_text(&scene, &knob::edit_scene(scene_text, &s.scene, edit)?)?;
+        write_bytes(&scene, knob::edit_scene(scene_text, &s.scene, edit)?.as_bytes())?;
         let corpus = std::path::absolute(dir.join("corpora").join(name)).map_err(io(&dir))?;
         eprintln!("[stress] synthesizing {flights} {name} flights into {}", corpus.display());
         let settings = SynthSettings {
@@ -210,61 +217,50 @@ fn prepare(
         synthesize(&settings, &indicatif::ProgressBar::hidden())?;
         corpora.push((scene, corpus));
     }
-    let run = s.config.run_config(&corpora[0].1, &corpora[1].1)?;
-    skysense_learn::threads::set_torch_threads(run.torch_threads)?;
-    let mut data = RunData::load(&run, &dir, true)?;
-    let ssl = crate::run::run_pretrain(&run, &data, &dir)?;
-    let models = crate::run::run_train(&run, &data, ssl.as_ref(), &dir)?;
+    let config = s.config.run_config(&corpora[0].1, &corpora[1].1)?;
+    let mut run = Run::open(config, &dir, true)?;
+    run.pretrain()?;
+    run.train()?;
     // Score every unlabelled test-corpus snapshot; the classical localizer knows the surveyed
     // receiver positions (the training scene's), not the test scene's true ones.
+    let data = run.data();
     let labelled: std::collections::HashSet<usize> = data.labels.iter().copied().collect();
-    data.target.train = (0..data.target.snapshots()).map(|i| labelled.contains(&i)).collect();
-    data.target.rx_positions = data.sources[0].rx_positions.clone();
+    let scored: Vec<usize> = (0..data.target.snapshots()).filter(|i| !labelled.contains(i)).collect();
+    let surveyed = data.sources[0].rx_positions.clone();
     let test_scene = Scene::from_file(&corpora[1].0)
         .map_err(|e| StressError::Scene { path: corpora[1].0.clone(), problem: e.to_string() })?;
-    let ambiguity = write_ambiguity(s, &dir, &run, &data)?;
-    Ok(Prepared { key, dir, run, data, models, test_sim: Simulator::new(&test_scene), ambiguity })
+    let ambiguity = write_ambiguity(s, &dir, &run, &scored, &surveyed)?;
+    Ok(Prepared { key, dir, run, scored, surveyed, test_sim: Simulator::new(&test_scene), ambiguity })
 }
 
-/// The ambiguity scores of every receiver over the test snapshots: `ambiguity.json` (per
-/// position and receiver) and `ambiguity.png`; returns each receiver's mean score (m).
+/// The ambiguity scores of every receiver over the `scored` snapshots: `ambiguity.json` (per
+/// position and receiver) and `ambiguity.png` (with the receivers at `surveyed`); returns each
+/// receiver's mean score (m).
 fn write_ambiguity(
     s: &StressSettings,
     dir: &Path,
-    run: &RunConfig,
-    data: &RunData,
+    run: &Run,
+    scored: &[usize],
+    surveyed: &[[f64; 3]],
 ) -> Result<Vec<(String, f64)>, StressError> {
-    let test = data.target.test_indices();
-    let source = &data.sources[0];
-    let amplitudes = ambiguity::amplitude_len(data.target.feature_len(), run.frontend.phase);
-    let test_positions = crate::run::corpus::rows(&data.target.positions, &test);
-    let per_receiver: Vec<Vec<f64>> = data
-        .target
-        .features
-        .iter()
-        .zip(&source.features)
-        .map(|(h, train)| {
-            let h = crate::run::corpus::rows(h, &test);
-            ambiguity::scores(&h, train, &test_positions, &source.positions, amplitudes, s.config.ambiguity.neighbours)
-        })
-        .collect();
-    let positions: Vec<[f64; 3]> = test.iter().map(|&i| data.target.positions_m[i]).collect();
+    let target = &run.data().target;
+    let per_receiver = run.ambiguity(scored, s.config.ambiguity.neighbours);
+    let positions: Vec<[f64; 3]> = scored.iter().map(|&i| target.positions_m[i]).collect();
     let json = serde_json::json!({
         "definition": "mean distance (m) from the true position to the positions of the k training frames nearest in amplitude-feature space, per receiver",
         "neighbours": s.config.ambiguity.neighbours,
         "positions": positions,
-        "receivers": data.target.receivers,
+        "receivers": target.receivers,
         "scores_m": per_receiver,
     });
-    crate::run::write_text(&dir.join("ambiguity.json"), &json.to_string())?;
+    write_bytes(&dir.join("ambiguity.json"), json.to_string().as_bytes())?;
     let panels: Vec<(&str, &[f64])> =
-        data.target.receivers.iter().map(String::as_str).zip(per_receiver.iter().map(Vec::as_slice)).collect();
+        target.receivers.iter().map(String::as_str).zip(per_receiver.iter().map(Vec::as_slice)).collect();
     let options = PlotOptions { width_px: 520 * panels.len().max(1) as u32, height_px: 520, overwrite: true };
     let path = dir.join("ambiguity.png");
-    ambiguity::map_png(&path, &positions, &panels, &data.target.rx_positions, data.target.tx_position, &options)
-        .map_err(|e| StressError::Output { path, message: e.to_string() })?;
-    Ok(data
-        .target
+    ambiguity::map_png(&path, &positions, &panels, surveyed, target.tx_position, &options)
+        .map_err(|source| StressError::Plot { path, source })?;
+    Ok(target
         .receivers
         .iter()
         .cloned()
@@ -274,15 +270,16 @@ fn write_ambiguity(
 
 /// For each of the `test` snapshots (in order), whether the dropped-out receiver misses it: the
 /// earliest `share` of every flight's test snapshots (rounded down); none without a share.
-fn dropped_snapshots(target: &crate::run::corpus::Corpus, test: &[usize], share: Option<f64>) -> Vec<bool> {
+fn dropped_snapshots(target: &crate::run::Corpus, test: &[usize], share: Option<f64>) -> Vec<bool> {
     let mut missing = vec![false; test.len()];
     let Some(share) = share else { return missing };
-    let mut flights: Vec<i32> = test.iter().map(|&i| target.flights[i]).collect();
+    let (flights_of, frame_of) = (&target.frames.flights, &target.frames.frame);
+    let mut flights: Vec<i32> = test.iter().map(|&i| flights_of[i]).collect();
     flights.sort_unstable();
     flights.dedup();
     for flight in flights {
-        let mut own: Vec<usize> = (0..test.len()).filter(|&j| target.flights[test[j]] == flight).collect();
-        own.sort_by_key(|&j| target.frame[test[j]]);
+        let mut own: Vec<usize> = (0..test.len()).filter(|&j| flights_of[test[j]] == flight).collect();
+        own.sort_by_key(|&j| frame_of[test[j]]);
         let count = (share * own.len() as f64).floor() as usize;
         for &j in &own[..count] {
             missing[j] = true;
@@ -293,34 +290,33 @@ fn dropped_snapshots(target: &crate::run::corpus::Corpus, test: &[usize], share:
 
 /// Scores one setting on its prepared data.
 fn score(s: &StressSettings, setting: &Setting, names: &[String], p: &mut Prepared) -> Result<Row, StressError> {
+    let receivers = &p.run.data().target.receivers;
     let taking_part = setting
         .receivers
         .iter()
         .map(|&m| {
-            p.data.target.receivers.iter().position(|r| *r == names[m]).ok_or_else(|| StressError::Value {
+            receivers.iter().position(|r| *r == names[m]).ok_or_else(|| StressError::Value {
                 knob: s.knob.name(),
                 value: setting.label.clone(),
-                problem: format!(
-                    "receiver {} is not among the run's receivers {:?}",
-                    names[m], p.data.target.receivers
-                ),
+                problem: format!("receiver {} is not among the run's receivers {receivers:?}", names[m]),
             })
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let test = p.data.target.test_indices();
-    let truth: Vec<[f64; 3]> = test.iter().map(|&i| p.data.target.positions_m[i]).collect();
-    let missing = dropped_snapshots(&p.data.target, &test, setting.dropout.map(|(_, f)| f));
+    let test = &p.scored;
+    let target = &p.run.data().target;
+    let truth: Vec<[f64; 3]> = test.iter().map(|&i| target.positions_m[i]).collect();
+    let missing = dropped_snapshots(target, test, setting.dropout.map(|(_, f)| f));
     // The snapshots the dropped receiver misses are predicted from the others alone.
-    let dropped = setting.dropout.and_then(|(m, _)| p.data.target.receivers.iter().position(|r| *r == names[m]));
+    let dropped = setting.dropout.and_then(|(m, _)| receivers.iter().position(|r| *r == names[m]));
     let others: Vec<usize> = taking_part.iter().copied().filter(|&r| Some(r) != dropped).collect();
-    let mut predicted: evaluate::Estimates = Vec::new();
+    let mut predicted: Estimates = Vec::new();
     for (without, receivers) in [(false, &taking_part), (true, &others)] {
         let slots: Vec<usize> = (0..test.len()).filter(|&j| missing[j] == without).collect();
         if slots.is_empty() {
             continue;
         }
         let subset: Vec<usize> = slots.iter().map(|&j| test[j]).collect();
-        let part = evaluate::predict_methods(&p.run, &s.config.fusions, &p.data, &mut p.models, &subset, receivers)?;
+        let part = p.run.estimates(&s.config.fusions, &subset, receivers, &p.surveyed)?;
         if predicted.is_empty() {
             predicted = part.iter().map(|(name, _)| (name.clone(), vec![[0.0; 3]; test.len()])).collect();
         }
@@ -332,7 +328,7 @@ fn score(s: &StressSettings, setting: &Setting, names: &[String], p: &mut Prepar
     }
     let methods = predicted
         .iter()
-        .map(|(name, estimate)| evaluate::MethodError::new(name.clone(), estimate, &truth))
+        .map(|(name, estimate)| MethodError::new(name.clone(), estimate, &truth))
         .collect::<Result<Vec<_>, _>>()?;
     let bound = bound::bound_over(
         &p.test_sim,

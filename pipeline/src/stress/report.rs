@@ -10,12 +10,12 @@ use plotters::prelude::*;
 use serde::Serialize;
 
 use super::bound::BoundSummary;
-use super::evaluate::MethodError;
 use super::knob::Knob;
+use super::score::MethodError;
 use super::StressError;
 use crate::eval::plots::{chart, check_values, draw_curves, legend, render};
 use crate::eval::{PlotError, PlotOptions};
-use crate::run::write_text;
+use skysense_learn::atomic::write_bytes;
 
 /// One setting's row.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -62,17 +62,16 @@ pub fn markdown(knob: Knob, rows: &[Row]) -> String {
 /// Writes `table.md`, `table.json` and `errors.png` into `out`.
 pub fn write_report(out: &Path, knob: Knob, scene: &Path, rows: &[Row]) -> Result<String, StressError> {
     let table = markdown(knob, rows);
-    write_text(&out.join("table.md"), &table)?;
+    write_bytes(&out.join("table.md"), table.as_bytes())?;
     let json = serde_json::json!({ "knob": knob.name(), "scene": scene.display().to_string(), "rows": rows });
-    write_text(&out.join("table.json"), &serde_json::to_string_pretty(&json).expect("json"))?;
+    write_bytes(&out.join("table.json"), serde_json::to_string_pretty(&json).expect("a table serializes").as_bytes())?;
     let mut series: Vec<(String, Vec<(f64, f64)>)> =
         vec![("bound (CRB)".into(), rows.iter().filter_map(|r| r.bound.rmse_m.map(|b| (r.x, b))).collect())];
     for (i, m) in rows.first().map(|r| r.methods.as_slice()).unwrap_or_default().iter().enumerate() {
         series.push((m.method.clone(), rows.iter().map(|r| (r.x, r.methods[i].rmse_m)).collect()));
     }
     let path = out.join("errors.png");
-    curve_png(&path, knob, &series, &PlotOptions::default())
-        .map_err(|e| StressError::Output { path, message: e.to_string() })?;
+    curve_png(&path, knob, &series, &PlotOptions::default()).map_err(|source| StressError::Plot { path, source })?;
     Ok(table)
 }
 

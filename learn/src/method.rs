@@ -1,16 +1,23 @@
-//! The methods a run trains and compares through one interface ([`Localizer`]): SkySense and the
-//! paper's baselines. SkySense is kept as its concrete type, since only it draws hypotheses for
-//! the uncertainty.
+//! The methods a run trains and compares ([`Method`]) and a trained one ([`Trained`]), through
+//! one interface ([`Localizer`]): SkySense and the paper's baselines. SkySense is kept as its
+//! concrete type, since only it draws hypotheses for the uncertainty and has several fusions.
+//! Trained methods take their inputs as [`Inputs`] (features of the receivers taking part at
+//! some snapshots of a [`Frames`]) and return positions as plain arrays, metres.
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
-use skysense_learn::baselines::{
-    AutoencoderConfig, Ddpm, DdpmConfig, Discriminative, FcAeGpr, GpConfig, Localizer, Sslul,
-};
-use skysense_learn::{ConsistencyModel, CoordNormalizer, DeviceChoice, SkySenseConfig, SslModel};
+use tch::{Kind, Tensor};
 
-use crate::eval::Supervision;
+use crate::baselines::{AutoencoderConfig, Ddpm, DdpmConfig, Discriminative, FcAeGpr, GpConfig, Localizer, Sslul};
+use crate::config::{DeviceChoice, SkySenseConfig};
+use crate::data::{Frames, LabelledBatch, LabelledPool};
+use crate::error::{LearnError, Result};
+use crate::fusion::Views;
+use crate::inference::Sampling;
+use crate::model::ConsistencyModel;
+use crate::normalizer::CoordNormalizer;
+use crate::ssl::SslModel;
 
 /// A localization method of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -26,8 +33,8 @@ pub enum Method {
     FcAeGpr,
     /// Autoencoder pretrained by reconstruction on unlabelled CSI, then regression.
     Sslul,
-    /// Per-receiver bistatic delay from the CIR and multilateration: no labels, no learning
-    /// (fused view only).
+    /// Per-receiver bistatic delay from the CIR and multilateration (`skysense-dsp`): no labels,
+    /// no learning (fused view only); listed here so that runs and reports name every method alike.
     Classical,
 }
 
@@ -51,15 +58,6 @@ impl Method {
     /// Whether the method is learned (trained and checkpointed; the classical one is not).
     pub fn is_learned(self) -> bool {
         self != Method::Classical
-    }
-
-    /// The table column of this method in a run with or without unlabelled pre-training.
-    pub fn supervision(self, pretrained: bool) -> Supervision {
-        match self {
-            Method::FcAeGpr | Method::Classical => Supervision::Full,
-            _ if pretrained => Supervision::Semi,
-            _ => Supervision::Full,
-        }
     }
 }
 
@@ -92,7 +90,7 @@ impl std::fmt::Debug for Trained {
 impl Trained {
     /// A fresh model of `method`, initialized from what the unlabelled frames teach it: `ssl`
     /// (stage I) gives the encoder of SkySense, the discriminative regressor and the DDPM;
-    /// SSLUL runs `unlabelled_steps` reconstruction steps over `unlabelled` feature batches
+    /// SSLUL runs `unlabelled_steps` reconstruction steps over the features of `unlabelled` batches
     /// (when `ssl` is given, i.e. in a semi-supervised run); FC-AE-GPR uses neither.
     pub fn new(
         method: Method,
@@ -100,9 +98,9 @@ impl Trained {
         baselines: &BaselineConfig,
         normalizer: CoordNormalizer,
         ssl: Option<&SslModel>,
-        unlabelled: &mut dyn Iterator<Item = tch::Tensor>,
+        unlabelled: &mut dyn Iterator<Item = LabelledBatch>,
         unlabelled_steps: u64,
-    ) -> skysense_learn::Result<Self> {
+    ) -> Result<Self> {
         Ok(match method {
             Method::Skysense => {
                 let mut model = ConsistencyModel::new(cfg, normalizer)?;
@@ -128,11 +126,11 @@ impl Trained {
             Method::FcAeGpr => {
                 Trained::Other(method, Box::new(FcAeGpr::new(cfg, &baselines.autoencoder, &baselines.gp, normalizer)?))
             }
-            Method::Classical => return Err(skysense_learn::LearnError::Batch("the classical method is not learned")),
+            Method::Classical => return Err(LearnError::Batch("the classical method is not learned")),
             Method::Sslul => {
                 let mut model = Sslul::new(cfg, &baselines.autoencoder, normalizer)?;
                 if ssl.is_some() {
-                    model.pretrain(unlabelled, unlabelled_steps)?;
+                    model.pretrain(unlabelled.map(|batch| batch.features), unlabelled_steps)?;
                 }
                 Trained::Other(method, Box::new(model))
             }
@@ -140,16 +138,14 @@ impl Trained {
     }
 
     /// Loads `method`'s checkpoint folder `dir`.
-    pub fn load(method: Method, dir: &Path, device: DeviceChoice) -> skysense_learn::Result<Self> {
+    pub fn load(method: Method, dir: &Path, device: DeviceChoice) -> Result<Self> {
         Ok(match method {
             Method::Skysense => Trained::Skysense(Box::new(ConsistencyModel::load(dir, device)?)),
             Method::Discriminative => Trained::Other(method, Box::new(Discriminative::load(dir, device)?)),
             Method::Ddpm => Trained::Other(method, Box::new(Ddpm::load(dir, device)?)),
             Method::FcAeGpr => Trained::Other(method, Box::new(FcAeGpr::load(dir, device)?)),
             Method::Sslul => Trained::Other(method, Box::new(Sslul::load(dir, device)?)),
-            Method::Classical => {
-                return Err(skysense_learn::LearnError::Batch("the classical method has no checkpoint"))
-            }
+            Method::Classical => return Err(LearnError::Batch("the classical method has no checkpoint")),
         })
     }
 
@@ -162,10 +158,80 @@ impl Trained {
     }
 
     /// The common interface.
-    pub fn localizer(&mut self) -> &mut dyn Localizer {
+    fn localizer(&mut self) -> &mut dyn Localizer {
         match self {
             Trained::Skysense(model) => model.as_mut(),
             Trained::Other(_, model) => model.as_mut(),
         }
     }
+
+    /// One optimizer step on `batch`; returns the loss before the step.
+    pub fn train_step(&mut self, batch: &LabelledBatch) -> Result<f64> {
+        self.localizer().train_step(&batch.features, &batch.positions)
+    }
+
+    /// Called once after the last step with the whole labelled set of `pool` (FC-AE-GPR fits its
+    /// GP here).
+    pub fn finish_training(&mut self, pool: &LabelledPool) -> Result<()> {
+        let all = pool.everything();
+        self.localizer().finish_training(&all.features, &all.positions)
+    }
+
+    /// Writes the method's checkpoint folder `dir` atomically.
+    pub fn save(&mut self, dir: &Path) -> Result<()> {
+        self.localizer().save(dir)
+    }
+
+    /// Position estimates (m), one per snapshot of `inputs`: one receiver's estimate or the
+    /// method's fusion, with `steps` sampling steps (generative methods; the others ignore it).
+    pub fn predict(&mut self, inputs: &Inputs, steps: usize) -> Result<Vec<[f64; 3]>> {
+        Ok(to_points(&self.localizer().predict(&inputs.per_bs, steps)?))
+    }
+
+    /// As [`Trained::predict`], SkySense sampling with `sampling` (its steps and fusion); the
+    /// other methods use their own fusion and `sampling.steps`.
+    pub fn predict_with(&mut self, inputs: &Inputs, sampling: Sampling) -> Result<Vec<[f64; 3]>> {
+        match self {
+            Trained::Skysense(model) => Ok(to_points(&model.predict_with(&Views::new(&inputs.per_bs)?, sampling)?)),
+            Trained::Other(..) => self.predict(inputs, sampling.steps),
+        }
+    }
+
+    /// SkySense's `n` hypotheses per snapshot of `inputs` with `steps` steps, as each snapshot's
+    /// hypothesis mean and covariance; `None` for the other methods.
+    pub fn hypotheses(&mut self, inputs: &Inputs, n: usize, steps: usize) -> Result<Option<Vec<Spread>>> {
+        let Trained::Skysense(model) = self else { return Ok(None) };
+        let h = model.sample_hypotheses(&inputs.per_bs, n, steps)?;
+        let cov: Vec<f64> = Vec::try_from(h.covariance.to_kind(Kind::Double).flatten(0, -1))?;
+        Ok(Some(
+            to_points(&h.mean)
+                .into_iter()
+                .zip(cov.chunks_exact(9))
+                .map(|(m, c)| (m, [[c[0], c[1], c[2]], [c[3], c[4], c[5]], [c[6], c[7], c[8]]]))
+                .collect(),
+        ))
+    }
+}
+
+/// One snapshot's hypothesis mean (m) and covariance (m^2).
+pub type Spread = ([f64; 3], [[f64; 3]; 3]);
+
+/// The inputs of a prediction: the features of the receivers taking part at some snapshots.
+#[derive(Debug)]
+pub struct Inputs {
+    per_bs: Vec<Option<Tensor>>,
+}
+
+impl Inputs {
+    /// The features of the receivers `taking_part` (indices) at the snapshots `indices` of
+    /// `frames`; the other receivers are missing.
+    pub fn new(frames: &Frames, indices: &[usize], taking_part: &[usize]) -> Self {
+        Self { per_bs: frames.views_at(indices, |m| taking_part.contains(&m)) }
+    }
+}
+
+/// Positions [N, 3] as plain arrays, metres.
+fn to_points(t: &Tensor) -> Vec<[f64; 3]> {
+    let flat: Vec<f64> = Vec::try_from(t.to_kind(Kind::Double).flatten(0, -1)).expect("a float tensor");
+    flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
 }

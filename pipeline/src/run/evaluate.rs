@@ -1,0 +1,145 @@
+//! Evaluation of a run's methods on target snapshots: each method's views (every receiver alone
+//! and fused) at each of its step counts, scored against the truth ([`Evaluated`]), and the fused
+//! estimates of every method over a subset of receivers ([`estimates`], for the stress study).
+
+use skysense_learn::{Fusion, Inputs, Method, Sampling, Trained};
+
+use super::classical::classical_prediction;
+use super::predict::{add_uncertainty, predict_views, ViewPrediction};
+use super::{RunConfig, RunData, RunError};
+use crate::eval::{calibration, ErrorStats, MethodResult, Supervision};
+
+/// One evaluated prediction: its record and the estimates behind it.
+#[derive(Debug, Clone)]
+pub struct Evaluated {
+    /// The record (method, view, steps, statistics, calibration).
+    pub result: MethodResult,
+    /// The estimates.
+    pub prediction: ViewPrediction,
+}
+
+/// The step counts a method is evaluated at; the first is its headline.
+pub fn steps_of(method: Method, config: &RunConfig) -> Vec<Option<usize>> {
+    match method {
+        Method::Skysense => config.eval.steps.iter().map(|&s| Some(s)).collect(),
+        Method::Ddpm => config.eval.ddpm_steps.iter().map(|&s| Some(s)).collect(),
+        _ => vec![None],
+    }
+}
+
+/// Whether `e` is at its method's headline step count.
+pub fn is_headline(e: &Evaluated, config: &RunConfig) -> bool {
+    steps_of(e.result.method, config)[0] == e.result.steps
+}
+
+/// The record of `prediction` of `method` against `truth`.
+fn record(
+    config: &RunConfig,
+    method: Method,
+    prediction: ViewPrediction,
+    truth: &[[f64; 3]],
+) -> Result<Evaluated, RunError> {
+    let calibration = match &prediction.uncertainty {
+        Some(u) => {
+            let (mean, cov): (Vec<[f64; 3]>, Vec<[[f64; 3]; 3]>) = u.iter().copied().unzip();
+            Some(calibration(truth, &mean, &cov)?)
+        }
+        None => None,
+    };
+    let backbone = match method {
+        Method::FcAeGpr | Method::Classical => "-".into(),
+        _ => config.model.backbone.kind.name().into(),
+    };
+    let pretrained = config.pretrain.steps > 0 && method != Method::Classical;
+    let result = MethodResult {
+        method,
+        backbone,
+        supervision: Supervision::of(method, pretrained),
+        view: prediction.view.clone(),
+        stats: ErrorStats::from_positions(&prediction.positions, truth)?,
+        calibration,
+        label_fraction: config.label_fraction,
+        steps: prediction.steps,
+    };
+    Ok(Evaluated { result, prediction })
+}
+
+/// Evaluates one trained method on the target's test snapshots (views x step counts), with
+/// SkySense's uncertainty at its headline step count.
+pub fn evaluate_method(config: &RunConfig, data: &RunData, trained: &mut Trained) -> Result<Vec<Evaluated>, RunError> {
+    let method = trained.method();
+    let (test, truth) = data.test_truth();
+    let steps = steps_of(method, config);
+    eprintln!("[run] evaluating {} on {} test snapshots, steps {:?}", method.name(), test.len(), steps);
+    let mut predictions = predict_views(trained, &data.target, &test, &steps)?;
+    if let (Some(headline), true) = (steps[0], config.eval.hypotheses > 0) {
+        add_uncertainty(trained, &data.target, &test, headline, config.eval.hypotheses, &mut predictions)?;
+    }
+    predictions.into_iter().map(|prediction| record(config, method, prediction, &truth)).collect()
+}
+
+/// Evaluates the classical localizer (fused view only) on the target's test snapshots.
+pub fn evaluate_classical(config: &RunConfig, data: &RunData) -> Result<Evaluated, RunError> {
+    let (test, truth) = data.test_truth();
+    eprintln!("[run] evaluating classical on {} test snapshots", test.len());
+    let all: Vec<usize> = (0..data.target.receivers.len()).collect();
+    let (prediction, unresolved) =
+        classical_prediction(&config.classical, data, &test, &all, &data.target.rx_positions)?;
+    eprintln!(
+        "[run] classical: {unresolved} of {} test snapshots had no fix (placed at the mean labelled position)",
+        test.len()
+    );
+    record(config, Method::Classical, prediction, &truth)
+}
+
+/// The report name of a SkySense fusion.
+pub fn fusion_name(fusion: Fusion) -> &'static str {
+    match fusion {
+        Fusion::Mean => "mean",
+        Fusion::Median => "median",
+        Fusion::InverseSpread { .. } => "inverse-spread",
+        Fusion::Product { .. } => "product",
+    }
+}
+
+/// Each method's report name and its estimates (m), one per scored snapshot.
+pub type Estimates = Vec<(String, Vec<[f64; 3]>)>;
+
+/// Every method's fused estimates (m) at the target snapshots `test` with the receivers
+/// `taking_part` (indices into the target's receivers), at each method's headline step count:
+/// SkySense once per fusion of `fusions` (`skysense-<fusion>`), the other learned methods with
+/// their own fusion, the classical localizer (if the run has it) with the receivers at
+/// `rx_positions` (m, the positions it believes).
+pub fn estimates(
+    config: &RunConfig,
+    data: &RunData,
+    models: &mut [Trained],
+    fusions: &[Fusion],
+    test: &[usize],
+    taking_part: &[usize],
+    rx_positions: &[[f64; 3]],
+) -> Result<Estimates, RunError> {
+    let inputs = Inputs::new(&data.target.frames, test, taking_part);
+    let mut out = Vec::new();
+    for trained in models.iter_mut() {
+        let method = trained.method();
+        let steps = steps_of(method, config)[0].unwrap_or(1);
+        if method == Method::Skysense {
+            for &fusion in fusions {
+                let estimate = trained.predict_with(&inputs, Sampling { steps, fusion })?;
+                out.push((format!("skysense-{}", fusion_name(fusion)), estimate));
+            }
+        } else {
+            out.push((method.name().into(), trained.predict(&inputs, steps)?));
+        }
+    }
+    if config.methods.contains(&Method::Classical) {
+        let (prediction, unresolved) = classical_prediction(&config.classical, data, test, taking_part, rx_positions)?;
+        eprintln!(
+            "[run] classical: {unresolved} of {} snapshots without a fix (placed at the mean labelled position)",
+            test.len()
+        );
+        out.push((Method::Classical.name().into(), prediction.positions));
+    }
+    Ok(out)
+}
