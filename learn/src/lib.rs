@@ -109,6 +109,8 @@
 //! runs under [`rng::with_seed`], and all training and sampling noise comes from the model's own
 //! [`rng::NoiseRng`], whose position is checkpointed.
 
+#![warn(missing_docs)]
+
 pub mod atomic;
 pub mod baselines;
 pub mod checkpoint;

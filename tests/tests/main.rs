@@ -20,3 +20,4 @@ mod run_config;
 mod sim2real;
 mod stress;
 mod synth;
+mod written_before;

@@ -46,7 +46,7 @@ pub enum StressError {
     #[error(transparent)]
     Config(#[from] config::StressConfigError),
     /// A knob value is bad.
-    #[error("--knob {knob} --values {value:?}: {problem}")]
+    #[error("knob {knob} = {value:?}: {problem}")]
     Value {
         /// The knob.
         knob: &'static str,
@@ -64,7 +64,7 @@ pub enum StressError {
         problem: String,
     },
     /// The output folder holds files already.
-    #[error("{0}: exists and is not empty; stress never overwrites a sweep (choose another --out)")]
+    #[error("{0}: exists and is not empty; stress never overwrites a sweep (choose another output folder)")]
     OutExists(PathBuf),
     /// Synthesis failed.
     #[error(transparent)]

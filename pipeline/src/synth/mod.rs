@@ -69,7 +69,9 @@ pub enum SynthError {
         problem: String,
     },
     /// The output folder holds another corpus.
-    #[error("{path}: describes another corpus: `{field}` is {found} there, {expected} now (use another --out)")]
+    #[error(
+        "{path}: describes another corpus: `{field}` is {found} there, {expected} now (write it into another folder)"
+    )]
     OtherCorpus {
         /// The manifest file found.
         path: PathBuf,
@@ -83,7 +85,7 @@ pub enum SynthError {
     /// A setting is out of range.
     #[error("`{field}` {problem}")]
     Setting {
-        /// The flag or setting.
+        /// The setting (a field of [`SynthSettings`]).
         field: String,
         /// What is wrong.
         problem: String,
@@ -172,13 +174,13 @@ fn setting(field: &str, problem: &str) -> SynthError {
 /// The corpus's definition, its planned flights (all shards) and the simulator.
 fn prepare(settings: &SynthSettings) -> Result<(CorpusSpec, Vec<PlannedFlight>, Simulator), SynthError> {
     if settings.decimate == 0 {
-        return Err(setting("--decimate", "must be at least 1"));
+        return Err(setting("decimate", "must be at least 1"));
     }
     if settings.max_snapshots == Some(0) {
-        return Err(setting("--max-snapshots", "must be at least 1"));
+        return Err(setting("max_snapshots", "must be at least 1"));
     }
     if settings.flights == 0 {
-        return Err(setting("--flights", "must be at least 1"));
+        return Err(setting("flights", "must be at least 1"));
     }
     let scene = Scene::from_file(&settings.scene)?;
     let (sha256, _) = manifest::file_digest(&settings.scene)?;
@@ -228,11 +230,11 @@ fn resumable(path: &Path, spec: &CorpusSpec, shard: Shard, dir: &Path) -> Result
 /// (its length is set here).
 pub fn synthesize(settings: &SynthSettings, progress: &ProgressBar) -> Result<SynthSummary, SynthError> {
     match settings.threads {
-        Some(0) => Err(setting("--threads", "must be at least 1")),
+        Some(0) => Err(setting("threads", "must be at least 1")),
         Some(threads) => rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
-            .map_err(|e| setting("--threads", &e.to_string()))?
+            .map_err(|e| setting("threads", &e.to_string()))?
             .install(|| run(settings, progress)),
         None => run(settings, progress),
     }

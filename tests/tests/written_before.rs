@@ -1,0 +1,59 @@
+//! Files written before the structural step (issue 15; `tests/fixtures/written-before-0.2/`,
+//! made by the `skysense` of commit 670553f) read the same with today's code: the resolved run
+//! file parses and writes back byte for byte, the run's features of the old corpus are computed
+//! again to the same values, its labels are drawn again, and its report records read and gather
+//! into the paper's table.
+
+use std::path::{Path, PathBuf};
+
+use skysense_pipeline::eval::MethodResult;
+use skysense_pipeline::features::Features;
+use skysense_pipeline::run::{Run, RunConfig};
+
+use crate::util::{tempdir, torch_threads};
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/written-before-0.2").join(name)
+}
+
+/// The old resolved run file with its corpus paths pointing at the fixture corpus.
+fn run_file_text() -> String {
+    let corpus = std::path::absolute(fixture("corpus")).unwrap();
+    std::fs::read_to_string(fixture("run.toml")).unwrap().replace("@CORPUS@", corpus.to_str().unwrap())
+}
+
+#[test]
+fn an_old_run_file_reads_and_writes_back_the_same() {
+    let dir = tempdir();
+    let text = run_file_text();
+    let config = RunConfig::from_toml(&text, &dir.path().join("run.toml")).unwrap();
+    assert_eq!(toml::to_string(&config).unwrap(), text);
+}
+
+#[test]
+fn an_old_corpus_gives_the_old_features_and_labels() {
+    torch_threads();
+    let dir = tempdir();
+    let config = RunConfig::from_toml(&run_file_text(), &dir.path().join("run.toml")).unwrap();
+    let run = Run::open(config, &dir.path().join("run"), true).unwrap();
+    let old = Features::read(&fixture("features.h5")).unwrap();
+    let new = Features::read(&dir.path().join("run/features/target-0.h5")).unwrap();
+    assert_eq!(new, old, "the target's features file");
+    let labels: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(fixture("labels.json")).unwrap()).unwrap();
+    let old_labels: Vec<usize> = serde_json::from_value(labels["indices"].clone()).unwrap();
+    assert_eq!(run.data().labels, old_labels);
+}
+
+#[test]
+fn old_report_records_read_and_gather_into_the_table() {
+    let text = std::fs::read_to_string(fixture("metrics.json")).unwrap();
+    let records: Vec<MethodResult> = serde_json::from_str(&text).unwrap();
+    assert_eq!(serde_json::to_string_pretty(&records).unwrap(), text.trim_end());
+    let parent = tempdir();
+    let report = parent.path().join("old-run/report");
+    std::fs::create_dir_all(&report).unwrap();
+    std::fs::copy(fixture("metrics.json"), report.join("metrics.json")).unwrap();
+    let table = Run::merge_tables(parent.path()).unwrap();
+    assert!(table.contains("| mlp | skysense |") && table.contains("| mlp | discriminative |"), "{table}");
+}
