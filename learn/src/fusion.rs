@@ -35,6 +35,18 @@ pub enum Fusion {
     },
 }
 
+impl Fusion {
+    /// The name in reports (`mean`, `median`, `inverse-spread`, `product`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Fusion::Mean => "mean",
+            Fusion::Median => "median",
+            Fusion::InverseSpread { .. } => "inverse-spread",
+            Fusion::Product { .. } => "product",
+        }
+    }
+}
+
 /// Features of the M base stations for N snapshots, and which station saw which snapshot.
 #[derive(Debug)]
 pub struct Views {

@@ -1,8 +1,10 @@
 //! SkySense learning (section III of the paper): a self-supervised temporal encoder, a
 //! conditional consistency generative backbone, few-step inference and multi-BS fusion, on
-//! libtorch through `tch`. The crate takes plain tensors: features h [N, d] per base station
-//! and positions [N, 3] in metres (local East-North-Up frame); it knows nothing of files or
-//! scenes.
+//! libtorch through `tch`. The models take tensors: features h [N, d] per base station and
+//! positions [N, 3] in metres (local East-North-Up frame); the rest of the workspace hands its
+//! data over as plain arrays ([`data::Frames`], [`Trained`], [`neighbours`]) and never touches a
+//! tensor. It knows nothing of HDF5 or scenes; [`atomic`] is the workspace's one way of writing a
+//! file or folder into place.
 //!
 //! # Main types
 //! - [`SkySenseConfig`]: every setting (encoder, SSL, backbone kind and sizes, noise range and

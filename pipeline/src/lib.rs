@@ -1,9 +1,10 @@
-//! SkySense pipeline: the ISAC UAV HDF5 layout (read and write), the CSI front end shared by
-//! synthetic and real CFRs, the features file, and the `skysense` command line.
+//! SkySense pipeline: the ISAC UAV HDF5 layout (read and write), the features file, corpus
+//! synthesis, sim-to-real runs ([`run::Run`]), evaluation and reports, the stress study, and the
+//! `skysense` command line. It holds no tensors: `skysense-learn` takes its data as plain arrays.
 //!
 //! Data flows one way: scene -> `skysense-sim` (paths -> CFR) -> [`dataset`] (HDF5) ->
-//! [`frontend`] (IFFT, L taps, amplitude/phase) -> [`features`] (one HDF5 file per corpus) ->
-//! `skysense-learn` (tensors).
+//! `skysense-dsp` (front end: IFFT, L taps, amplitude/phase) -> [`features`] (one HDF5 file per
+//! corpus) -> `skysense-learn` -> [`eval`] (metrics, reports). See `docs/architecture.md`.
 //!
 //! ```no_run
 //! use skysense_dsp::frontend;

@@ -134,11 +134,13 @@ fn gauss_newton(
             jac[(rows, 2)] = 1.0 / s;
             res = res.insert_row(len, (z0 - p.z) / s);
         }
+        // The range residuals' RMS at this iterate (the prior row, if any, is the last).
+        let residual_rms_m = (res.rows(0, ranges.len()).norm_squared() / ranges.len() as f64).sqrt();
         // Least-squares step by SVD (minimum norm where the Jacobian is rank deficient).
         let step = jac
             .svd(true, true)
             .solve(&res, 1e-12)
-            .map_err(|_| Degenerate::NoConvergence { iterations: it, residual_rms_m: f64::NAN })?;
+            .map_err(|_| Degenerate::NoConvergence { iterations: it, residual_rms_m })?;
         let mut delta = Vector3::new(step[0], step[1], step[2]);
         // Halve the step until the cost does not grow.
         let c0 = cost(&p);

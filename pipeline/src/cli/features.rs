@@ -49,12 +49,10 @@ impl FeaturesArgs {
 /// Runs `skysense features`.
 pub fn run(args: &FeaturesArgs) -> anyhow::Result<()> {
     let summary = write_features(&args.input, &args.out, &args.front_end(), args.force).map_err(|e| {
-        let exists = matches!(&e, FeaturesError::Dataset(DatasetError::Atomic(AtomicError::Exists { .. })));
-        let e = anyhow::Error::from(e);
-        if exists {
-            e.context("pass --force to replace it")
+        if matches!(&e, FeaturesError::Dataset(DatasetError::Atomic(AtomicError::Exists { .. }))) {
+            anyhow::anyhow!("{e} (pass --force to replace it)")
         } else {
-            e
+            e.into()
         }
     })?;
     println!(

@@ -100,8 +100,7 @@ impl ErrorStats {
         let mean_cm = |f: fn(&PointError) -> f64| 100.0 * errors.iter().map(f).sum::<f64>() / n;
         let mut total: Vec<f64> = errors.iter().map(|e| e.total_m).collect();
         total.sort_by(f64::total_cmp);
-        // Non-empty, so both percentiles exist.
-        let at = |q| 100.0 * percentile(&total, q).unwrap_or(f64::NAN);
+        let at = |q| 100.0 * percentile(&total, q).expect("non-empty, so every percentile exists");
         Ok(Self {
             count: errors.len(),
             mean_cm: mean_cm(|e| e.total_m),

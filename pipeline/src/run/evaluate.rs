@@ -92,16 +92,6 @@ pub fn evaluate_classical(config: &RunConfig, data: &RunData) -> Result<Evaluate
     record(config, Method::Classical, prediction, &truth)
 }
 
-/// The report name of a SkySense fusion.
-pub fn fusion_name(fusion: Fusion) -> &'static str {
-    match fusion {
-        Fusion::Mean => "mean",
-        Fusion::Median => "median",
-        Fusion::InverseSpread { .. } => "inverse-spread",
-        Fusion::Product { .. } => "product",
-    }
-}
-
 /// Each method's report name and its estimates (m), one per scored snapshot.
 pub type Estimates = Vec<(String, Vec<[f64; 3]>)>;
 
@@ -127,7 +117,7 @@ pub fn estimates(
         if method == Method::Skysense {
             for &fusion in fusions {
                 let estimate = trained.predict_with(&inputs, Sampling { steps, fusion })?;
-                out.push((format!("skysense-{}", fusion_name(fusion)), estimate));
+                out.push((format!("skysense-{}", fusion.name()), estimate));
             }
         } else {
             out.push((method.name().into(), trained.predict(&inputs, steps)?));

@@ -43,7 +43,7 @@ pub use classical::ClassicalRunConfig;
 pub use config::{EvalConfig, PretrainConfig, RunConfig, RunConfigError, StageTwoConfig};
 pub use corpus::{Corpus, CorpusError};
 pub use error::RunError;
-pub use evaluate::{fusion_name, Estimates};
+pub use evaluate::Estimates;
 pub use report::Evaluation;
 
 /// Writes `text` to `path` atomically (replacing an earlier run's file of the same name).

@@ -173,7 +173,7 @@ impl StressConfig {
         for fusion in &file.fusions {
             if let Fusion::InverseSpread { probes } | Fusion::Product { probes } = *fusion {
                 if probes < 2 {
-                    let name = crate::run::fusion_name(*fusion);
+                    let name = fusion.name();
                     return Err(invalid(format!("`fusions`: {name} needs probes >= 2, found {probes}")));
                 }
             }

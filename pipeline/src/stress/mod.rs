@@ -35,7 +35,7 @@ pub use score::MethodError;
 use skysense_learn::atomic::{write_bytes, AtomicError};
 
 use crate::eval::PlotOptions;
-use crate::run::{Estimates, Run, RunError};
+use crate::run::{Corpus, Estimates, Run, RunError};
 use crate::synth::{synthesize, SynthError, SynthSettings};
 use knob::{SceneEdit, Setting};
 
@@ -270,7 +270,7 @@ fn write_ambiguity(
 
 /// For each of the `test` snapshots (in order), whether the dropped-out receiver misses it: the
 /// earliest `share` of every flight's test snapshots (rounded down); none without a share.
-fn dropped_snapshots(target: &crate::run::Corpus, test: &[usize], share: Option<f64>) -> Vec<bool> {
+fn dropped_snapshots(target: &Corpus, test: &[usize], share: Option<f64>) -> Vec<bool> {
     let mut missing = vec![false; test.len()];
     let Some(share) = share else { return missing };
     let (flights_of, frame_of) = (&target.frames.flights, &target.frames.frame);
