@@ -39,23 +39,97 @@ pub enum Polarization {
     Horizontal,
 }
 
-/// Scalar reflection coefficient of one bounce: the TE and TM coefficients weighted by the share
-/// `w` of the antenna polarization that lies perpendicular to the plane of incidence,
-/// `Gamma = w r_s + (1 - w) r_p`, where for vertical polarization `w = (z . s)^2` with
-/// `s = (d x n) / |d x n|` (d: incoming unit direction, n: unit surface normal), and
-/// `1 - (z . s)^2` for horizontal. At normal incidence (s undefined) `Gamma = r_s`.
-pub fn reflection_coefficient(incoming: Vec3, normal: Vec3, eta: Complex64, polarization: Polarization) -> Complex64 {
-    let cos_theta = incoming.dot(normal).abs();
-    let f = fresnel(cos_theta, eta);
+/// A complex electric-field vector (re + j im, each a real 3-vector), transverse to its
+/// direction of propagation: the Jones vector of a wave in the global frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Field {
+    /// Real part.
+    pub re: Vec3,
+    /// Imaginary part.
+    pub im: Vec3,
+}
+
+impl Field {
+    /// A real field along `v`.
+    pub fn real(v: Vec3) -> Self {
+        Self { re: v, im: Vec3::ZERO }
+    }
+
+    /// The complex component along the real unit vector `u`.
+    pub fn along(&self, u: Vec3) -> Complex64 {
+        Complex64::new(self.re.dot(u), self.im.dot(u))
+    }
+
+    /// `a u`: the real unit vector `u` with complex amplitude `a`.
+    fn scaled(u: Vec3, a: Complex64) -> Self {
+        Self { re: u * a.re, im: u * a.im }
+    }
+
+    /// `a` times the field.
+    pub fn times(self, a: Complex64) -> Self {
+        Self { re: self.re * a.re - self.im * a.im, im: self.im * a.re + self.re * a.im }
+    }
+
+    fn plus(self, other: Self) -> Self {
+        Self { re: self.re + other.re, im: self.im + other.im }
+    }
+}
+
+/// The unit field vector an antenna of `polarization` radiates (and receives) along the unit
+/// propagation direction `k`: for vertical polarization the zenith axis projected onto the
+/// plane transverse to k, `(z - (z.k) k) / |..|` (the local -theta direction); for horizontal,
+/// `(z x k) / |z x k|` (the local phi direction). Along the vertical itself, where both are
+/// undefined, the East axis takes the place of z.
+pub fn field_direction(polarization: Polarization, k: Vec3) -> Vec3 {
+    let axis = if k.cross(Vec3::Z).length() < 1e-9 { Vec3::X } else { Vec3::Z };
+    match polarization {
+        Polarization::Vertical => (axis - k * axis.dot(k)).normalize(),
+        Polarization::Horizontal => axis.cross(k).normalize(),
+    }
+}
+
+/// The field after a specular reflection of `field`, travelling along the unit direction
+/// `incoming`, off a surface of unit normal `normal` and complex relative permittivity `eta`;
+/// with it the outgoing direction `incoming - 2 (incoming . n) n`. The field is split into its
+/// TE part along `s = (k_in x n) / |k_in x n|` and its TM part along `p_in = s x k_in`; they
+/// leave as `r_s a_s s + r_p a_p p_out` with `p_out = s x k_out` (at normal incidence, where s is
+/// undefined, the whole field is multiplied by `r_s`, which then equals the TM result).
+pub fn reflect(field: Field, incoming: Vec3, normal: Vec3, eta: Complex64) -> (Field, Vec3) {
+    let outgoing = incoming - normal * (2.0 * incoming.dot(normal));
+    let f = fresnel(incoming.dot(normal).abs(), eta);
     let cross = incoming.cross(normal);
     let norm = cross.length();
     if norm < 1e-12 {
-        return f.perpendicular;
+        return (field.times(f.perpendicular), outgoing);
     }
-    let z_share = (cross.z / norm).powi(2);
-    let w = match polarization {
-        Polarization::Vertical => z_share,
-        Polarization::Horizontal => 1.0 - z_share,
-    };
-    f.perpendicular * w + f.parallel * (1.0 - w)
+    let s = cross / norm;
+    let (p_in, p_out) = (s.cross(incoming), s.cross(outgoing));
+    let reflected =
+        Field::scaled(s, f.perpendicular * field.along(s)).plus(Field::scaled(p_out, f.parallel * field.along(p_in)));
+    (reflected, outgoing)
+}
+
+/// The co-polar factor of a chain of specular bounces between two antennas of `polarization`:
+/// the field launched along the first leg's direction `first` is reflected at each bounce
+/// `(incoming direction, unit normal, eta)` of `bounces` in turn and projected onto the
+/// receiving field direction of the last leg (the direction after the last bounce). 1 for no
+/// bounce; `r_p` for one bounce off a horizontal ground with vertical polarization.
+pub fn chain_coefficient(
+    polarization: Polarization,
+    first: Vec3,
+    bounces: impl IntoIterator<Item = (Vec3, Vec3, Complex64)>,
+) -> Complex64 {
+    let mut field = Field::real(field_direction(polarization, first));
+    let mut direction = first;
+    for (incoming, normal, eta) in bounces {
+        (field, direction) = reflect(field, incoming, normal, eta);
+    }
+    field.along(field_direction(polarization, direction))
+}
+
+/// The co-polar reflection coefficient of one bounce ([`chain_coefficient`] of that bounce):
+/// `(f_out . s)(f_in . s) r_s + (f_out . p_out)(f_in . p_in) r_p`, with `f_in`, `f_out` the
+/// antenna's field directions ([`field_direction`]) along the incoming and outgoing directions.
+pub fn reflection_coefficient(incoming: Vec3, normal: Vec3, eta: Complex64, polarization: Polarization) -> Complex64 {
+    chain_coefficient(polarization, incoming, [(incoming, normal, eta)])
 }

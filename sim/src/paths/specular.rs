@@ -4,18 +4,20 @@
 use num_complex::Complex64;
 
 use super::{Interaction, InteractionKind, Tracer};
-use crate::material::fresnel::reflection_coefficient;
+use crate::material::fresnel::chain_coefficient;
 use crate::math::Vec3;
 
 /// The highest reflection order [`trace`] supports.
 pub const MAX_ORDER: usize = 8;
 
-/// Specular points of a facet sequence and their combined reflection coefficient.
+/// Specular points of a facet sequence and their co-polar reflection coefficient.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Chain {
     /// Reflection points in order from `src` to `dst`, as interactions.
     pub interactions: Vec<Interaction>,
-    /// Product of the reflection coefficients (dimensionless, complex).
+    /// The co-polar factor of the bounces (dimensionless, complex): the antenna polarization's
+    /// field tracked as a Jones vector through every bounce and projected onto the same
+    /// polarization at the end ([`chain_coefficient`]).
     pub coefficient: Complex64,
     /// Length of the chain from `src` to `dst` (m).
     pub length_m: f64,
@@ -47,7 +49,7 @@ pub fn trace(tracer: &Tracer, facets: &[usize], src: Vec3, dst: Vec3) -> Option<
         points[i] = p;
         next = p;
     }
-    let mut coefficient = Complex64::new(1.0, 0.0);
+    let mut bounces = [(Vec3::ZERO, Vec3::ZERO, Complex64::new(0.0, 0.0)); MAX_ORDER];
     let mut length_m = 0.0;
     let mut prev = src;
     for (i, &f) in facets.iter().enumerate() {
@@ -57,9 +59,7 @@ pub fn trace(tracer: &Tracer, facets: &[usize], src: Vec3, dst: Vec3) -> Option<
         if before_side * after_side <= 0.0 || !tracer.world.visible(prev, p) {
             return None;
         }
-        let incoming = (p - prev).normalize();
-        coefficient *=
-            reflection_coefficient(incoming, facet.normal, tracer.facet_permittivity[f], tracer.polarization);
+        bounces[i] = ((p - prev).normalize(), facet.normal, tracer.facet_permittivity[f]);
         length_m += (p - prev).length();
         prev = p;
     }
@@ -67,6 +67,8 @@ pub fn trace(tracer: &Tracer, facets: &[usize], src: Vec3, dst: Vec3) -> Option<
         return None;
     }
     length_m += (dst - prev).length();
+    let first = ((*points.first().unwrap_or(&dst)) - src).normalize();
+    let coefficient = chain_coefficient(tracer.polarization, first, bounces[..facets.len()].iter().copied());
     let interactions = facets
         .iter()
         .zip(points.iter().copied())

@@ -1,0 +1,173 @@
+//! Polarization along every specular path (issue 16), against an independent route: numpy
+//! recomputes each path's complex gain from its vertices in `paths --json` form, tracking the
+//! antenna's field as a Jones vector through every bounce (TE/TM split in the local bases of
+//! each plane of incidence, the textbook Fresnel coefficients of the half-space) and projecting
+//! it onto the receiving antenna's polarization. Scene: a ground and one box building of known
+//! permittivity and conductivity, isotropic antennas, both polarizations, a UAV between the
+//! building and the receivers, so that the paths include ground, facade, roof and two-bounce
+//! reflections and the UAV's one-bounce echoes.
+
+use skysense_sim::{Scene, Simulator, SionnaPaths, TargetState, Vec3};
+
+use crate::util::{run_python, tempdir};
+
+fn scene(polarization: &str) -> String {
+    format!(
+        r#"name = "jones-check"
+[radio]
+carrier_hz = 3.75e9
+subcarrier_spacing_hz = 62.5e3
+num_subcarriers = 64
+snapshot_interval_s = 320e-6
+polarization = "{polarization}"
+reflection_order = 2
+
+[materials.soil]
+relative_permittivity = 15.0
+conductivity_s_per_m = 0.02
+
+[materials.wall]
+relative_permittivity = 5.0
+conductivity_s_per_m = 0.05
+
+[ground]
+material = "soil"
+
+[[buildings]]
+shape = "box"
+name = "block"
+material = "wall"
+min = [30.0, -40.0, 0.0]
+max = [50.0, 30.0, 20.0]
+
+[transmitter]
+name = "Tx"
+position = [0.0, 0.0, 15.0]
+power_dbm = 30.0
+
+[[receivers]]
+name = "RX0"
+position = [10.0, 35.0, 4.0]
+
+[[receivers]]
+name = "RX1"
+position = [-15.0, -20.0, 9.0]
+
+[target]
+rcs_m2 = 0.1
+bounces = true
+
+[noise]
+model = "snr"
+snr_db = 20.0
+
+[flight]
+min = [-60.0, -60.0, 5.0]
+max = [60.0, 60.0, 40.0]
+"#
+    )
+}
+
+/// Recomputes every path's complex gain from its vertices (up to one constant for the static
+/// paths and one for the target paths, taken from the line of sight and the direct echo);
+/// `argv`: paths JSON, polarization. Prints the number of checked paths per kind, then "ok".
+const CHECK: &str = r#"
+import sys, json, numpy as np
+out, pol = json.load(open(sys.argv[1])), sys.argv[2]
+f_c, eps0 = 3.75e9, 8.8541878128e-12
+lam = 299792458.0 / f_c
+eta = {"soil": 15.0 - 1j * 0.02 / (2 * np.pi * f_c * eps0), "wall": 5.0 - 1j * 0.05 / (2 * np.pi * f_c * eps0)}
+box_min, box_max = np.array([30.0, -40.0, 0.0]), np.array([50.0, 30.0, 20.0])
+
+def surface(v):
+    """(unit normal, eta) of the surface the vertex v lies on."""
+    if abs(v[2]) < 1e-6:
+        return np.array([0.0, 0.0, 1.0]), eta["soil"]
+    for axis in range(3):
+        for plane in (box_min[axis], box_max[axis]):
+            if abs(v[axis] - plane) < 1e-6:
+                n = np.zeros(3); n[axis] = 1.0
+                return n, eta["wall"]
+    raise AssertionError(f"vertex {v} on no surface")
+
+def field_dir(k):
+    axis = np.array([1.0, 0, 0]) if np.linalg.norm(np.cross(k, [0, 0, 1.0])) < 1e-9 else np.array([0, 0, 1.0])
+    v = axis - k * (axis @ k) if pol == "vertical" else np.cross(axis, k)
+    return v / np.linalg.norm(v)
+
+def fresnel(cos_t, e):
+    root = np.sqrt(e - (1 - cos_t ** 2))
+    return (cos_t - root) / (cos_t + root), (e * cos_t - root) / (e * cos_t + root)
+
+def leg(points):
+    """Co-polar factor of the specular chain through `points` (first and last are the ends)."""
+    k = points[1] - points[0]; k = k / np.linalg.norm(k)
+    field = field_dir(k).astype(complex)
+    for i in range(1, len(points) - 1):
+        n, e = surface(points[i])
+        k_out = points[i + 1] - points[i]; k_out = k_out / np.linalg.norm(k_out)
+        assert np.allclose(k_out, k - 2 * (k @ n) * n, atol=1e-9), "not specular"
+        r_s, r_p = fresnel(abs(k @ n), e)
+        c = np.cross(k, n)
+        if np.linalg.norm(c) < 1e-12:
+            field = r_s * field
+        else:
+            s = c / np.linalg.norm(c)
+            field = r_s * (field @ s) * s + r_p * (field @ np.cross(s, k)) * np.cross(s, k_out)
+        k = k_out
+    return field @ field_dir(k)
+
+tx = np.array(out["transmitter"]["position"])
+uav = np.array(out["target"]["position"])
+counts = {}
+for r in out["receivers"]:
+    rx = np.array(r["position"])
+    a = np.array(r["a"])[:, 0] + 1j * np.array(r["a"])[:, 1]
+    inter, vert, kinds = np.array(r["interactions"]), np.array(r["vertices"]), r["kind"]
+    expected, reference = np.zeros(len(a), complex), {}
+    for p, kind in enumerate(kinds):
+        if kind == "diffuse":
+            continue
+        used = (inter[:, p] != "none") & (inter[:, p] != "los")
+        chain = [tx] + list(vert[used, p]) + [rx]
+        length = lambda c: sum(np.linalg.norm(np.diff(np.array(c), axis=0), axis=1))
+        if "target" in kind:
+            t = [i for i, x in enumerate(inter[used, p]) if x == "target"][0] + 1
+            before, after = chain[: t + 1], chain[t:]
+            expected[p] = leg(before) * leg(after) / (length(before) * length(after))
+        else:
+            expected[p] = leg(chain) * lam / (4 * np.pi * length(chain))
+        expected[p] *= np.exp(-2j * np.pi * length(chain) / lam)  # the carrier phase over the path
+        group = "target" if "target" in kind else "static"
+        if kind in ("los", "target"):
+            reference[group] = a[p] / expected[p]
+        counts[kind] = counts.get(kind, 0) + 1
+    for p, kind in enumerate(kinds):
+        if kind == "diffuse":
+            continue
+        want = reference["target" if "target" in kind else "static"] * expected[p]
+        assert abs(a[p] - want) <= 1e-9 * abs(want) + 1e-15, (r["name"], p, kind, a[p], want)
+print(sorted(counts.items()))
+print("ok")
+"#;
+
+#[test]
+fn every_specular_path_carries_the_jones_vector_of_its_antennas() {
+    let dir = tempdir();
+    let state = TargetState { position: Vec3::new(20.0, 5.0, 10.0), velocity: Vec3::new(1.0, -2.0, 0.0) };
+    for polarization in ["vertical", "horizontal"] {
+        let path = dir.path().join(format!("{polarization}.toml"));
+        std::fs::write(&path, scene(polarization)).unwrap();
+        let sim = Simulator::new(&Scene::from_file(&path).unwrap_or_else(|e| panic!("{e}")));
+        let json = dir.path().join(format!("{polarization}.json"));
+        std::fs::write(&json, serde_json::to_string(&SionnaPaths::new(&sim, &state)).unwrap()).unwrap();
+        let printed = run_python(CHECK, &[json.to_str().unwrap(), polarization]);
+        eprintln!("{polarization}: {printed}");
+        assert!(printed.trim_end().ends_with("ok"), "{printed}");
+        // The paths that matter were there to be checked: facade and two-bounce reflections and
+        // the UAV's one-bounce echoes.
+        for kind in ["'ground'", "'reflection-1'", "'reflection-2'", "'bounce+target'"] {
+            assert!(printed.contains(kind), "{polarization}: no {kind} path checked: {printed}");
+        }
+    }
+}
