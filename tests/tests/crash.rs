@@ -82,7 +82,7 @@ fn synth_killed_at_seeded_points_resumes_to_the_same_files() {
         assert!(done.len() < 5, "seed {seed}: the run finished before it could be killed");
         // Every file under a final name is complete (readable); temporaries are hidden.
         if killed.exists() {
-            for name in names_in(&killed).iter().filter(|n| n.ends_with("_channel.h5")) {
+            for name in names_in(&killed).iter().filter(|n| !n.starts_with('.') && n.ends_with("_channel.h5")) {
                 ChannelFile::open(&killed.join(name)).unwrap_or_else(|e| panic!("seed {seed}: {name}: {e}"));
             }
         }
