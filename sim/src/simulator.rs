@@ -1,11 +1,11 @@
 //! The simulator: geometry, static paths and static CFRs built once per scene; target paths,
 //! CFRs and noise per UAV state.
 
-use num_complex::Complex64;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+use crate::material::fresnel::Reflector;
 use crate::noise::add_complex_gaussian;
 use crate::ofdm::{cfr::add_paths, Cfr};
 use crate::paths::diffuse::{self, ScatterPoint};
@@ -22,7 +22,7 @@ use crate::scene::{FlightRegion, RadioSettings, Scene, Station};
 #[derive(Clone, Debug)]
 pub struct Simulator {
     scene: Scene,
-    facet_permittivity: Vec<Complex64>,
+    facet_surfaces: Vec<Reflector>,
     static_paths: Vec<Vec<Path>>,
     static_cfrs: Vec<Cfr>,
 }
@@ -44,17 +44,17 @@ impl Simulator {
     pub fn new(scene: &Scene) -> Simulator {
         let scene = scene.clone();
         let carrier = scene.radio.carrier_hz;
-        let facet_permittivity: Vec<Complex64> =
-            scene.world.facets().iter().map(|f| scene.material(f.material).complex_permittivity(carrier)).collect();
+        let facet_surfaces: Vec<Reflector> =
+            scene.world.facets().iter().map(|f| scene.surface(f.material, carrier)).collect();
         let scatter: Vec<ScatterPoint> =
             scene.diffuse.as_ref().map_or_else(Vec::new, |d| diffuse::sample(&scene.world, d));
         let static_paths: Vec<Vec<Path>> = (0..scene.receivers.len())
             .map(|rx| {
-                let tracer = Tracer::new(&scene, &facet_permittivity, rx);
+                let tracer = Tracer::new(&scene, &facet_surfaces, rx);
                 static_paths(&tracer, scene.radio.reflection_order, &scatter)
             })
             .collect();
-        let mut sim = Simulator { scene, facet_permittivity, static_paths, static_cfrs: Vec::new() };
+        let mut sim = Simulator { scene, facet_surfaces, static_paths, static_cfrs: Vec::new() };
         sim.static_cfrs = (0..sim.scene.receivers.len())
             .map(|rx| sim.synthesize(rx, &sim.static_paths[rx], sim.empty_cfr(rx)))
             .collect();
@@ -101,7 +101,7 @@ impl Simulator {
     /// (moving clutter as well as the UAV); `bounces` adds the one-bounce variants.
     pub fn scatterer_paths(&self, rx: usize, state: &TargetState, rcs_m2: f64, bounces: bool) -> Vec<Path> {
         let mut out = Vec::new();
-        let tracer = Tracer::new(&self.scene, &self.facet_permittivity, rx);
+        let tracer = Tracer::new(&self.scene, &self.facet_surfaces, rx);
         target_paths(&tracer, state, rcs_m2, bounces, &mut out);
         out
     }

@@ -1,9 +1,10 @@
 //! Polarization along every specular path (issue 16), against an independent route: numpy
 //! recomputes each path's complex gain from its vertices in `paths --json` form, tracking the
 //! antenna's field as a Jones vector through every bounce (TE/TM split in the local bases of
-//! each plane of incidence, the textbook Fresnel coefficients of the half-space) and projecting
-//! it onto the receiving antenna's polarization. Scene: a ground and one box building of known
-//! permittivity and conductivity, isotropic antennas, both polarizations, a UAV between the
+//! each plane of incidence, the textbook Fresnel coefficients of the half-space, ITU-R P.2040's
+//! single-layer slab for the walls) and projecting it onto the receiving antenna's polarization.
+//! Scene: a ground and one box building (a 0.2 m slab) of known permittivity and conductivity,
+//! isotropic antennas, both polarizations, a UAV between the
 //! building and the receivers, so that the paths include ground, facade, roof and two-bounce
 //! reflections and the UAV's one-bounce echoes.
 
@@ -29,6 +30,7 @@ conductivity_s_per_m = 0.02
 [materials.wall]
 relative_permittivity = 5.0
 conductivity_s_per_m = 0.05
+thickness_m = 0.2
 
 [ground]
 material = "soil"
@@ -80,14 +82,14 @@ eta = {"soil": 15.0 - 1j * 0.02 / (2 * np.pi * f_c * eps0), "wall": 5.0 - 1j * 0
 box_min, box_max = np.array([30.0, -40.0, 0.0]), np.array([50.0, 30.0, 20.0])
 
 def surface(v):
-    """(unit normal, eta) of the surface the vertex v lies on."""
+    """(unit normal, eta, slab thickness or None) of the surface the vertex v lies on."""
     if abs(v[2]) < 1e-6:
-        return np.array([0.0, 0.0, 1.0]), eta["soil"]
+        return np.array([0.0, 0.0, 1.0]), eta["soil"], None
     for axis in range(3):
         for plane in (box_min[axis], box_max[axis]):
             if abs(v[axis] - plane) < 1e-6:
                 n = np.zeros(3); n[axis] = 1.0
-                return n, eta["wall"]
+                return n, eta["wall"], 0.2
     raise AssertionError(f"vertex {v} on no surface")
 
 def field_dir(k):
@@ -95,19 +97,24 @@ def field_dir(k):
     v = axis - k * (axis @ k) if pol == "vertical" else np.cross(axis, k)
     return v / np.linalg.norm(v)
 
-def fresnel(cos_t, e):
+def fresnel(cos_t, e, d):
+    """TE and TM coefficients of a half-space, or (ITU-R P.2040) of a slab of thickness d."""
     root = np.sqrt(e - (1 - cos_t ** 2))
-    return (cos_t - root) / (cos_t + root), (e * cos_t - root) / (e * cos_t + root)
+    r = np.array([(cos_t - root) / (cos_t + root), (e * cos_t - root) / (e * cos_t + root)])
+    if d is None:
+        return r
+    g = np.exp(-2j * (2 * np.pi * d / lam) * root)
+    return r * (1 - g) / (1 - r ** 2 * g)
 
 def leg(points):
     """Co-polar factor of the specular chain through `points` (first and last are the ends)."""
     k = points[1] - points[0]; k = k / np.linalg.norm(k)
     field = field_dir(k).astype(complex)
     for i in range(1, len(points) - 1):
-        n, e = surface(points[i])
+        n, e, d = surface(points[i])
         k_out = points[i + 1] - points[i]; k_out = k_out / np.linalg.norm(k_out)
         assert np.allclose(k_out, k - 2 * (k @ n) * n, atol=1e-9), "not specular"
-        r_s, r_p = fresnel(abs(k @ n), e)
+        r_s, r_p = fresnel(abs(k @ n), e, d)
         c = np.cross(k, n)
         if np.linalg.norm(c) < 1e-12:
             field = r_s * field

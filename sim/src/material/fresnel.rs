@@ -6,6 +6,11 @@
 //!
 //! With these conventions both tend to -1 at grazing incidence, `r_p = -r_s` at normal incidence,
 //! and `r_p = 0` at the Brewster angle `atan(sqrt(eps_r))` of a lossless dielectric.
+//!
+//! A slab of thickness d (ITU-R P.2040-3, section 3.4, a single layer in vacuum) reflects, for
+//! each polarization, `R = r (1 - e^(-j 2 q)) / (1 - r^2 e^(-j 2 q))` with r the half-space
+//! coefficient above and `q = (2 pi d / lambda) sqrt(eta - sin^2 t)`: no reflection as d -> 0, the
+//! half-space's as a lossy slab grows thick ([`Reflector::coefficients`]).
 
 use num_complex::Complex64;
 
@@ -29,7 +34,36 @@ pub fn fresnel(cos_theta: f64, eta: Complex64) -> Fresnel {
     Fresnel { perpendicular: (cos_t - root) / (cos_t + root), parallel: (eta * cos_t - root) / (eta * cos_t + root) }
 }
 
-/// Antenna polarization used by the scalar reflection model.
+/// A reflecting surface: its material's complex relative permittivity and, for a slab, its
+/// thickness (`None`: a half-space).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reflector {
+    /// Complex relative permittivity eta (dimensionless).
+    pub eta: Complex64,
+    /// Slab thickness (m), or `None` for a half-space.
+    pub thickness_m: Option<f64>,
+}
+
+impl Reflector {
+    /// A half-space of permittivity `eta`.
+    pub fn half_space(eta: Complex64) -> Self {
+        Self { eta, thickness_m: None }
+    }
+
+    /// The TE and TM reflection coefficients at `cos_theta` (the incidence angle's cosine from
+    /// the normal) for the wavelength `wavelength_m` (m): the half-space's, or the slab's.
+    pub fn coefficients(&self, cos_theta: f64, wavelength_m: f64) -> Fresnel {
+        let half = fresnel(cos_theta, self.eta);
+        let Some(d) = self.thickness_m else { return half };
+        let cos_t = cos_theta.clamp(0.0, 1.0);
+        let q = (self.eta - (1.0 - cos_t * cos_t)).sqrt() * (2.0 * std::f64::consts::PI * d / wavelength_m);
+        let delay = (Complex64::new(0.0, -2.0) * q).exp();
+        let slab = |r: Complex64| r * (1.0 - delay) / (1.0 - r * r * delay);
+        Fresnel { perpendicular: slab(half.perpendicular), parallel: slab(half.parallel) }
+    }
+}
+
+/// Antenna polarization (vertical or horizontal linear) of every antenna of a scene.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Polarization {
@@ -89,14 +123,14 @@ pub fn field_direction(polarization: Polarization, k: Vec3) -> Vec3 {
 }
 
 /// The field after a specular reflection of `field`, travelling along the unit direction
-/// `incoming`, off a surface of unit normal `normal` and complex relative permittivity `eta`;
+/// `incoming`, off `surface` (unit normal `normal`) at the wavelength `wavelength_m` (m);
 /// with it the outgoing direction `incoming - 2 (incoming . n) n`. The field is split into its
 /// TE part along `s = (k_in x n) / |k_in x n|` and its TM part along `p_in = s x k_in`; they
 /// leave as `r_s a_s s + r_p a_p p_out` with `p_out = s x k_out` (at normal incidence, where s is
 /// undefined, the whole field is multiplied by `r_s`, which then equals the TM result).
-pub fn reflect(field: Field, incoming: Vec3, normal: Vec3, eta: Complex64) -> (Field, Vec3) {
+pub fn reflect(field: Field, incoming: Vec3, normal: Vec3, surface: &Reflector, wavelength_m: f64) -> (Field, Vec3) {
     let outgoing = incoming - normal * (2.0 * incoming.dot(normal));
-    let f = fresnel(incoming.dot(normal).abs(), eta);
+    let f = surface.coefficients(incoming.dot(normal).abs(), wavelength_m);
     let cross = incoming.cross(normal);
     let norm = cross.length();
     if norm < 1e-12 {
@@ -111,18 +145,20 @@ pub fn reflect(field: Field, incoming: Vec3, normal: Vec3, eta: Complex64) -> (F
 
 /// The co-polar factor of a chain of specular bounces between two antennas of `polarization`:
 /// the field launched along the first leg's direction `first` is reflected at each bounce
-/// `(incoming direction, unit normal, eta)` of `bounces` in turn and projected onto the
+/// `(incoming direction, unit normal, surface)` of `bounces` in turn (at the wavelength
+/// `wavelength_m`, m) and projected onto the
 /// receiving field direction of the last leg (the direction after the last bounce). 1 for no
 /// bounce; `r_p` for one bounce off a horizontal ground with vertical polarization.
 pub fn chain_coefficient(
     polarization: Polarization,
+    wavelength_m: f64,
     first: Vec3,
-    bounces: impl IntoIterator<Item = (Vec3, Vec3, Complex64)>,
+    bounces: impl IntoIterator<Item = (Vec3, Vec3, Reflector)>,
 ) -> Complex64 {
     let mut field = Field::real(field_direction(polarization, first));
     let mut direction = first;
-    for (incoming, normal, eta) in bounces {
-        (field, direction) = reflect(field, incoming, normal, eta);
+    for (incoming, normal, surface) in bounces {
+        (field, direction) = reflect(field, incoming, normal, &surface, wavelength_m);
     }
     field.along(field_direction(polarization, direction))
 }
@@ -130,6 +166,12 @@ pub fn chain_coefficient(
 /// The co-polar reflection coefficient of one bounce ([`chain_coefficient`] of that bounce):
 /// `(f_out . s)(f_in . s) r_s + (f_out . p_out)(f_in . p_in) r_p`, with `f_in`, `f_out` the
 /// antenna's field directions ([`field_direction`]) along the incoming and outgoing directions.
-pub fn reflection_coefficient(incoming: Vec3, normal: Vec3, eta: Complex64, polarization: Polarization) -> Complex64 {
-    chain_coefficient(polarization, incoming, [(incoming, normal, eta)])
+pub fn reflection_coefficient(
+    incoming: Vec3,
+    normal: Vec3,
+    surface: Reflector,
+    wavelength_m: f64,
+    polarization: Polarization,
+) -> Complex64 {
+    chain_coefficient(polarization, wavelength_m, incoming, [(incoming, normal, surface)])
 }

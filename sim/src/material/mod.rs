@@ -125,6 +125,28 @@ pub enum Material {
     },
 }
 
+/// A scene's radio material: its electromagnetic parameters and, for a slab (ITU-R P.2040's
+/// single layer, e.g. a wall), its thickness; `None` reflects as a half-space.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SurfaceMaterial {
+    /// The permittivity and conductivity.
+    pub material: Material,
+    /// Slab thickness (m), or `None` for a half-space.
+    pub thickness_m: Option<f64>,
+}
+
+impl SurfaceMaterial {
+    /// A half-space of `material`.
+    pub fn half_space(material: Material) -> Self {
+        Self { material, thickness_m: None }
+    }
+
+    /// The reflecting surface at `frequency_hz`.
+    pub fn surface(&self, frequency_hz: f64) -> fresnel::Reflector {
+        fresnel::Reflector { eta: self.material.complex_permittivity(frequency_hz), thickness_m: self.thickness_m }
+    }
+}
+
 impl Material {
     /// Real relative permittivity and conductivity (S/m) at `frequency_hz`.
     pub fn parameters(&self, frequency_hz: f64) -> (f64, f64) {

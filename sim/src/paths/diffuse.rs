@@ -81,8 +81,13 @@ pub fn paths(tracer: &Tracer, points: &[ScatterPoint]) -> Vec<Path> {
             }
             let (r1, r2) = ((s.point - tx).length(), (rx - s.point).length());
             let incoming = (s.point - tx) / r1;
-            let gamma =
-                reflection_coefficient(incoming, facet.normal, tracer.facet_permittivity[s.facet], tracer.polarization);
+            let gamma = reflection_coefficient(
+                incoming,
+                facet.normal,
+                tracer.facet_surfaces[s.facet],
+                lambda,
+                tracer.polarization,
+            );
             let cos_i = dt.abs() / r1;
             let cos_s = dr.abs() / r2;
             let sigma = 4.0 * (s.scattering_coefficient * gamma.norm()).powi(2) * s.area_m2 * cos_i * cos_s;

@@ -17,7 +17,7 @@ use num_complex::Complex64;
 use serde::Serialize;
 
 use crate::geometry::{Surface, World};
-use crate::material::fresnel::Polarization;
+use crate::material::fresnel::{Polarization, Reflector};
 use crate::math::{carrier_phasor, serialize_vec3, Vec3, SPEED_OF_LIGHT};
 use crate::scene::{Scene, Station};
 
@@ -170,9 +170,9 @@ impl Path {
 pub struct Tracer<'a> {
     /// Scene geometry.
     pub world: &'a World,
-    /// Complex relative permittivity of each facet at the carrier (same order as
-    /// [`World::facets`]).
-    pub facet_permittivity: &'a [Complex64],
+    /// The reflecting surface of each facet at the carrier: permittivity and slab thickness
+    /// (same order as [`World::facets`]).
+    pub facet_surfaces: &'a [Reflector],
     /// Polarization for reflection coefficients.
     pub polarization: Polarization,
     /// Carrier wavelength (m).
@@ -185,10 +185,10 @@ pub struct Tracer<'a> {
 
 impl<'a> Tracer<'a> {
     /// A tracer for `scene`'s transmitter and receiver number `rx`.
-    pub fn new(scene: &'a Scene, facet_permittivity: &'a [Complex64], rx: usize) -> Tracer<'a> {
+    pub fn new(scene: &'a Scene, facet_surfaces: &'a [Reflector], rx: usize) -> Tracer<'a> {
         Tracer {
             world: &scene.world,
-            facet_permittivity,
+            facet_surfaces,
             polarization: scene.radio.polarization,
             wavelength_m: scene.radio.wavelength_m(),
             tx: &scene.transmitter,

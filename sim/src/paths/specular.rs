@@ -4,7 +4,7 @@
 use num_complex::Complex64;
 
 use super::{Interaction, InteractionKind, Tracer};
-use crate::material::fresnel::chain_coefficient;
+use crate::material::fresnel::{chain_coefficient, Reflector};
 use crate::math::Vec3;
 
 /// The highest reflection order [`trace`] supports.
@@ -49,7 +49,7 @@ pub fn trace(tracer: &Tracer, facets: &[usize], src: Vec3, dst: Vec3) -> Option<
         points[i] = p;
         next = p;
     }
-    let mut bounces = [(Vec3::ZERO, Vec3::ZERO, Complex64::new(0.0, 0.0)); MAX_ORDER];
+    let mut bounces = [(Vec3::ZERO, Vec3::ZERO, Reflector::half_space(Complex64::new(1.0, 0.0))); MAX_ORDER];
     let mut length_m = 0.0;
     let mut prev = src;
     for (i, &f) in facets.iter().enumerate() {
@@ -59,7 +59,7 @@ pub fn trace(tracer: &Tracer, facets: &[usize], src: Vec3, dst: Vec3) -> Option<
         if before_side * after_side <= 0.0 || !tracer.world.visible(prev, p) {
             return None;
         }
-        bounces[i] = ((p - prev).normalize(), facet.normal, tracer.facet_permittivity[f]);
+        bounces[i] = ((p - prev).normalize(), facet.normal, tracer.facet_surfaces[f]);
         length_m += (p - prev).length();
         prev = p;
     }
@@ -68,7 +68,8 @@ pub fn trace(tracer: &Tracer, facets: &[usize], src: Vec3, dst: Vec3) -> Option<
     }
     length_m += (dst - prev).length();
     let first = ((*points.first().unwrap_or(&dst)) - src).normalize();
-    let coefficient = chain_coefficient(tracer.polarization, first, bounces[..facets.len()].iter().copied());
+    let coefficient =
+        chain_coefficient(tracer.polarization, tracer.wavelength_m, first, bounces[..facets.len()].iter().copied());
     let interactions = facets
         .iter()
         .zip(points.iter().copied())

@@ -37,7 +37,7 @@ use roxmltree::{Document, Node};
 
 use super::error::{SceneError, XmlProblem};
 use super::mesh_file::{read_mesh, MeshData};
-use crate::material::{ItuMaterial, Material};
+use crate::material::{ItuMaterial, Material, SurfaceMaterial};
 use crate::math::Vec3;
 
 /// One shape of the XML: its mesh in the scene frame and its radio material.
@@ -62,6 +62,8 @@ pub struct MitsubaBsdf {
     pub name: Option<String>,
     /// The material the XML states, if any (see the module docs).
     pub material: Option<Material>,
+    /// The radio material's `<float name="thickness">` (m): a slab; absent, a half-space.
+    pub thickness_m: Option<f64>,
     /// What the material was looked up by (the `type` string or the id), for errors.
     pub lookup: String,
     /// 1-based line of the `<bsdf>` element.
@@ -95,7 +97,7 @@ pub fn read_mitsuba(file: &Path) -> Result<Vec<MitsubaShape>, SceneError> {
 pub fn resolve_material(
     file: &Path,
     bsdf: &MitsubaBsdf,
-    materials: &mut Vec<(String, Material)>,
+    materials: &mut Vec<(String, SurfaceMaterial)>,
 ) -> Result<usize, SceneError> {
     if let Some(i) = bsdf.name.as_ref().and_then(|n| materials.iter().position(|(m, _)| m == n)) {
         return Ok(i);
@@ -109,7 +111,7 @@ pub fn resolve_material(
         });
     };
     let name = bsdf.name.clone().unwrap_or_else(|| format!("{}:{}", file.display(), bsdf.line));
-    materials.push((name, material));
+    materials.push((name, SurfaceMaterial { material, thickness_m: bsdf.thickness_m }));
     Ok(materials.len() - 1)
 }
 
@@ -287,7 +289,23 @@ impl Reader<'_, '_> {
             }
         };
         let lookup = lookup.strip_prefix("mat-").unwrap_or(&lookup).to_string();
-        Ok(MitsubaBsdf { name, material, lookup, line: self.line(node), element: describe(node) })
+        let thickness_m = match property("float", "thickness") {
+            Some(p) => {
+                let text = self.attribute(p, "value")?;
+                Some(text.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0).ok_or_else(|| {
+                    self.error(
+                        p,
+                        XmlProblem::BadValue {
+                            attribute: "value".into(),
+                            value: text.into(),
+                            expected: "a finite thickness > 0 (m)".into(),
+                        },
+                    )
+                })?)
+            }
+            None => None,
+        };
+        Ok(MitsubaBsdf { name, material, thickness_m, lookup, line: self.line(node), element: describe(node) })
     }
 
     fn attribute<'n>(&self, node: Node<'n, '_>, key: &str) -> Read<&'n str> {

@@ -42,8 +42,8 @@ pub use validate::{MAX_ARRAY_ELEMENTS, MAX_SCATTER_POINTS, MAX_SUBCARRIERS};
 
 use crate::antenna::Array;
 use crate::geometry::{Solid, World};
-use crate::material::fresnel::Polarization;
-use crate::material::Material;
+use crate::material::fresnel::{Polarization, Reflector};
+use crate::material::{Material, SurfaceMaterial};
 use crate::math::{Vec3, SPEED_OF_LIGHT};
 use crate::noise::NoiseModel;
 
@@ -171,7 +171,7 @@ pub struct Scene {
     /// Radio settings.
     pub radio: RadioSettings,
     /// Materials by name; buildings and ground refer to them by index.
-    pub materials: Vec<(String, Material)>,
+    pub materials: Vec<(String, SurfaceMaterial)>,
     /// The ground plane, if any.
     pub ground: Option<Ground>,
     /// Buildings in file order.
@@ -226,6 +226,12 @@ impl Scene {
 
     /// The material of a facet or building by index.
     pub fn material(&self, index: usize) -> &Material {
-        &self.materials[index].1
+        &self.materials[index].1.material
+    }
+
+    /// The reflecting surface of material `index` at `frequency_hz` (a slab where the material
+    /// has a thickness).
+    pub fn surface(&self, index: usize, frequency_hz: f64) -> Reflector {
+        self.materials[index].1.surface(frequency_hz)
     }
 }

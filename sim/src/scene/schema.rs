@@ -74,7 +74,7 @@ fn default_order() -> usize {
 }
 
 /// `[materials.<name>]`: either `itu = "<table name>"` or both `relative_permittivity` and
-/// `conductivity_s_per_m`.
+/// `conductivity_s_per_m`; optionally `thickness_m`, which makes it a slab.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialFile {
@@ -84,6 +84,8 @@ pub struct MaterialFile {
     pub relative_permittivity: Option<f64>,
     /// Conductivity (S/m, >= 0).
     pub conductivity_s_per_m: Option<f64>,
+    /// Thickness of a slab (m, > 0; ITU-R P.2040 single layer); absent: a half-space.
+    pub thickness_m: Option<f64>,
 }
 
 /// `[ground]`: the plane z = `height_m`.

@@ -9,7 +9,7 @@ use super::schema::{ArrayFile, BuildingFile, NoiseFile, SceneFile, StationFile};
 use super::{Building, DiffuseSettings, FlightRegion, Ground, RadioSettings, Scene, Station, TargetSettings};
 use crate::antenna::{Array, ArrayLayout};
 use crate::geometry::{Solid, Surface, World};
-use crate::material::{ItuMaterial, Material};
+use crate::material::{ItuMaterial, Material, SurfaceMaterial};
 use crate::math::{db_to_linear, Vec3};
 use crate::noise::NoiseModel;
 use crate::paths::specular::MAX_ORDER;
@@ -98,13 +98,18 @@ impl Checker<'_> {
     }
 }
 
-fn material_index(c: &Checker, field: &str, name: &str, materials: &mut Vec<(String, Material)>) -> Checked<usize> {
+fn material_index(
+    c: &Checker,
+    field: &str,
+    name: &str,
+    materials: &mut Vec<(String, SurfaceMaterial)>,
+) -> Checked<usize> {
     if let Some(i) = materials.iter().position(|(n, _)| n == name) {
         return Ok(i);
     }
     let itu = ItuMaterial::from_name(name)
         .ok_or_else(|| c.invalid(field, Problem::UnknownMaterial { name: name.to_string() }))?;
-    materials.push((name.to_string(), Material::Itu(itu)));
+    materials.push((name.to_string(), SurfaceMaterial::half_space(Material::Itu(itu))));
     Ok(materials.len() - 1)
 }
 
@@ -139,7 +144,12 @@ fn station(c: &Checker, field: &str, s: &StationFile, wavelength: f64) -> Checke
     })
 }
 
-fn building(c: &Checker, index: usize, b: &BuildingFile, materials: &mut Vec<(String, Material)>) -> Checked<Building> {
+fn building(
+    c: &Checker,
+    index: usize,
+    b: &BuildingFile,
+    materials: &mut Vec<(String, SurfaceMaterial)>,
+) -> Checked<Building> {
     let field = format!("buildings[{index}]");
     let sub = |key: &str| format!("{field}.{key}");
     let (name, material, solid) = match b {
@@ -206,7 +216,11 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
                 },
                 _ => return Err(c.invalid(&field, Problem::AmbiguousMaterial)),
             };
-        materials.push((name.clone(), material));
+        let thickness_m = match m.thickness_m {
+            Some(d) => Some(c.in_range(&format!("{field}.thickness_m"), d, f64::MIN_POSITIVE, f64::MAX)?),
+            None => None,
+        };
+        materials.push((name.clone(), SurfaceMaterial { material, thickness_m }));
     }
 
     let ground = match &raw.ground {

@@ -166,3 +166,14 @@ fn unknown_fields_in_tagged_tables_and_bad_tags_are_rejected() {
     let text = minimal("").replace("model = \"none\"", "model = \"none\"\nsnr_db = 3.0");
     assert!(matches!(parse(&text), Err(SceneError::Parse { .. })));
 }
+
+#[test]
+fn a_slab_material_keeps_its_thickness_and_needs_a_positive_one() {
+    let slab = "[materials.wall]\nitu = \"concrete\"\nthickness_m = 0.2";
+    let scene = parse(&minimal(slab)).unwrap();
+    assert!(scene.materials.iter().any(|(n, m)| n == "wall" && m.thickness_m == Some(0.2)), "{:?}", scene.materials);
+    for bad in ["0.0", "-0.1"] {
+        let (field, _, _) = invalid(&minimal(&slab.replace("0.2", bad)));
+        assert_eq!(field, "materials.wall.thickness_m", "{bad}");
+    }
+}

@@ -53,3 +53,30 @@ fn p2040_parameters_and_metal() {
         assert!((fresnel(cos, metal).perpendicular + 1.0).norm() < 1e-3);
     }
 }
+
+#[test]
+fn slabs_follow_the_closed_forms_of_a_single_layer() {
+    use skysense_sim::material::fresnel::Reflector;
+    let lambda = 0.08;
+    let eps: f64 = 6.25; // n = 2.5
+    let eta = Complex64::new(eps, 0.0);
+    let r = fresnel(1.0, eta).perpendicular;
+    let slab = |d: f64, cos: f64, eta: Complex64| Reflector { eta, thickness_m: Some(d) }.coefficients(cos, lambda);
+    // A vanishing layer reflects nothing; a lossless half-wave layer (q = pi) is transparent.
+    assert!(slab(1e-12, 1.0, eta).perpendicular.norm() < 1e-9);
+    let half_wave = lambda / (2.0 * eps.sqrt());
+    let f = slab(half_wave, 1.0, eta);
+    assert!(f.perpendicular.norm() < 1e-12 && f.parallel.norm() < 1e-12, "{f:?}");
+    // A quarter-wave layer (q = pi / 2) reflects 2 r / (1 + r^2), the most a layer can.
+    let f = slab(half_wave / 2.0, 1.0, eta);
+    assert!((f.perpendicular - 2.0 * r / (1.0 + r * r)).norm() < 1e-12, "{f:?}");
+    // At oblique incidence the phase thickness is q = (2 pi d / lambda) sqrt(eps - sin^2 t).
+    let cos = 0.6f64;
+    let q_half = lambda / (2.0 * (eps - (1.0 - cos * cos)).sqrt());
+    assert!(slab(q_half, cos, eta).parallel.norm() < 1e-12);
+    // A thick lossy layer reflects as the half-space.
+    let lossy = Complex64::new(5.0, -2.0);
+    let (thick, half) = (slab(5.0, cos, lossy), fresnel(cos, lossy));
+    assert!((thick.perpendicular - half.perpendicular).norm() < 1e-12);
+    assert!((thick.parallel - half.parallel).norm() < 1e-12);
+}

@@ -284,3 +284,18 @@ fn an_xml_given_directly_or_missing_is_a_clear_error() {
         other => panic!("{other:?}"),
     }
 }
+
+#[test]
+fn a_radio_materials_thickness_makes_it_a_slab() {
+    let dir = TempDir::new("mitsuba-thickness");
+    let shape = r#"<shape type="ply" id="slab"><string name="filename" value="meshes/cube.ply"/>
+        <transform name="to_world"><translate value="-30, 0, 0"/></transform>
+        <bsdf type="itu-radio-material" id="mat-itu_glass"><string name="type" value="glass"/>
+        <float name="thickness" value="0.01"/></bsdf></shape>"#;
+    let scene = load_xml(&dir, shape, "").unwrap_or_else(|e| panic!("{e}"));
+    let slab = scene.buildings.iter().find(|b| b.name == "slab").expect("the slab building");
+    let (concrete, glass) = (&scene.materials[scene.buildings[1].material].1, &scene.materials[slab.material].1);
+    assert_eq!((concrete.thickness_m, glass.thickness_m), (None, Some(0.01)));
+    let bad = shape.replace("0.01", "0");
+    assert!(load_xml(&TempDir::new("mitsuba-thickness-bad"), &bad, "").is_err(), "a zero thickness is refused");
+}
