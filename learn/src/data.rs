@@ -110,6 +110,12 @@ impl Frames {
         rows(&self.features[m], indices)
     }
 
+    /// Receiver `m`'s normalized features of every snapshot [N, d] and the positions [N, 3] (m),
+    /// without a copy.
+    pub(crate) fn receiver(&self, m: usize) -> (&Tensor, &Tensor) {
+        (&self.features[m], &self.positions)
+    }
+
     /// Positions at the snapshots `indices`, [len, 3] float32 metres.
     pub(crate) fn positions_at(&self, indices: &[usize]) -> Tensor {
         rows(&self.positions, indices)

@@ -19,12 +19,12 @@ pub fn ambiguity_scores(
     amplitudes: usize,
     k: usize,
 ) -> Vec<f64> {
-    let all: Vec<usize> = (0..train.snapshots()).collect();
+    let (train_features, train_positions) = train.receiver(m);
     scores(
         &test.features_at(m, test_rows),
-        &train.features_at(m, &all),
+        train_features,
         &test.positions_at(test_rows),
-        &train.positions_at(&all),
+        train_positions,
         amplitudes,
         k,
     )

@@ -94,11 +94,6 @@ impl Field {
         Complex64::new(self.re.dot(u), self.im.dot(u))
     }
 
-    /// `a u`: the real unit vector `u` with complex amplitude `a`.
-    fn scaled(u: Vec3, a: Complex64) -> Self {
-        Self { re: u * a.re, im: u * a.im }
-    }
-
     /// `a` times the field.
     pub fn times(self, a: Complex64) -> Self {
         Self { re: self.re * a.re - self.im * a.im, im: self.im * a.re + self.re * a.im }
@@ -138,8 +133,9 @@ pub fn reflect(field: Field, incoming: Vec3, normal: Vec3, surface: &Reflector, 
     }
     let s = cross / norm;
     let (p_in, p_out) = (s.cross(incoming), s.cross(outgoing));
-    let reflected =
-        Field::scaled(s, f.perpendicular * field.along(s)).plus(Field::scaled(p_out, f.parallel * field.along(p_in)));
+    let reflected = Field::real(s)
+        .times(f.perpendicular * field.along(s))
+        .plus(Field::real(p_out).times(f.parallel * field.along(p_in)));
     (reflected, outgoing)
 }
 
