@@ -63,18 +63,18 @@ fn main() {
     let (mut find_s, mut synth_s, mut noise_s) = (0.0, 0.0, 0.0);
     let mut target_paths = 0usize;
     for (s, state) in states.iter().enumerate() {
-        for rx in 0..m {
-            let t0 = Instant::now();
-            let paths = sim.target_paths(rx, state);
+        let t0 = Instant::now();
+        let all = sim.target_paths_of_all(state);
+        find_s += t0.elapsed().as_secs_f64();
+        for (rx, paths) in all.iter().enumerate() {
             let t1 = Instant::now();
-            let mut cfr = sim.cfr_with_target_paths(rx, &paths);
+            let mut cfr = sim.cfr_with_target_paths(rx, paths);
             let t2 = Instant::now();
             let mut rng = ChaCha8Rng::seed_from_u64(snapshot_seed(1, s as u64, rx as u64));
             sim.add_noise(&mut cfr, &mut rng);
             let t3 = Instant::now();
             black_box(&cfr);
             target_paths += paths.len();
-            find_s += (t1 - t0).as_secs_f64();
             synth_s += (t2 - t1).as_secs_f64();
             noise_s += (t3 - t2).as_secs_f64();
         }

@@ -10,7 +10,7 @@ use crate::noise::add_complex_gaussian;
 use crate::ofdm::{cfr::add_paths, Cfr};
 use crate::paths::diffuse::{self, ScatterPoint};
 use crate::paths::report::PathReport;
-use crate::paths::target::{target_paths, TargetState};
+use crate::paths::target::{target_paths, transmitter_legs, LegPlan, TargetState};
 use crate::paths::{background::static_paths, Path, Tracer};
 use crate::scene::{FlightRegion, RadioSettings, Scene, Station};
 
@@ -25,6 +25,8 @@ pub struct Simulator {
     facet_surfaces: Vec<Reflector>,
     static_paths: Vec<Vec<Path>>,
     static_cfrs: Vec<Cfr>,
+    tx_leg: LegPlan,
+    rx_legs: Vec<LegPlan>,
 }
 
 /// The seed of snapshot `snapshot` at receiver `rx` derived from a flight's `seed`
@@ -39,8 +41,9 @@ pub fn snapshot_seed(seed: u64, snapshot: u64, rx: u64) -> u64 {
 }
 
 impl Simulator {
-    /// Prepares `scene`: facet permittivities at the carrier, diffuse scattering points, and the
-    /// static paths and noiseless static CFR of every receiver.
+    /// Prepares `scene`: facet permittivities at the carrier, diffuse scattering points, the
+    /// static paths and noiseless static CFR of every receiver, and the facet sequences the
+    /// UAV's legs can bounce along.
     pub fn new(scene: &Scene) -> Simulator {
         let scene = scene.clone();
         let carrier = scene.radio.carrier_hz;
@@ -54,7 +57,11 @@ impl Simulator {
                 static_paths(&tracer, scene.radio.reflection_order, &scatter)
             })
             .collect();
-        let mut sim = Simulator { scene, facet_surfaces, static_paths, static_cfrs: Vec::new() };
+        let depth = scene.target.max_bounces;
+        let tx_leg = LegPlan::new(&scene.world, scene.transmitter.position, depth, true);
+        let rx_legs: Vec<LegPlan> =
+            scene.receivers.iter().map(|r| LegPlan::new(&scene.world, r.position, depth, false)).collect();
+        let mut sim = Simulator { scene, facet_surfaces, static_paths, static_cfrs: Vec::new(), tx_leg, rx_legs };
         sim.static_cfrs = (0..sim.scene.receivers.len())
             .map(|rx| sim.synthesize(rx, &sim.static_paths[rx], sim.empty_cfr(rx)))
             .collect();
@@ -94,15 +101,37 @@ impl Simulator {
     /// Target paths of receiver `rx` for the UAV `state`.
     pub fn target_paths(&self, rx: usize, state: &TargetState) -> Vec<Path> {
         let target = &self.scene.target;
-        self.scatterer_paths(rx, state, target.rcs_m2, target.bounces)
+        self.scatterer_paths(rx, state, target.rcs_m2, target.max_bounces)
+    }
+
+    /// Target paths of every receiver (scene order) for the UAV `state`; the legs from the Tx
+    /// to the UAV are traced once for all of them.
+    pub fn target_paths_of_all(&self, state: &TargetState) -> Vec<Vec<Path>> {
+        let target = &self.scene.target;
+        if self.receivers().is_empty() {
+            return Vec::new();
+        }
+        let tracer = Tracer::new(&self.scene, &self.facet_surfaces, 0);
+        let from_tx = transmitter_legs(&tracer, &self.tx_leg, state.position, target.max_bounces);
+        (0..self.receivers().len())
+            .map(|rx| {
+                let tracer = Tracer::new(&self.scene, &self.facet_surfaces, rx);
+                let mut out = Vec::new();
+                target_paths(&tracer, &from_tx, &self.rx_legs[rx], state, target.rcs_m2, target.max_bounces, &mut out);
+                out
+            })
+            .collect()
     }
 
     /// Paths of receiver `rx` through any point scatterer of RCS `rcs_m2` (m^2) at `state`
-    /// (moving clutter as well as the UAV); `bounces` adds the one-bounce variants.
-    pub fn scatterer_paths(&self, rx: usize, state: &TargetState, rcs_m2: f64, bounces: bool) -> Vec<Path> {
+    /// (moving clutter as well as the UAV), with at most `max_bounces` specular bounces over
+    /// its two legs (no more than the scene's `target.max_bounces`, for which the legs are
+    /// planned).
+    pub fn scatterer_paths(&self, rx: usize, state: &TargetState, rcs_m2: f64, max_bounces: usize) -> Vec<Path> {
         let mut out = Vec::new();
         let tracer = Tracer::new(&self.scene, &self.facet_surfaces, rx);
-        target_paths(&tracer, state, rcs_m2, bounces, &mut out);
+        let from_tx = transmitter_legs(&tracer, &self.tx_leg, state.position, max_bounces);
+        target_paths(&tracer, &from_tx, &self.rx_legs[rx], state, rcs_m2, max_bounces, &mut out);
         out
     }
 
@@ -164,21 +193,30 @@ impl Simulator {
         cfr
     }
 
-    /// Noisy CFR of receiver `rx` for `state`, noise from a ChaCha8 generator seeded with `seed`.
-    pub fn cfr(&self, rx: usize, state: &TargetState, seed: u64) -> Cfr {
-        self.cfr_with_rng(rx, state, &mut ChaCha8Rng::seed_from_u64(seed))
+    /// Noisy CFR of receiver `rx` from its `target_paths`, noise from ChaCha8 seeded with `seed`.
+    fn noisy_cfr(&self, rx: usize, target_paths: &[Path], seed: u64) -> Cfr {
+        let mut cfr = self.cfr_with_target_paths(rx, target_paths);
+        self.add_noise(&mut cfr, &mut ChaCha8Rng::seed_from_u64(seed));
+        cfr
     }
 
-    /// Noisy CFRs of a whole flight, index `snapshot * M + rx`, computed in parallel with rayon.
-    /// CFR (s, rx) uses seed [`snapshot_seed`]`(seed, s, rx)`, so the bytes do not depend on
-    /// the number of threads.
+    /// Noisy CFR of receiver `rx` for `state`, noise from a ChaCha8 generator seeded with `seed`.
+    pub fn cfr(&self, rx: usize, state: &TargetState, seed: u64) -> Cfr {
+        self.noisy_cfr(rx, &self.target_paths(rx, state), seed)
+    }
+
+    /// Noisy CFRs of a whole flight, index `snapshot * M + rx`, computed in parallel with rayon
+    /// (per snapshot, so that the Tx's legs to the UAV are traced once). CFR (s, rx) uses seed
+    /// [`snapshot_seed`]`(seed, s, rx)`, so the bytes do not depend on the number of threads.
     pub fn flight_cfrs(&self, states: &[TargetState], seed: u64) -> Vec<Cfr> {
-        let m = self.receivers().len();
-        (0..states.len() * m)
-            .into_par_iter()
-            .map(|i| {
-                let (s, rx) = (i / m, i % m);
-                self.cfr(rx, &states[s], snapshot_seed(seed, s as u64, rx as u64))
+        states
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(|(s, state)| {
+                self.target_paths_of_all(state)
+                    .into_iter()
+                    .enumerate()
+                    .map(move |(rx, paths)| self.noisy_cfr(rx, &paths, snapshot_seed(seed, s as u64, rx as u64)))
             })
             .collect()
     }

@@ -120,13 +120,17 @@ impl<'a> FlightSynthesis<'a> {
 
     /// Synthesizes kept snapshot `j` at receiver `rx`.
     pub fn snapshot(&self, j: usize, rx: usize) -> SnapshotOutput {
+        self.snapshot_with(j, rx, self.sim.target_paths(rx, &self.states[j].target_state()))
+    }
+
+    /// Kept snapshot `j` at receiver `rx` with the UAV's paths `uav_paths` already traced.
+    fn snapshot_with(&self, j: usize, rx: usize, uav_paths: Vec<Path>) -> SnapshotOutput {
         let sim = self.sim;
         let state = self.states[j].target_state();
-        let uav_paths = sim.target_paths(rx, &state);
         let t = self.sampling.time_s(j);
         let mut dynamic = uav_paths.clone();
         for mover in &self.movers {
-            dynamic.extend(sim.scatterer_paths(rx, &mover.state_at(t), mover.rcs_m2, false));
+            dynamic.extend(sim.scatterer_paths(rx, &mover.state_at(t), mover.rcs_m2, 0));
         }
         let mut cfr = sim.cfr_with_target_paths(rx, &dynamic);
         let radio = sim.radio();
@@ -142,11 +146,16 @@ impl<'a> FlightSynthesis<'a> {
         SnapshotOutput { cfr, uav_paths, snr_db: 10.0 * (power / variance).log10(), echo }
     }
 
-    /// Kept snapshots `range` at every receiver, in parallel; index `(j - range.start) * M + rx`.
+    /// Kept snapshots `range` at every receiver, in parallel over snapshots (the Tx's legs to
+    /// the UAV traced once per snapshot); index `(j - range.start) * M + rx`.
     pub fn batch(&self, range: Range<usize>) -> Vec<SnapshotOutput> {
-        let m = self.sim.receivers().len();
-        let start = range.start;
-        (0..range.len() * m).into_par_iter().map(|i| self.snapshot(start + i / m, i % m)).collect()
+        range
+            .into_par_iter()
+            .flat_map_iter(|j| {
+                let all = self.sim.target_paths_of_all(&self.states[j].target_state());
+                all.into_iter().enumerate().map(move |(rx, paths)| self.snapshot_with(j, rx, paths))
+            })
+            .collect()
     }
 }
 
@@ -186,7 +195,7 @@ mod tests {
         // Same seeds: the difference is the movers' echoes alone, synthesized by another route.
         let t = sampling.time_s(j);
         let echoes: Vec<Path> =
-            crowded.movers().iter().flat_map(|m| sim.scatterer_paths(rx, &m.state_at(t), m.rcs_m2, false)).collect();
+            crowded.movers().iter().flat_map(|m| sim.scatterer_paths(rx, &m.state_at(t), m.rcs_m2, 0)).collect();
         assert!(!echoes.is_empty());
         let expected = sim.cfr_of_paths(rx, &echoes);
         let scale = expected.data.iter().map(|h| h.norm()).fold(0.0, f32::max);

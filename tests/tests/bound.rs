@@ -16,12 +16,12 @@ use skysense_sim::{simulator_crb, Axes, Scene, Simulator, TargetState, Vec3};
 
 use crate::util::record;
 
-/// `open-field` with the UAV's one-bounce echoes switched off (the bound is that of the single
+/// `open-field` with the UAV's bounced echoes switched off (the bound is that of the single
 /// direct echo) and the noise set `snr_db` below the full CFR per subcarrier.
 fn open_field(snr_db: f64) -> Simulator {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/open-field.toml");
     let mut scene = Scene::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
-    scene.target.bounces = false;
+    scene.target.max_bounces = 0;
     scene.noise = NoiseModel::Snr { snr: 10f64.powf(snr_db / 10.0) };
     Simulator::new(&scene)
 }

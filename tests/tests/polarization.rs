@@ -6,7 +6,7 @@
 //! Scene: a ground and one box building (a 0.2 m slab) of known permittivity and conductivity,
 //! isotropic antennas, both polarizations, a UAV between the
 //! building and the receivers, so that the paths include ground, facade, roof and two-bounce
-//! reflections and the UAV's one-bounce echoes.
+//! reflections and the UAV's echoes with one and two bounces.
 
 use skysense_sim::{Scene, Simulator, SionnaPaths, TargetState, Vec3};
 
@@ -172,8 +172,10 @@ fn every_specular_path_carries_the_jones_vector_of_its_antennas() {
         eprintln!("{polarization}: {printed}");
         assert!(printed.trim_end().ends_with("ok"), "{printed}");
         // The paths that matter were there to be checked: facade and two-bounce reflections and
-        // the UAV's one-bounce echoes.
-        for kind in ["'ground'", "'reflection-1'", "'reflection-2'", "'bounce+target'"] {
+        // the UAV's echoes with one and two bounces, on either leg and split over both.
+        let kinds = ["'ground'", "'reflection-1'", "'reflection-2'", "'bounce+target'", "'target+bounce'"];
+        let two = ["'bounce+bounce+target'", "'bounce+target+bounce'", "'target+bounce+bounce'"];
+        for kind in kinds.into_iter().chain(two) {
             assert!(printed.contains(kind), "{polarization}: no {kind} path checked: {printed}");
         }
     }

@@ -9,8 +9,8 @@
 //! infinite padding): a grid of 1/32 tap over +-1 tap around the coarse peak, then a
 //! golden-section search to 1e-6 tap. For one noise-free path its maximum is the path's delay
 //! exactly; a second path within a few taps biases it by its sidelobes: on `open-field` the
-//! UAV's one-bounce echoes (via the ground, 1-5 taps later) moved the strongest peak by 5-18 cm
-//! of bistatic range. So the estimator fits `components` paths jointly by RELAX (Li & Stoica
+//! UAV's echoes via the ground (1-5 taps later) moved the strongest peak by 5-18 cm of
+//! bistatic range, and leaving out the one that bounces on both legs still by 1-2 cm. So the estimator fits `components` paths jointly by RELAX (Li & Stoica
 //! 1996: detect paths one by one on the residual, then re-estimate each path's delay and
 //! amplitude against the others until the delays settle) and reports the earliest component
 //! whose power is at least `min_component_fraction` of the strongest: the direct bistatic echo,
@@ -34,8 +34,8 @@ pub struct DelayConfig {
     /// A peak weaker than this fraction of the strongest CIR power in the gate is not a
     /// detection.
     pub min_peak_fraction: f64,
-    /// Paths fitted jointly by RELAX (1: the plain peak; 3: the echo and its two one-bounce
-    /// variants of the simulator).
+    /// Paths fitted jointly by RELAX (1: the plain peak; 4: the echo and its three ground
+    /// bounces in the open, before the UAV, after it, and both).
     pub components: usize,
     /// The echo is the earliest fitted component with at least this fraction of the strongest
     /// component's power.
@@ -56,7 +56,7 @@ impl Default for DelayConfig {
             range_m: [0.0, 1000.0],
             gate_m: None,
             min_peak_fraction: 0.0,
-            components: 3,
+            components: 4,
             min_component_fraction: 0.05,
             false_alarm: 1e-3,
             sweeps: 100,

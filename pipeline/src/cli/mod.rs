@@ -8,6 +8,7 @@ mod paths;
 pub mod run;
 pub mod stress;
 mod synth;
+mod targets;
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Parser, Subcommand};
@@ -31,7 +32,8 @@ pub enum Command {
     Inspect(inspect::InspectArgs),
     /// Run the front end over a corpus directory and write one features file.
     Features(features::FeaturesArgs),
-    /// Print every path the simulator finds for a UAV at one point, per receiver.
+    /// Print every path the simulator finds, per receiver, for a UAV at one point or at each
+    /// state of a file.
     Paths(paths::PathsArgs),
     /// Stage I of a run: self-supervised pre-training on unlabelled frames.
     Pretrain(run::RunArgs),

@@ -1,10 +1,14 @@
-//! `skysense paths`: every path the simulator finds, per receiver, for a UAV at one point; how
-//! users debug scenes and compare the simulator with other ray tracers.
+//! `skysense paths`: every path the simulator finds, per receiver, for a UAV at one point or at
+//! every state of a file; how users debug scenes and compare the simulator with other ray
+//! tracers.
 
 use std::path::PathBuf;
 
 use anyhow::{bail, Context};
+use rayon::prelude::*;
 use skysense_sim::{Scene, Simulator, SionnaPaths, TargetState, Vec3};
+
+use super::targets::read_targets;
 
 /// Arguments of `skysense paths`.
 #[derive(Debug, clap::Args)]
@@ -14,9 +18,14 @@ pub struct PathsArgs {
     #[arg(long)]
     pub scene: PathBuf,
     /// UAV position X,Y,Z in metres (ENU).
-    #[arg(long, allow_hyphen_values = true)]
-    pub target: String,
-    /// UAV velocity VX,VY,VZ in m/s.
+    #[arg(long, allow_hyphen_values = true, required_unless_present = "targets", conflicts_with = "targets")]
+    pub target: Option<String>,
+    /// Many UAV states in one process: a CSV or NumPy `.npy` file of rows x,y,z (m) or
+    /// x,y,z,vx,vy,vz (m, m/s). The answers come in the file's order: a JSON array with
+    /// `--json`, one listing after another without.
+    #[arg(long)]
+    pub targets: Option<PathBuf>,
+    /// UAV velocity VX,VY,VZ in m/s (for `--target`, and for rows of `--targets` without one).
     #[arg(long, allow_hyphen_values = true, default_value = "0,0,0")]
     pub velocity: String,
     /// Print JSON close to Sionna RT's `Paths` instead of text.
@@ -45,14 +54,25 @@ pub fn parse_xyz(flag: &str, text: &str) -> anyhow::Result<Vec3> {
 /// +y), `kind`, and `interactions` / `vertices` (m) of shape (max_depth, P) and
 /// (max_depth, P, 3), with `"none"` and zeros past a path's last interaction.
 pub fn run(args: &PathsArgs) -> anyhow::Result<()> {
-    let state =
-        TargetState { position: parse_xyz("target", &args.target)?, velocity: parse_xyz("velocity", &args.velocity)? };
+    let velocity = parse_xyz("velocity", &args.velocity)?;
+    let states = match (&args.target, &args.targets) {
+        (Some(target), _) => vec![TargetState { position: parse_xyz("target", target)?, velocity }],
+        (None, Some(file)) => read_targets(file, velocity)?,
+        (None, None) => bail!("give --target X,Y,Z or --targets FILE"),
+    };
     let scene = Scene::from_file(crate::shipped::resolve(crate::shipped::Kind::Scene, &args.scene)?)?;
     let sim = Simulator::new(&scene);
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&SionnaPaths::new(&sim, &state))?);
-    } else {
-        print!("{}", sim.report(&state));
-    }
+    let text = match (args.json, args.targets.is_some()) {
+        (true, false) => serde_json::to_string_pretty(&SionnaPaths::new(&sim, &states[0]))? + "\n",
+        (true, true) => {
+            let all: Vec<SionnaPaths> = states.par_iter().map(|s| SionnaPaths::new(&sim, s)).collect();
+            serde_json::to_string_pretty(&all)? + "\n"
+        }
+        (false, _) => {
+            let reports: Vec<String> = states.par_iter().map(|s| sim.report(s).to_string()).collect();
+            reports.join("\n")
+        }
+    };
+    print!("{text}");
     Ok(())
 }

@@ -4,7 +4,9 @@
 //! Simulator extras under `Simulation` (ignored by readers of the real data):
 //! - channel files: `Paths/Delay` (s), `Paths/Doppler` (Hz), `Paths/GainDb` (dB of |a|^2),
 //!   `Paths/Phase` (rad of a), `Paths/Kind` (0 = bistatic echo, 1 = wall then UAV, 2 = UAV then
-//!   wall), each (N, P) with P the most UAV paths of any snapshot and NaN padding; `Snr` (N,)
+//!   wall, 3 = two or more bounces), `Paths/BouncesBefore` and `Paths/BouncesAfter` (specular
+//!   bounces between the Tx and the UAV, and between the UAV and the Rx), each (N, P) with P
+//!   the most UAV paths of any snapshot and NaN padding; `Snr` (N,)
 //!   in dB (mean |H|^2 of the noiseless CFR over the noise variance);
 //! - target files: `TruePositions` (N, 3) in m (the labels carry the label noise);
 //! - attributes of both: `scene`, `scene_sha256`, `corpus_seed`, `flight_seed` (decimal text,
@@ -29,11 +31,22 @@ use crate::dataset::{
 /// Snapshots computed in parallel and appended per write.
 const CHUNK_SNAPSHOTS: usize = 256;
 
+/// `Paths/Kind` of a UAV path: 0 the bistatic echo, 1 one bounce before the UAV, 2 one bounce
+/// after it, 3 two or more bounces (`Paths/BouncesBefore` and `Paths/BouncesAfter` say where).
 fn kind_code(kind: PathKind) -> f64 {
     match kind {
-        PathKind::TargetBounceBefore => 1.0,
-        PathKind::TargetBounceAfter => 2.0,
+        PathKind::BOUNCE_TARGET => 1.0,
+        PathKind::TARGET_BOUNCE => 2.0,
+        PathKind::TargetBounces { .. } => 3.0,
         _ => 0.0,
+    }
+}
+
+/// Bounces of a UAV path (before the UAV, after it).
+fn bounces(kind: PathKind) -> (f64, f64) {
+    match kind {
+        PathKind::TargetBounces { before, after } => (before as f64, after as f64),
+        _ => (0.0, 0.0),
     }
 }
 
@@ -47,8 +60,9 @@ struct ReceiverLog {
     delays: Vec<f64>,
     dopplers: Vec<f64>,
     snr_db: Vec<f64>,
-    /// Per snapshot: (delay, doppler, gain dB, phase, kind) of each UAV path.
-    paths: Vec<Vec<[f64; 5]>>,
+    /// Per snapshot: (delay, doppler, gain dB, phase, kind, bounces before, bounces after) of
+    /// each UAV path.
+    paths: Vec<Vec<[f64; 7]>>,
 }
 
 impl ReceiverLog {
@@ -59,7 +73,10 @@ impl ReceiverLog {
         self.paths.push(
             out.uav_paths
                 .iter()
-                .map(|p| [p.delay_s, p.doppler_hz, p.gain_db(), p.gain.arg(), kind_code(p.kind)])
+                .map(|p| {
+                    let (before, after) = bounces(p.kind);
+                    [p.delay_s, p.doppler_hz, p.gain_db(), p.gain.arg(), kind_code(p.kind), before, after]
+                })
                 .collect(),
         );
     }
@@ -67,7 +84,15 @@ impl ReceiverLog {
     fn datasets(&self) -> Vec<ExtraDataset> {
         let n = self.paths.len();
         let width = self.paths.iter().map(Vec::len).max().unwrap_or(0);
-        let names = ["Paths/Delay", "Paths/Doppler", "Paths/GainDb", "Paths/Phase", "Paths/Kind"];
+        let names = [
+            "Paths/Delay",
+            "Paths/Doppler",
+            "Paths/GainDb",
+            "Paths/Phase",
+            "Paths/Kind",
+            "Paths/BouncesBefore",
+            "Paths/BouncesAfter",
+        ];
         let mut out: Vec<ExtraDataset> = names
             .iter()
             .enumerate()

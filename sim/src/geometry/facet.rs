@@ -11,8 +11,21 @@ pub enum Surface {
     Building(usize),
 }
 
-/// A planar reflecting surface: the union of coplanar triangles. Reflection is two-sided: a
-/// specular point is valid when both neighbouring path points lie strictly on the same side.
+/// From which side of its plane a facet can reflect a wave that reaches it unoccluded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Reflects {
+    /// From both sides (a facet whose solid is not known to lie on one side).
+    BothSides,
+    /// Only from the side its normal points to (the solid lies behind it).
+    NormalSide,
+    /// Only from the side opposite its normal.
+    BackSide,
+}
+
+/// A planar reflecting surface: the union of coplanar triangles. A specular point is valid when
+/// both neighbouring path points lie strictly on the same side; [`Facet::reflects`] says which
+/// sides a wave can come from at all (the solid's interior is on the other), which path
+/// planners use to skip facet sequences that cannot occur.
 #[derive(Clone, Debug)]
 pub struct Facet {
     /// Unit normal (outward for boxes and extrusions; from the winding for meshes).
@@ -25,6 +38,15 @@ pub struct Facet {
     pub material: usize,
     /// What the facet belongs to.
     pub surface: Surface,
+    /// The sides it reflects from ([`Reflects::BothSides`] until the world knows better).
+    pub reflects: Reflects,
+    /// Per triangle, its three edges as half-planes `(m, c, tolerance)`: a point p of the plane
+    /// is on the inner side of the edge when `m . p - c >= -tolerance` (precomputed for
+    /// [`Facet::contains`]).
+    edges: Vec<[(Vec3, f64, f64); 3]>,
+    /// Axis-aligned bounds of the triangles (m), widened by more than the edges' tolerance: a
+    /// point outside them is outside the facet.
+    bounds: (Vec3, Vec3),
 }
 
 impl Facet {
@@ -33,7 +55,57 @@ impl Facet {
     pub fn new(triangles: Vec<[Vec3; 3]>, material: usize, surface: Surface) -> Option<Facet> {
         let [a, b, c] = *triangles.first()?;
         let normal = (b - a).cross(c - a).try_normalize()?;
-        Some(Facet { normal, offset: normal.dot(a), triangles, material, surface })
+        // n . ((b - a) x (p - a)) = (n x (b - a)) . (p - a), with n the triangle's own normal.
+        let edges = triangles
+            .iter()
+            .map(|&[a, b, c]| {
+                let n = (b - a).cross(c - a);
+                let tolerance = 1e-9 * n.length_squared();
+                let edge = |from: Vec3, to: Vec3| {
+                    let m = n.cross(to - from);
+                    (m, m.dot(from), tolerance)
+                };
+                [edge(a, b), edge(b, c), edge(c, a)]
+            })
+            .collect();
+        let vertices = || triangles.iter().flatten().copied();
+        let (lo, hi) = (vertices().fold(Vec3::INFINITY, Vec3::min), vertices().fold(Vec3::NEG_INFINITY, Vec3::max));
+        // The edge tolerance is about 1e-9 of an edge's length off the edge.
+        let margin = Vec3::splat(1e-6 + 1e-8 * (hi - lo).length());
+        let bounds = (lo - margin, hi + margin);
+        Some(Facet {
+            normal,
+            offset: normal.dot(a),
+            triangles,
+            material,
+            surface,
+            reflects: Reflects::BothSides,
+            edges,
+            bounds,
+        })
+    }
+
+    /// Whether a point at signed distance `d` (m, [`Facet::signed_distance`]) lies on a side
+    /// this facet reflects from (strictly off the plane).
+    pub fn faces(&self, d: f64) -> bool {
+        match self.reflects {
+            Reflects::BothSides => d != 0.0,
+            Reflects::NormalSide => d > 0.0,
+            Reflects::BackSide => d < 0.0,
+        }
+    }
+
+    /// Whether some vertex of `other` lies on a side this facet reflects from, by more than
+    /// `tolerance` (m): otherwise no wave can go from this facet to `other` or back.
+    pub fn faces_part_of(&self, other: &Facet, tolerance: f64) -> bool {
+        other.triangles.iter().flatten().any(|&v| {
+            let d = self.signed_distance(v);
+            match self.reflects {
+                Reflects::BothSides => d.abs() > tolerance,
+                Reflects::NormalSide => d > tolerance,
+                Reflects::BackSide => d < -tolerance,
+            }
+        })
     }
 
     /// Signed distance of `p` from the plane (m), positive on the normal's side.
@@ -49,14 +121,11 @@ impl Facet {
     /// Whether `p`, assumed on the plane, lies within one of the facet's triangles (edges
     /// included, with a relative tolerance of 1e-9).
     pub fn contains(&self, p: Vec3) -> bool {
-        self.triangles.iter().any(|&[a, b, c]| {
-            let n = (b - a).cross(c - a);
-            let area2 = n.length_squared();
-            let tol = -1e-9 * area2;
-            n.dot((b - a).cross(p - a)) >= tol
-                && n.dot((c - b).cross(p - b)) >= tol
-                && n.dot((a - c).cross(p - c)) >= tol
-        })
+        let (lo, hi) = self.bounds;
+        if p.cmplt(lo).any() || p.cmpgt(hi).any() {
+            return false;
+        }
+        self.edges.iter().any(|edges| edges.iter().all(|&(m, c, tolerance)| m.dot(p) - c >= -tolerance))
     }
 
     /// The point where the segment from `from` to `to` crosses the plane, when the two lie

@@ -6,6 +6,6 @@ pub mod facet;
 pub mod solid;
 pub mod world;
 
-pub use facet::{Facet, Surface};
+pub use facet::{Facet, Reflects, Surface};
 pub use solid::Solid;
 pub use world::World;

@@ -4,7 +4,7 @@
 use parry3d_f64::query::{Ray, RayCast};
 use parry3d_f64::shape::TriMesh;
 
-use super::facet::{Facet, Surface};
+use super::facet::{Facet, Reflects, Surface};
 use crate::math::Vec3;
 use crate::scene::{Building, Ground};
 
@@ -58,7 +58,18 @@ impl World {
             }
         }
         let occluders = trimesh(facets.iter().flat_map(|f| f.triangles.iter().copied()));
-        let solids = buildings.iter().filter_map(|b| Some((b.name.clone(), trimesh(b.solid.triangles())?))).collect();
+        let solids: Vec<(String, TriMesh)> =
+            buildings.iter().filter_map(|b| Some((b.name.clone(), trimesh(b.solid.triangles())?))).collect();
+        for facet in &mut facets {
+            facet.reflects = match facet.surface {
+                // The ground's normal points up; below it is soil.
+                Surface::Ground => Reflects::NormalSide,
+                Surface::Building(index) => solids
+                    .iter()
+                    .find(|(name, _)| *name == buildings[index].name)
+                    .map_or(Reflects::BothSides, |(_, mesh)| reflecting_side(facet, mesh)),
+            };
+        }
         World { occluders, solids, facets, ground_height: ground.map(|g| g.height_m) }
     }
 
@@ -123,6 +134,24 @@ impl World {
     }
 }
 
+/// Distance (m) off a facet's plane at which [`reflecting_side`] probes its solid.
+const SIDE_PROBE_M: f64 = 1e-4;
+
+/// The side of `facet` that its closed solid `mesh` does not fill: probes just off the
+/// centroid of its first triangle on both sides; [`Reflects::BothSides`] unless exactly one
+/// probe is inside.
+fn reflecting_side(facet: &Facet, mesh: &TriMesh) -> Reflects {
+    let [a, b, c] = facet.triangles[0];
+    let centroid = (a + b + c) / 3.0;
+    let ahead = inside(mesh, centroid + facet.normal * SIDE_PROBE_M);
+    let behind = inside(mesh, centroid - facet.normal * SIDE_PROBE_M);
+    match (ahead, behind) {
+        (false, true) => Reflects::NormalSide,
+        (true, false) => Reflects::BackSide,
+        _ => Reflects::BothSides,
+    }
+}
+
 /// Probes per axis of [`World::first_overlap`].
 pub const OVERLAP_GRID: usize = 8;
 
@@ -135,9 +164,15 @@ fn inside(mesh: &TriMesh, p: Vec3) -> bool {
     let dir = Vec3::new(0.123_456_7, 0.345_678_9, 0.930_417_1).normalize();
     let mut origin = p;
     let mut crossings = 0usize;
+    // A ray crosses each triangle at most once; far from the origin a step of SURFACE_EPSILON
+    // can vanish in rounding, so the walk also stops when it no longer moves.
     while let Some(t) = mesh.cast_local_ray(&Ray::new(origin, dir), f64::MAX, false) {
+        let next = origin + dir * (t + SURFACE_EPSILON);
+        if next == origin || crossings > mesh.indices().len() {
+            break;
+        }
         crossings += 1;
-        origin += dir * (t + SURFACE_EPSILON);
+        origin = next;
     }
     crossings % 2 == 1
 }
@@ -178,5 +213,16 @@ mod tests {
         assert_eq!(inner.first_overlap(), Some(("b0", "b2")));
         let thin = boxes(&[([0.0; 3], [10.0; 3]), ([9.99, 0.0, 0.0], [20.0, 10.0, 10.0])]);
         assert_eq!(thin.first_overlap(), Some(("b0", "b1")));
+    }
+
+    #[test]
+    fn inside_tests_end_far_from_the_origin_where_small_steps_vanish() {
+        // At 1e17 m a step of SURFACE_EPSILON is lost in rounding; building the world probes
+        // every facet's sides and must still return.
+        let far = boxes(&[([1e17, 1e17, 0.0], [1e17 + 4e3, 1e17 + 4e3, 10.0])]);
+        assert_eq!(far.facets().len(), 6);
+        let near = boxes(&[([0.0, 0.0, 0.0], [10.0, 10.0, 10.0])]);
+        assert!(near.facets().iter().all(|f| f.reflects == Reflects::NormalSide), "outward normals of a box");
+        assert_eq!(near.solid_containing(Vec3::splat(5.0)), Some("b0"));
     }
 }

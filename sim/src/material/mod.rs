@@ -90,6 +90,20 @@ impl ItuMaterial {
         Self::ALL.into_iter().find(|m| m.name() == name)
     }
 
+    /// The frequency range (GHz, inclusive) in which ITU-R P.2040-3 Table 3 gives this
+    /// entry; outside it the power laws are extrapolations, which scenes refuse.
+    pub fn valid_ghz(self) -> (f64, f64) {
+        match self {
+            Self::Wood => (0.001, 100.0),
+            Self::Glass => (0.1, 100.0),
+            Self::Brick | Self::Plywood => (1.0, 40.0),
+            Self::Marble => (1.0, 60.0),
+            Self::Floorboard => (50.0, 100.0),
+            Self::VeryDryGround | Self::MediumDryGround | Self::WetGround => (1.0, 10.0),
+            Self::Concrete | Self::Plasterboard | Self::CeilingBoard | Self::Chipboard | Self::Metal => (1.0, 100.0),
+        }
+    }
+
     /// The table's `(a, b, c, d)`: `eps_r = a f_GHz^b`, `sigma = c f_GHz^d` (S/m).
     pub fn coefficients(self) -> [f64; 4] {
         match self {

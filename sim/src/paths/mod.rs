@@ -2,7 +2,8 @@
 //!
 //! The solver's stages: the image method over facet sequences ([`specular`]); static
 //! (background) paths, computed once per receiver ([`background`]) with optional diffuse
-//! scattering ([`diffuse`]); target paths for one UAV state ([`target`]); a plain-text
+//! scattering ([`diffuse`]); target paths for one UAV state over leg plans made once per
+//! station ([`target`]); a plain-text
 //! listing ([`report`]); and Sionna RT's `Paths` arrays, for `skysense paths --json`
 //! ([`sionna`]).
 
@@ -38,16 +39,25 @@ pub enum PathKind {
     Diffuse,
     /// Bistatic echo Tx -> UAV -> Rx.
     Target,
-    /// Tx -> facet -> UAV -> Rx.
-    TargetBounceBefore,
-    /// Tx -> UAV -> facet -> Rx.
-    TargetBounceAfter,
+    /// The echo with specular bounces on its legs: Tx -> `before` facets -> UAV -> `after`
+    /// facets -> Rx (not both zero).
+    TargetBounces {
+        /// Bounces between the Tx and the UAV.
+        before: usize,
+        /// Bounces between the UAV and the Rx.
+        after: usize,
+    },
 }
 
 impl PathKind {
+    /// Tx -> facet -> UAV -> Rx.
+    pub const BOUNCE_TARGET: PathKind = PathKind::TargetBounces { before: 1, after: 0 };
+    /// Tx -> UAV -> facet -> Rx.
+    pub const TARGET_BOUNCE: PathKind = PathKind::TargetBounces { before: 0, after: 1 };
+
     /// Whether the path goes through the UAV.
     pub fn involves_target(self) -> bool {
-        matches!(self, Self::Target | Self::TargetBounceBefore | Self::TargetBounceAfter)
+        matches!(self, Self::Target | Self::TargetBounces { .. })
     }
 }
 
@@ -59,8 +69,9 @@ impl std::fmt::Display for PathKind {
             Self::Reflection { order } => write!(f, "reflection-{order}"),
             Self::Diffuse => write!(f, "diffuse"),
             Self::Target => write!(f, "target"),
-            Self::TargetBounceBefore => write!(f, "bounce+target"),
-            Self::TargetBounceAfter => write!(f, "target+bounce"),
+            Self::TargetBounces { before, after } => {
+                write!(f, "{}target{}", "bounce+".repeat(*before), "+bounce".repeat(*after))
+            }
         }
     }
 }
@@ -175,6 +186,9 @@ pub struct Tracer<'a> {
     pub facet_surfaces: &'a [Reflector],
     /// Polarization for reflection coefficients.
     pub polarization: Polarization,
+    /// Field factor of every specular bounce: `sqrt(1 - S^2)` with diffuse scattering of
+    /// coefficient S on, else 1 ([`diffuse::specular_factor`]).
+    pub specular_factor: f64,
     /// Carrier wavelength (m).
     pub wavelength_m: f64,
     /// The transmitter.
@@ -190,6 +204,7 @@ impl<'a> Tracer<'a> {
             world: &scene.world,
             facet_surfaces,
             polarization: scene.radio.polarization,
+            specular_factor: diffuse::specular_factor(scene.diffuse.as_ref()),
             wavelength_m: scene.radio.wavelength_m(),
             tx: &scene.transmitter,
             rx: &scene.receivers[rx],

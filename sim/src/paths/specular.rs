@@ -17,7 +17,8 @@ pub struct Chain {
     pub interactions: Vec<Interaction>,
     /// The co-polar factor of the bounces (dimensionless, complex): the antenna polarization's
     /// field tracked as a Jones vector through every bounce and projected onto the same
-    /// polarization at the end ([`chain_coefficient`]).
+    /// polarization at the end ([`chain_coefficient`]), times the tracer's specular factor per
+    /// bounce.
     pub coefficient: Complex64,
     /// Length of the chain from `src` to `dst` (m).
     pub length_m: f64,
@@ -69,7 +70,8 @@ pub fn trace(tracer: &Tracer, facets: &[usize], src: Vec3, dst: Vec3) -> Option<
     length_m += (dst - prev).length();
     let first = ((*points.first().unwrap_or(&dst)) - src).normalize();
     let coefficient =
-        chain_coefficient(tracer.polarization, tracer.wavelength_m, first, bounces[..facets.len()].iter().copied());
+        chain_coefficient(tracer.polarization, tracer.wavelength_m, first, bounces[..facets.len()].iter().copied())
+            * tracer.specular_factor.powi(facets.len() as i32);
     let interactions = facets
         .iter()
         .zip(points.iter().copied())

@@ -1,20 +1,27 @@
-//! Target paths for one UAV state: the bistatic echo Tx -> UAV -> Rx and, when enabled, the
-//! one-bounce variants Tx -> facet -> UAV -> Rx and Tx -> UAV -> facet -> Rx.
+//! Target paths for one UAV state: the bistatic echo Tx -> UAV -> Rx and, when enabled, every
+//! variant with specular bounces on its two legs, Tx -> facets -> UAV -> facets -> Rx, up to a
+//! total number of bounces.
 //!
 //! Amplitude: the bistatic radar equation `sqrt(sigma) lambda / ((4 pi)^(3/2) R1 R2)` with
-//! R1 the length Tx -> UAV and R2 the length UAV -> Rx (through the facet where there is one),
-//! times the facet's reflection coefficient (element gains are applied by
-//! [`Tracer::assemble`]). Doppler: `f_D = -(1/lambda) v . (u_in + u_out)` with
-//! `u_in`, `u_out` the unit vectors to the UAV from its neighbouring path points (by Fermat's
-//! principle the moving reflection point adds nothing to first order).
+//! R1 the unfolded length Tx -> UAV and R2 the unfolded length UAV -> Rx (through the facets
+//! where there are any), times each leg's co-polar reflection factor: the UAV scatters the
+//! co-polar part of the field that reaches it back with the antennas' polarization (element
+//! gains are applied by [`Tracer::assemble`]). Doppler: `f_D = -(1/lambda) v . (u_in + u_out)`
+//! with `u_in`, `u_out` the unit vectors to the UAV from its neighbouring path points (by
+//! Fermat's principle the moving reflection points add nothing to first order).
+//!
+//! Cost: the facet sequences a leg can follow are planned once per station ([`LegPlan`]),
+//! keeping only those whose facets face each other and the station; per snapshot only the
+//! sequences whose last facet faces the UAV are traced.
 
 use std::f64::consts::PI;
 
 use num_complex::Complex64;
 
-use super::specular::{self, Chain};
+use super::specular::{self, Chain, MAX_ORDER};
 use super::{Interaction, InteractionKind, Path, PathKind, Tracer};
 use crate::geometry::world::SURFACE_EPSILON;
+use crate::geometry::World;
 use crate::math::Vec3;
 
 /// Position (m) and velocity (m/s) of the UAV at one snapshot.
@@ -26,50 +33,154 @@ pub struct TargetState {
     pub velocity: Vec3,
 }
 
-/// Appends every unoccluded target path for `state` to `out`. `rcs_m2` is sigma (m^2);
-/// `bounces` enables the one-bounce variants. A UAV within [`SURFACE_EPSILON`] of the Tx or
-/// the Rx has no target path (the radar equation is singular there).
-pub fn target_paths(tracer: &Tracer, state: &TargetState, rcs_m2: f64, bounces: bool, out: &mut Vec<Path>) {
+/// Vertices of a facet closer than this (m) to another facet's plane count as on it.
+const PLANE_TOLERANCE_M: f64 = 1e-6;
+
+/// The facet sequences of 1..=`max_bounces` facets that a leg between one station and the UAV
+/// can bounce along, in the order the wave meets them on its way from the Tx to the UAV (a
+/// transmitter's plan) or from the UAV to the Rx (a receiver's plan). A sequence is kept when
+/// no facet repeats consecutively, the station lies on a side its neighbouring facet reflects
+/// from, and each pair of consecutive facets has parts on the sides the other reflects from.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LegPlan {
+    /// The kept sequences, shortest first (facet indices into [`World::facets`]).
+    sequences: Vec<Box<[usize]>>,
+    /// Whether the station is the wave's source (the Tx) rather than its destination.
+    station_first: bool,
+}
+
+impl LegPlan {
+    /// The plan of the leg between the UAV and the station at `station` (m): the Tx's when
+    /// `station_first`, a receiver's otherwise.
+    ///
+    /// # Panics
+    /// When `max_bounces` exceeds [`MAX_ORDER`] (scene validation bounds it).
+    pub fn new(world: &World, station: Vec3, max_bounces: usize, station_first: bool) -> LegPlan {
+        assert!(max_bounces <= MAX_ORDER, "{max_bounces} bounces exceed the image method's {MAX_ORDER}");
+        let facets = world.facets();
+        // Grown outwards from the station: `outward[0]` is the facet next to it.
+        let mut frontier: Vec<Vec<usize>> = (0..facets.len())
+            .filter(|&f| facets[f].faces(facets[f].signed_distance(station)))
+            .map(|f| vec![f])
+            .collect();
+        let mut sequences = Vec::new();
+        for order in 1..=max_bounces {
+            let mut next = Vec::new();
+            for outward in &frontier {
+                let last = *outward.last().expect("sequences are not empty");
+                if order < max_bounces {
+                    for f in 0..facets.len() {
+                        let (a, b) = (&facets[last], &facets[f]);
+                        if f != last && a.faces_part_of(b, PLANE_TOLERANCE_M) && b.faces_part_of(a, PLANE_TOLERANCE_M) {
+                            let mut longer = outward.clone();
+                            longer.push(f);
+                            next.push(longer);
+                        }
+                    }
+                }
+            }
+            for outward in frontier {
+                let mut sequence = outward.into_boxed_slice();
+                if !station_first {
+                    sequence.reverse();
+                }
+                sequences.push(sequence);
+            }
+            frontier = next;
+        }
+        LegPlan { sequences, station_first }
+    }
+
+    /// Number of planned sequences.
+    pub fn len(&self) -> usize {
+        self.sequences.len()
+    }
+
+    /// Whether no sequence is planned.
+    pub fn is_empty(&self) -> bool {
+        self.sequences.is_empty()
+    }
+
+    /// The unoccluded chains of this leg with the UAV at `uav` (m) and at most `max_bounces`
+    /// facets, appended to `out`.
+    fn chains(&self, tracer: &Tracer, uav: Vec3, max_bounces: usize, out: &mut Vec<Chain>) {
+        let facets = tracer.world.facets();
+        let station = if self.station_first { tracer.tx.position } else { tracer.rx.position };
+        for sequence in self.sequences.iter().take_while(|s| s.len() <= max_bounces) {
+            let near_uav = if self.station_first { sequence[sequence.len() - 1] } else { sequence[0] };
+            if !facets[near_uav].faces(facets[near_uav].signed_distance(uav)) {
+                continue;
+            }
+            let chain = if self.station_first {
+                specular::trace(tracer, sequence, station, uav)
+            } else {
+                specular::trace(tracer, sequence, uav, station)
+            };
+            out.extend(chain);
+        }
+    }
+}
+
+/// The unoccluded legs from the Tx to the UAV at `uav` (m) with at most `max_bounces`
+/// bounces: the direct leg first when it is free, then the chains along `plan` (the Tx's).
+/// They are the same for every receiver; [`target_paths`] pairs them with each receiver's legs.
+pub fn transmitter_legs(tracer: &Tracer, plan: &LegPlan, uav: Vec3, max_bounces: usize) -> Vec<Chain> {
+    let mut legs = Vec::new();
+    leg_chains(tracer, plan, tracer.tx.position, uav, max_bounces, &mut legs);
+    legs
+}
+
+/// The direct leg between `station` and `uav` when it is free (traced in the wave's
+/// direction), then `plan`'s chains.
+fn leg_chains(tracer: &Tracer, plan: &LegPlan, station: Vec3, uav: Vec3, max_bounces: usize, out: &mut Vec<Chain>) {
+    let free = if plan.station_first { tracer.world.visible(station, uav) } else { tracer.world.visible(uav, station) };
+    if free {
+        let coefficient = Complex64::new(1.0, 0.0);
+        out.push(Chain { interactions: Vec::new(), coefficient, length_m: (uav - station).length() });
+    }
+    if max_bounces > 0 {
+        plan.chains(tracer, uav, max_bounces, out);
+    }
+}
+
+/// Appends every unoccluded target path for `state` to `out`: the echo and every pair of a
+/// Tx leg from `transmitter_legs` ([`transmitter_legs`] for the same state) and a leg to the
+/// tracer's Rx along `receiver_plan`, with at most `max_bounces` bounces together. `rcs_m2` is
+/// sigma (m^2). A UAV within [`SURFACE_EPSILON`] of the Tx or the Rx has no target path (the
+/// radar equation is singular there).
+pub fn target_paths(
+    tracer: &Tracer,
+    transmitter_legs: &[Chain],
+    receiver_plan: &LegPlan,
+    state: &TargetState,
+    rcs_m2: f64,
+    max_bounces: usize,
+    out: &mut Vec<Path>,
+) {
     let (tx, rx, p) = (tracer.tx.position, tracer.rx.position, state.position);
+    if (p - tx).length().min((rx - p).length()) <= SURFACE_EPSILON {
+        return;
+    }
+    let mut receiver_legs = Vec::new();
+    leg_chains(tracer, receiver_plan, rx, p, max_bounces, &mut receiver_legs);
     let radar = rcs_m2.sqrt() * tracer.wavelength_m / (4.0 * PI).powf(1.5);
     let uav = Interaction { kind: InteractionKind::Target, point: p };
-    let doppler = |before: Vec3, after: Vec3| {
-        let u = (p - before).normalize() + (p - after).normalize();
-        -state.velocity.dot(u) / tracer.wavelength_m
-    };
-    let (r1, r2) = ((p - tx).length(), (rx - p).length());
-    if r1.min(r2) <= SURFACE_EPSILON {
-        return;
-    }
-    let tx_leg = tracer.world.visible(tx, p);
-    let rx_leg = tracer.world.visible(p, rx);
-    if tx_leg && rx_leg {
-        let amplitude = Complex64::new(radar / (r1 * r2), 0.0);
-        out.push(tracer.assemble(PathKind::Target, vec![uav], amplitude, doppler(tx, rx)));
-    }
-    if !bounces {
-        return;
-    }
-    for f in 0..tracer.world.facets().len() {
-        if rx_leg {
-            if let Some(Chain { mut interactions, coefficient, length_m }) = specular::trace(tracer, &[f], tx, p) {
-                let before = interactions[0].point;
-                interactions.push(uav);
-                let amplitude = coefficient * (radar / (length_m * r2));
-                let kind = PathKind::TargetBounceBefore;
-                out.push(tracer.assemble(kind, interactions, amplitude, doppler(before, rx)));
-            }
-        }
-        if tx_leg {
-            if let Some(chain) = specular::trace(tracer, &[f], p, rx) {
-                let after = chain.interactions[0].point;
-                let mut interactions = Vec::with_capacity(2);
-                interactions.push(uav);
-                interactions.extend(chain.interactions);
-                let amplitude = chain.coefficient * (radar / (r1 * chain.length_m));
-                let kind = PathKind::TargetBounceAfter;
-                out.push(tracer.assemble(kind, interactions, amplitude, doppler(tx, after)));
-            }
+    for a in transmitter_legs {
+        for b in receiver_legs.iter().filter(|b| a.interactions.len() + b.interactions.len() <= max_bounces) {
+            let previous = a.interactions.last().map_or(tx, |i| i.point);
+            let next = b.interactions.first().map_or(rx, |i| i.point);
+            let u = (p - previous).normalize() + (p - next).normalize();
+            let doppler_hz = -state.velocity.dot(u) / tracer.wavelength_m;
+            let mut interactions = Vec::with_capacity(a.interactions.len() + 1 + b.interactions.len());
+            interactions.extend_from_slice(&a.interactions);
+            interactions.push(uav);
+            interactions.extend_from_slice(&b.interactions);
+            let amplitude = a.coefficient * b.coefficient * (radar / (a.length_m * b.length_m));
+            let kind = match (a.interactions.len(), b.interactions.len()) {
+                (0, 0) => PathKind::Target,
+                (before, after) => PathKind::TargetBounces { before, after },
+            };
+            out.push(tracer.assemble(kind, interactions, amplitude, doppler_hz));
         }
     }
 }

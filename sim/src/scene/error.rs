@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use crate::material::ItuMaterial;
 use toml::de::{DeTable, DeValue};
 
 /// Why a scene could not be loaded.
@@ -148,6 +149,16 @@ pub enum Problem {
     UnknownMaterial {
         /// The name used.
         name: String,
+    },
+    /// An ITU-R P.2040 material used at a carrier outside the range its table entry covers.
+    #[error("the carrier {carrier_ghz} GHz is outside {}-{} GHz, where ITU-R P.2040 defines `{}` (material `{material}`); give its `relative_permittivity` and `conductivity_s_per_m` at this carrier instead", .itu.valid_ghz().0, .itu.valid_ghz().1, .itu.name())]
+    OutsideItuRange {
+        /// The scene's material name.
+        material: String,
+        /// The ITU entry ([`ItuMaterial::valid_ghz`] gives its range).
+        itu: ItuMaterial,
+        /// The carrier (GHz).
+        carrier_ghz: f64,
     },
     /// A material entry that gives neither or both of the two forms.
     #[error("give either `itu` or both `relative_permittivity` and `conductivity_s_per_m`")]

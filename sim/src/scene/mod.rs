@@ -116,8 +116,8 @@ pub struct Station {
 pub struct TargetSettings {
     /// Radar cross section sigma (m^2).
     pub rcs_m2: f64,
-    /// Whether the one-bounce target paths are traced.
-    pub bounces: bool,
+    /// The most specular bounces traced over the UAV's two legs together (0: the bare echo).
+    pub max_bounces: usize,
 }
 
 /// The box UAVs fly in.
@@ -159,6 +159,10 @@ pub struct DiffuseSettings {
     pub density_per_m2: f64,
     /// Seed of the point sampler.
     pub seed: u64,
+    /// Horizontal bounds `[x0, y0, x1, y1]` (m) of the ground patch that is sampled: every
+    /// station and the flight region, widened by `diffuse.ground_margin_m`; `None` without a
+    /// ground.
+    pub ground_window: Option<[f64; 4]>,
 }
 
 /// A validated scene with its geometry built.

@@ -231,14 +231,27 @@ fn half() -> f64 {
 pub struct TargetFile {
     /// Radar cross section (m^2).
     pub rcs_m2: f64,
-    /// Whether to trace the one-bounce variants Tx->wall->UAV->Rx and Tx->UAV->wall->Rx
-    /// (default true).
-    #[serde(default = "yes")]
-    pub bounces: bool,
+    /// The most specular bounces over the UAV's two legs (Tx -> facets -> UAV -> facets ->
+    /// Rx): a number, `true` for the static paths' `radio.reflection_order` (default) or
+    /// `false` for the bare echo.
+    #[serde(default)]
+    pub bounces: BounceSetting,
 }
 
-fn yes() -> bool {
-    true
+/// `target.bounces`: a count, or a flag.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(untagged)]
+pub enum BounceSetting {
+    /// `true`: as deep as the static paths; `false`: none.
+    Flag(bool),
+    /// At most this many bounces.
+    Count(usize),
+}
+
+impl Default for BounceSetting {
+    fn default() -> Self {
+        Self::Flag(true)
+    }
 }
 
 /// `[noise]`, tagged by `model`.
@@ -294,4 +307,12 @@ pub struct DiffuseFile {
     /// Seed of the point sampler.
     #[serde(default)]
     pub seed: u64,
+    /// How far (m) the sampled ground patch reaches beyond the stations and the flight region
+    /// (default 50).
+    #[serde(default = "default_ground_margin")]
+    pub ground_margin_m: f64,
+}
+
+fn default_ground_margin() -> f64 {
+    50.0
 }

@@ -5,13 +5,14 @@ use std::path::Path;
 use super::error::{locate, Problem, SceneError, XmlProblem};
 use super::mesh_file::read_mesh;
 use super::mitsuba::{read_mitsuba, resolve_material};
-use super::schema::{ArrayFile, BuildingFile, NoiseFile, SceneFile, StationFile};
+use super::schema::{ArrayFile, BounceSetting, BuildingFile, NoiseFile, SceneFile, StationFile};
 use super::{Building, DiffuseSettings, FlightRegion, Ground, RadioSettings, Scene, Station, TargetSettings};
 use crate::antenna::{Array, ArrayLayout};
-use crate::geometry::{Solid, Surface, World};
+use crate::geometry::{Solid, World};
 use crate::material::{ItuMaterial, Material, SurfaceMaterial};
 use crate::math::{db_to_linear, Vec3};
 use crate::noise::NoiseModel;
+use crate::paths::diffuse::point_count;
 use crate::paths::specular::MAX_ORDER;
 
 /// Carries the file and its text so that errors can name both the field and its line.
@@ -26,7 +27,7 @@ type Checked<T> = Result<T, SceneError>;
 pub const MAX_SUBCARRIERS: usize = 1 << 16;
 /// Most elements of one antenna array.
 pub const MAX_ARRAY_ELEMENTS: usize = 1024;
-/// Most diffuse scattering points over all building facets (each is traced every snapshot).
+/// Most diffuse scattering points over all facets (each is traced once per receiver).
 pub const MAX_SCATTER_POINTS: usize = 1_000_000;
 
 impl Checker<'_> {
@@ -260,6 +261,16 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
         }
     }
     let world = World::new(&buildings, ground.as_ref());
+    for f in world.facets() {
+        let (name, surface) = &materials[f.material];
+        if let Material::Itu(itu) = surface.material {
+            let ((min_ghz, max_ghz), carrier_ghz) = (itu.valid_ghz(), radio.carrier_hz / 1e9);
+            if !(min_ghz..=max_ghz).contains(&carrier_ghz) {
+                let problem = Problem::OutsideItuRange { material: name.clone(), itu, carrier_ghz };
+                return Err(c.invalid("radio.carrier_hz", problem));
+            }
+        }
+    }
     if let Some((other, later)) = world.first_overlap() {
         let index = buildings.iter().position(|b| b.name == later).expect("solids are buildings");
         return Err(c.invalid(
@@ -295,8 +306,12 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
         }
     }
 
-    let target =
-        TargetSettings { rcs_m2: c.positive("target.rcs_m2", raw.target.rcs_m2)?, bounces: raw.target.bounces };
+    let max_bounces = match raw.target.bounces {
+        BounceSetting::Flag(true) => radio.reflection_order,
+        BounceSetting::Flag(false) => 0,
+        BounceSetting::Count(n) => c.in_range("target.bounces", n as f64, 0.0, MAX_ORDER as f64)? as usize,
+    };
+    let target = TargetSettings { rcs_m2: c.positive("target.rcs_m2", raw.target.rcs_m2)?, max_bounces };
     let noise = match raw.noise {
         NoiseFile::None {} => NoiseModel::None,
         NoiseFile::Thermal { noise_figure_db, temperature_k } => NoiseModel::Thermal {
@@ -324,21 +339,27 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
     }
 
     let diffuse = match &raw.diffuse {
-        Some(d) => Some(DiffuseSettings {
-            scattering_coefficient: c.in_range("diffuse.scattering_coefficient", d.scattering_coefficient, 0.0, 1.0)?,
-            density_per_m2: {
-                let density = c.positive("diffuse.density_per_m2", d.density_per_m2)?;
-                let points: f64 = world
-                    .facets()
-                    .iter()
-                    .filter(|f| f.surface != Surface::Ground)
-                    .map(|f| (f.area() * density).round().max(1.0))
-                    .sum();
-                c.at_most("diffuse.density_per_m2", "diffuse scattering points", points, MAX_SCATTER_POINTS)?;
-                density
-            },
-            seed: d.seed,
-        }),
+        Some(d) => {
+            let margin = c.in_range("diffuse.ground_margin_m", d.ground_margin_m, 0.0, f64::MAX)?;
+            let corners = [flight.min, flight.max].into_iter();
+            let points: Vec<Vec3> = corners.chain(receivers.iter().chain([&transmitter]).map(|s| s.position)).collect();
+            let low = points.iter().fold(Vec3::INFINITY, |a, p| a.min(*p)) - margin;
+            let high = points.iter().fold(Vec3::NEG_INFINITY, |a, p| a.max(*p)) + margin;
+            let settings = DiffuseSettings {
+                scattering_coefficient: c.in_range(
+                    "diffuse.scattering_coefficient",
+                    d.scattering_coefficient,
+                    0.0,
+                    1.0,
+                )?,
+                density_per_m2: c.positive("diffuse.density_per_m2", d.density_per_m2)?,
+                seed: d.seed,
+                ground_window: ground.is_some().then_some([low.x, low.y, high.x, high.y]),
+            };
+            let points: usize = world.facets().iter().map(|f| point_count(f, &settings)).sum();
+            c.at_most("diffuse.density_per_m2", "diffuse scattering points", points as f64, MAX_SCATTER_POINTS)?;
+            Some(settings)
+        }
         None => None,
     };
 

@@ -177,3 +177,42 @@ fn a_slab_material_keeps_its_thickness_and_needs_a_positive_one() {
         assert_eq!(field, "materials.wall.thickness_m", "{bad}");
     }
 }
+
+#[test]
+fn an_itu_material_outside_its_frequency_range_is_refused_naming_it() {
+    // medium_dry_ground is defined for 1-10 GHz: 28 GHz is refused, 10 GHz is not.
+    let text = minimal("").replace("carrier_hz = 3.75e9", "carrier_hz = 28e9");
+    let (field, line, problem) = invalid(&text);
+    assert_eq!((field.as_str(), line), ("radio.carrier_hz", Some(line_of(&text, "carrier_hz"))));
+    match &problem {
+        Problem::OutsideItuRange { material, itu, carrier_ghz } => {
+            let got = (material.as_str(), itu.name(), itu.valid_ghz(), *carrier_ghz);
+            assert_eq!(got, ("medium_dry_ground", "medium_dry_ground", (1.0, 10.0), 28.0));
+        }
+        other => panic!("{other:?}"),
+    }
+    let message = problem.to_string();
+    assert!(message.contains("1-10 GHz") && message.contains("relative_permittivity"), "{message}");
+    parse(&minimal("").replace("carrier_hz = 3.75e9", "carrier_hz = 10e9")).unwrap();
+    // An unused material is not checked; explicit parameters are never refused.
+    parse(&minimal("[materials.floor]\nitu = \"floorboard\"")).unwrap();
+    let custom = "[materials.soil]\nrelative_permittivity = 15.0\nconductivity_s_per_m = 0.5";
+    parse(
+        &minimal(custom)
+            .replace("carrier_hz = 3.75e9", "carrier_hz = 28e9")
+            .replace("\"medium_dry_ground\"", "\"soil\""),
+    )
+    .unwrap();
+}
+
+#[test]
+fn target_bounces_is_a_flag_or_a_count_within_the_image_method() {
+    let with = |value: &str| minimal("").replace("rcs_m2 = 0.01", &format!("rcs_m2 = 0.01\nbounces = {value}"));
+    let order = |text: &str| parse(text).unwrap().target.max_bounces;
+    assert_eq!(order(&minimal("")), 2, "default: the reflection order");
+    assert_eq!(order(&with("true").replace("snapshot_interval_s", "reflection_order = 1\nsnapshot_interval_s")), 1);
+    assert_eq!((order(&with("false")), order(&with("3"))), (0, 3));
+    let (field, _, problem) = invalid(&with("9"));
+    assert_eq!(field, "target.bounces");
+    assert!(matches!(problem, Problem::OutOfRange { .. }), "{problem:?}");
+}

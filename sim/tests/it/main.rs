@@ -5,6 +5,7 @@ mod bad_scenes;
 mod bound;
 mod cfr;
 mod determinism;
+mod diffuse;
 mod fresnel;
 mod mitsuba;
 mod ply;

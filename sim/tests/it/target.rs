@@ -2,7 +2,10 @@
 
 use std::f64::consts::PI;
 
-use skysense_sim::{PathKind, Simulator, TargetState, Vec3};
+use num_complex::Complex64;
+use skysense_sim::paths::specular::{self, Chain};
+use skysense_sim::paths::Tracer;
+use skysense_sim::{Interaction, InteractionKind, PathKind, Simulator, TargetState, Vec3};
 
 use crate::util::{rel, shipped};
 
@@ -25,10 +28,12 @@ fn echo_and_ground_bounce_echo_match_geometry_and_finite_differences() {
         let echo_len = |q: Vec3| (q - tx).length() + (q - r).length();
         let before_len = |q: Vec3| (q - tx_image).length() + (q - r).length();
         let after_len = |q: Vec3| (q - tx).length() + (q - r_image).length();
-        let cases: [(PathKind, &dyn Fn(Vec3) -> f64); 3] = [
+        let both_len = |q: Vec3| (q - tx_image).length() + (q - r_image).length();
+        let cases: [(PathKind, &dyn Fn(Vec3) -> f64); 4] = [
             (PathKind::Target, &echo_len),
-            (PathKind::TargetBounceBefore, &before_len),
-            (PathKind::TargetBounceAfter, &after_len),
+            (PathKind::BOUNCE_TARGET, &before_len),
+            (PathKind::TARGET_BOUNCE, &after_len),
+            (PathKind::TargetBounces { before: 1, after: 1 }, &both_len),
         ];
         for (kind, length) in cases {
             let path = paths.iter().find(|x| x.kind == kind).unwrap_or_else(|| panic!("{kind}"));
@@ -41,8 +46,9 @@ fn echo_and_ground_bounce_echo_match_geometry_and_finite_differences() {
         let expected = (scene.target.rcs_m2).sqrt() * lambda / ((4.0 * PI).powf(1.5) * r1 * r2);
         assert!(rel(echo.gain.norm(), expected) < 1e-9);
         assert!(echo.interactions[0].point == p);
-        // Only the ground is there to bounce on: exactly one path of each kind.
-        assert_eq!(paths.len(), 3);
+        // Only the ground is there to bounce on, and never twice in a row: exactly one path of
+        // each kind.
+        assert_eq!(paths.len(), 4);
     }
 }
 
@@ -54,4 +60,83 @@ fn target_out_of_sight_has_no_echo() {
     assert!(sim.target_paths(0, &hidden).iter().all(|p| p.kind != PathKind::Target));
     let visible = TargetState { position: Vec3::new(0.0, 20.0, 15.0), velocity: Vec3::ZERO };
     assert!(sim.target_paths(0, &visible).iter().any(|p| p.kind == PathKind::Target));
+}
+
+/// Every leg chain by brute force: the direct leg when free, then every facet sequence of
+/// 1..=`max` facets (no facet twice in a row) traced by the image method, nothing pruned.
+fn brute_force_legs(tracer: &Tracer, from: Vec3, to: Vec3, max: usize) -> Vec<Chain> {
+    let mut legs = Vec::new();
+    if tracer.world.visible(from, to) {
+        let one = Complex64::new(1.0, 0.0);
+        legs.push(Chain { interactions: Vec::new(), coefficient: one, length_m: (to - from).length() });
+    }
+    let n = tracer.world.facets().len();
+    let mut sequences: Vec<Vec<usize>> = (0..n).map(|f| vec![f]).collect();
+    for _ in 0..max {
+        legs.extend(sequences.iter().filter_map(|s| specular::trace(tracer, s, from, to)));
+        sequences = sequences
+            .iter()
+            .flat_map(|s| (0..n).filter(|f| s.last() != Some(f)).map(|f| [s.as_slice(), &[f]].concat()))
+            .collect();
+    }
+    legs
+}
+
+#[test]
+fn leg_plans_lose_no_path_that_a_brute_force_search_finds() {
+    // Scenes with facades, roofs and courtyards; UAV positions on a grid over the flight region,
+    // some low between buildings. Every pair of brute-force leg chains with at most the scene's
+    // bounces must be among the simulator's target paths, with the same gain, and no other.
+    for name in ["ilmenau-twin", "street-canyon", "mirror-ambiguity", "open-field"] {
+        let scene = shipped(name);
+        let sim = Simulator::new(&scene);
+        let surfaces: Vec<_> =
+            scene.world.facets().iter().map(|f| scene.surface(f.material, scene.radio.carrier_hz)).collect();
+        let max = scene.target.max_bounces;
+        assert_eq!(max, scene.radio.reflection_order, "{name}: bounces = true follows the reflection order");
+        let (lo, hi) = (scene.flight.min, scene.flight.max);
+        let mut bounced = 0;
+        for i in 0..27 {
+            let t = Vec3::new((i % 3) as f64, (i / 3 % 3) as f64, (i / 9) as f64) * 0.4 + 0.1;
+            let p = lo + (hi - lo) * t;
+            if scene.world.solid_containing(p).is_some() {
+                continue;
+            }
+            let state = TargetState { position: p, velocity: Vec3::new(3.0, -1.0, 0.5) };
+            for rx in 0..scene.receivers.len() {
+                let tracer = Tracer::new(&scene, &surfaces, rx);
+                let before = brute_force_legs(&tracer, tracer.tx.position, p, max);
+                let after = brute_force_legs(&tracer, p, tracer.rx.position, max);
+                let radar = scene.target.rcs_m2.sqrt() * tracer.wavelength_m / (4.0 * PI).powf(1.5);
+                let uav = Interaction { kind: InteractionKind::Target, point: p };
+                let mut want = Vec::new();
+                for a in &before {
+                    for b in after.iter().filter(|b| a.interactions.len() + b.interactions.len() <= max) {
+                        let amplitude = a.coefficient * b.coefficient * (radar / (a.length_m * b.length_m));
+                        let interactions = [a.interactions.as_slice(), &[uav], &b.interactions].concat();
+                        want.push(tracer.assemble(PathKind::Target, interactions, amplitude, 0.0));
+                    }
+                }
+                let got = sim.target_paths(rx, &state);
+                assert_eq!(got, sim.target_paths_of_all(&state)[rx], "{name}: shared Tx legs differ");
+                assert_eq!(
+                    got.len(),
+                    want.len(),
+                    "{name} rx {rx} at {p}: {} paths, brute force {}",
+                    got.len(),
+                    want.len()
+                );
+                for path in &got {
+                    let twin = want.iter().find(|w| w.interactions == path.interactions);
+                    let twin = twin.unwrap_or_else(|| panic!("{name} rx {rx} at {p}: {} not found", path.kind));
+                    assert!(rel(path.length_m, twin.length_m) < 1e-12);
+                    assert!((path.gain - twin.gain).norm() <= 1e-12 * twin.gain.norm(), "{name}: {}", path.kind);
+                    bounced += usize::from(path.interactions.len() > 2);
+                }
+            }
+        }
+        if name != "open-field" {
+            assert!(bounced > 0, "{name}: no two-bounce UAV path at all");
+        }
+    }
 }
