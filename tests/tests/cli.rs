@@ -7,7 +7,7 @@ use std::path::Path;
 
 use serde_json::Value;
 
-use crate::util::{record, seed, skysense, tempdir, torch_threads};
+use crate::util::{record, run_python, seed, skysense, tempdir, torch_threads};
 
 const C: f64 = 299_792_458.0;
 
@@ -259,4 +259,55 @@ fn demo_from_any_folder_beats_the_mean_and_gains_from_simulation() {
     // < 1, 0.89 (BENCHMARKS.md). A model that learned nothing scores 0.98-1.02.
     assert!(with_sim < 0.97 * mean, "SkySense {with_sim} cm against {mean} cm for the mean position");
     assert!(with_sim < without, "pre-training on simulation: {with_sim} cm, without: {without} cm");
+}
+
+#[test]
+fn paths_targets_answers_every_row_of_a_csv_or_npy_like_one_target_each() {
+    let dir = tempdir();
+    // numpy writes the .npy (float32, Fortran order: the reader must honour both); the CSV has
+    // a comment, a header, a row without velocity (it takes --velocity) and one with.
+    let npy = dir.path().join("targets.npy");
+    let script = "import sys, numpy as np\n\
+        a = np.array([[12, 25, 30, 3, -4, 1.5], [-20, 10, 45, 0, 2, 0]], dtype=np.float32)\n\
+        np.save(sys.argv[1], np.asfortranarray(a))";
+    run_python(script, &[npy.to_str().unwrap()]);
+    let csv = dir.path().join("targets.csv");
+    std::fs::write(&csv, "# two UAV states\nx,y,z,vx,vy,vz\n12, 25, 30, 3, -4, 1.5\n-20,10,45\n").unwrap();
+    let single = |target: &str, velocity: &str| -> Value {
+        let text = skysense_in(
+            dir.path(),
+            &["paths", "--scene", "open-field", "--target", target, "--velocity", velocity, "--json"],
+        );
+        serde_json::from_str(&text).unwrap()
+    };
+    let want = vec![single("12,25,30", "3,-4,1.5"), single("-20,10,45", "0,2,0")];
+    for file in [&npy, &csv] {
+        let args = ["paths", "--scene", "open-field", "--targets", file.to_str().unwrap(), "--velocity", "0,2,0"];
+        let json: Value = serde_json::from_str(&skysense_in(dir.path(), &[&args[..], &["--json"]].concat())).unwrap();
+        assert_eq!(json.as_array().map(Vec::len), Some(2), "{}", file.display());
+        assert_eq!(json, Value::Array(want.clone()), "{}", file.display());
+        let text = skysense_in(dir.path(), &args);
+        assert_eq!(text.matches("scene open-field: target at").count(), 2, "{text}");
+    }
+    // Bad files are named with the row or shape.
+    let fails = |name: &str, content: &[u8]| -> String {
+        let path = dir.path().join(name);
+        std::fs::write(&path, content).unwrap();
+        let out = skysense()
+            .current_dir(dir.path())
+            .args(["paths", "--scene", "open-field", "--targets", path.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{name} was accepted");
+        let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(stderr.contains(name), "{name}: {stderr}");
+        stderr
+    };
+    assert!(fails("bad.csv", b"1,2,3\n4,five,6\n").contains("line 2"));
+    assert!(fails("short.csv", b"1,2,3\n4,5\n").contains("row 2: 2 values"));
+    assert!(fails("empty.csv", b"x,y,z\n").contains("no UAV states"));
+    assert!(fails("targets.txt", b"1,2,3\n").contains(".csv or a .npy"));
+    let flat = dir.path().join("flat.npy");
+    run_python("import sys, numpy as np\nnp.save(sys.argv[1], np.zeros(6))", &[flat.to_str().unwrap()]);
+    assert!(fails("flat.npy", &std::fs::read(&flat).unwrap()).contains("shape [6]"));
 }

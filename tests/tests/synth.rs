@@ -57,7 +57,7 @@ import h5py, numpy as np
 d, K, spacing = sys.argv[1], 1280, 62.5e3
 c = 299792458.0
 manifest = json.load(open(os.path.join(d, "manifest.json")))
-delay_err, hits, echoes, files = 0.0, 0, 0, 0
+delay_err, hits, echoes, files, two_bounce = 0.0, 0, 0, 0, 0
 for entry in manifest["flights"]:
     n = entry["snapshots"]
     for name in entry["files"]:
@@ -74,6 +74,13 @@ for entry in manifest["flights"]:
             tx = np.array(f["AntennaPositions/PositionTx/Data"]).squeeze()
             rx = np.array(f["AntennaPositions/PositionRx/Data"]).squeeze()
             kinds = np.array(f["Simulation/Paths/Kind"])
+            bounces = np.array(f["Simulation/Paths/BouncesBefore"]), np.array(f["Simulation/Paths/BouncesAfter"])
+            used = ~np.isnan(kinds)
+            assert (used == ~np.isnan(bounces[0])).all() and (used == ~np.isnan(bounces[1])).all()
+            total = np.where(used, bounces[0] + bounces[1], -1)
+            code = np.select([total == 0, (bounces[0] == 1) & (total == 1), (bounces[1] == 1) & (total == 1), total >= 2], [0, 1, 2, 3], -1)
+            assert (code[used] == kinds[used]).all(), "Paths/Kind disagrees with Paths/Bounces*"
+            two_bounce += int((total >= 2).sum())
             realism = json.loads(f["Simulation"].attrs["realism"])
             assert realism["preset"] == "ideal" and realism == manifest["corpus"]["realism"]
         with h5py.File(os.path.join(d, name.replace("_channel.h5", "_target.h5")), "r") as f:
@@ -91,7 +98,7 @@ for entry in manifest["flights"]:
         peak = np.argmax(cir, axis=1)
         echoes += int(visible.sum())
         hits += int((np.abs(peak - expected) <= 1.0)[visible].sum())
-print(json.dumps({"files": files, "delay_err": delay_err, "echoes": echoes, "hits": hits}))
+print(json.dumps({"files": files, "delay_err": delay_err, "echoes": echoes, "hits": hits, "two_bounce": two_bounce}))
 "#;
 
 #[test]
@@ -105,6 +112,7 @@ fn h5py_reads_the_corpus_and_the_truth_matches_geometry_and_cir() {
     assert!(report["delay_err"].as_f64().unwrap() < 1e-14, "{report}");
     let (hits, echoes) = (report["hits"].as_u64().unwrap(), report["echoes"].as_u64().unwrap());
     assert!(echoes > 2000 && hits as f64 >= 0.98 * echoes as f64, "{report}");
+    assert!(report["two_bounce"].as_u64().unwrap() > 0, "no UAV path with two bounces: {report}");
 
     // Trajectories: velocities are the finite difference of positions; speeds within the plan.
     let manifest = Manifest::read(&out.join("manifest.json")).unwrap();
