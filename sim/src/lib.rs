@@ -5,7 +5,8 @@
 //! region. A [`Simulator`] built from it holds one parry3d ray-casting world and, per receiver,
 //! the static paths (LoS, ground, specular reflections up to order N by the image method,
 //! optional diffuse scattering) and their noiseless CFR. Per UAV state ([`TargetState`]) it
-//! traces the target paths (bistatic echo and its one-bounce variants) and synthesizes the CFR
+//! traces the target paths (the bistatic echo and its variants with up to `target.bounces`
+//! specular bounces split over its two legs) and synthesizes the CFR
 //! `H[tx_port][rx_port][k]` ([`Cfr`]) on subcarriers `f_k = (k - K/2) * spacing`, adding
 //! complex Gaussian noise from seeded generators.
 //!
