@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::math::Vec3;
-use crate::paths::target::TargetState;
+use crate::paths::target::{Scatterer, TargetState};
 use crate::scene::Scene;
 
 /// Moving-clutter settings; the default has no movers.
@@ -67,6 +67,11 @@ impl Mover {
     /// Position and velocity at time `t` (s) from the flight's start.
     pub fn state_at(&self, t: f64) -> TargetState {
         TargetState { position: self.start + self.velocity * t, velocity: self.velocity }
+    }
+
+    /// The mover as a co-polar point scatterer of its RCS.
+    pub fn scatterer(&self) -> Scatterer {
+        Scatterer { rcs_m2: self.rcs_m2, depolarization: 0.0 }
     }
 }
 

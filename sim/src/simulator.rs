@@ -10,7 +10,7 @@ use crate::noise::add_complex_gaussian;
 use crate::ofdm::{cfr::add_paths, Cfr};
 use crate::paths::diffuse::{self, ScatterPoint};
 use crate::paths::report::PathReport;
-use crate::paths::target::{target_paths, transmitter_legs, LegPlan, TargetState};
+use crate::paths::target::{target_paths, transmitter_legs, LegPlan, Scatterer, TargetState};
 use crate::paths::{background::static_paths, Path, Tracer};
 use crate::scene::{FlightRegion, RadioSettings, Scene, Station};
 
@@ -101,7 +101,13 @@ impl Simulator {
     /// Target paths of receiver `rx` for the UAV `state`.
     pub fn target_paths(&self, rx: usize, state: &TargetState) -> Vec<Path> {
         let target = &self.scene.target;
-        self.scatterer_paths(rx, state, target.rcs_m2, target.max_bounces)
+        self.scatterer_paths(rx, state, self.uav(), target.max_bounces)
+    }
+
+    /// The UAV as a scatterer (the scene's RCS and depolarization).
+    pub fn uav(&self) -> Scatterer {
+        let target = &self.scene.target;
+        Scatterer { rcs_m2: target.rcs_m2, depolarization: target.depolarization }
     }
 
     /// Target paths of every receiver (scene order) for the UAV `state`; the legs from the Tx
@@ -117,21 +123,26 @@ impl Simulator {
             .map(|rx| {
                 let tracer = Tracer::new(&self.scene, &self.facet_surfaces, rx);
                 let mut out = Vec::new();
-                target_paths(&tracer, &from_tx, &self.rx_legs[rx], state, target.rcs_m2, target.max_bounces, &mut out);
+                target_paths(&tracer, &from_tx, &self.rx_legs[rx], state, self.uav(), target.max_bounces, &mut out);
                 out
             })
             .collect()
     }
 
-    /// Paths of receiver `rx` through any point scatterer of RCS `rcs_m2` (m^2) at `state`
-    /// (moving clutter as well as the UAV), with at most `max_bounces` specular bounces over
-    /// its two legs (no more than the scene's `target.max_bounces`, for which the legs are
-    /// planned).
-    pub fn scatterer_paths(&self, rx: usize, state: &TargetState, rcs_m2: f64, max_bounces: usize) -> Vec<Path> {
+    /// Paths of receiver `rx` through any point `scatterer` at `state` (moving clutter as well
+    /// as the UAV), with at most `max_bounces` specular bounces over its two legs (no more than
+    /// the scene's `target.max_bounces`, for which the legs are planned).
+    pub fn scatterer_paths(
+        &self,
+        rx: usize,
+        state: &TargetState,
+        scatterer: Scatterer,
+        max_bounces: usize,
+    ) -> Vec<Path> {
         let mut out = Vec::new();
         let tracer = Tracer::new(&self.scene, &self.facet_surfaces, rx);
         let from_tx = transmitter_legs(&tracer, &self.tx_leg, state.position, max_bounces);
-        target_paths(&tracer, &from_tx, &self.rx_legs[rx], state, rcs_m2, max_bounces, &mut out);
+        target_paths(&tracer, &from_tx, &self.rx_legs[rx], state, scatterer, max_bounces, &mut out);
         out
     }
 

@@ -130,7 +130,7 @@ impl<'a> FlightSynthesis<'a> {
         let t = self.sampling.time_s(j);
         let mut dynamic = uav_paths.clone();
         for mover in &self.movers {
-            dynamic.extend(sim.scatterer_paths(rx, &mover.state_at(t), mover.rcs_m2, 0));
+            dynamic.extend(sim.scatterer_paths(rx, &mover.state_at(t), mover.scatterer(), 0));
         }
         let mut cfr = sim.cfr_with_target_paths(rx, &dynamic);
         let radio = sim.radio();
@@ -195,7 +195,7 @@ mod tests {
         // Same seeds: the difference is the movers' echoes alone, synthesized by another route.
         let t = sampling.time_s(j);
         let echoes: Vec<Path> =
-            crowded.movers().iter().flat_map(|m| sim.scatterer_paths(rx, &m.state_at(t), m.rcs_m2, 0)).collect();
+            crowded.movers().iter().flat_map(|m| sim.scatterer_paths(rx, &m.state_at(t), m.scatterer(), 0)).collect();
         assert!(!echoes.is_empty());
         let expected = sim.cfr_of_paths(rx, &echoes);
         let scale = expected.data.iter().map(|h| h.norm()).fold(0.0, f32::max);

@@ -2,7 +2,8 @@
 //! recomputes each path's complex gain from its vertices in `paths --json` form, tracking the
 //! antenna's field as a Jones vector through every bounce (TE/TM split in the local bases of
 //! each plane of incidence, the textbook Fresnel coefficients of the half-space, ITU-R P.2040's
-//! single-layer slab for the walls) and projecting it onto the receiving antenna's polarization.
+//! single-layer slab for the walls) and projecting it onto the receiving antenna's polarization;
+//! at the UAV, the co-polar and (with depolarization) cross-polar parts of both legs.
 //! Scene: a ground and one box building (a 0.2 m slab) of known permittivity and conductivity,
 //! isotropic antennas, both polarizations, a UAV between the
 //! building and the receivers, so that the paths include ground, facade, roof and two-bounce
@@ -12,7 +13,7 @@ use skysense_sim::{Scene, Simulator, SionnaPaths, TargetState, Vec3};
 
 use crate::util::{run_python, tempdir};
 
-fn scene(polarization: &str) -> String {
+fn scene(polarization: &str, depolarization: f64) -> String {
     format!(
         r#"name = "jones-check"
 [radio]
@@ -58,6 +59,7 @@ position = [-15.0, -20.0, 9.0]
 [target]
 rcs_m2 = 0.1
 bounces = true
+depolarization = {depolarization}
 
 [noise]
 model = "snr"
@@ -72,10 +74,13 @@ max = [60.0, 60.0, 40.0]
 
 /// Recomputes every path's complex gain from its vertices (up to one constant for the static
 /// paths and one for the target paths, taken from the line of sight and the direct echo);
-/// `argv`: paths JSON, polarization. Prints the number of checked paths per kind, then "ok".
+/// `argv`: paths JSON, polarization, the UAV's depolarization x. The UAV scatters with the
+/// matrix [[sqrt(1 - x), sqrt(x)], [sqrt(x), 0]] over (antenna polarization, orthogonal) at
+/// its legs. Prints the number of checked paths per kind, then "ok".
 const CHECK: &str = r#"
 import sys, json, numpy as np
-out, pol = json.load(open(sys.argv[1])), sys.argv[2]
+out, antenna, x = json.load(open(sys.argv[1])), sys.argv[2], float(sys.argv[3])
+other = "horizontal" if antenna == "vertical" else "vertical"
 f_c, eps0 = 3.75e9, 8.8541878128e-12
 lam = 299792458.0 / f_c
 eta = {"soil": 15.0 - 1j * 0.02 / (2 * np.pi * f_c * eps0), "wall": 5.0 - 1j * 0.05 / (2 * np.pi * f_c * eps0)}
@@ -92,7 +97,7 @@ def surface(v):
                 return n, eta["wall"], 0.2
     raise AssertionError(f"vertex {v} on no surface")
 
-def field_dir(k):
+def field_dir(k, pol):
     axis = np.array([1.0, 0, 0]) if np.linalg.norm(np.cross(k, [0, 0, 1.0])) < 1e-9 else np.array([0, 0, 1.0])
     v = axis - k * (axis @ k) if pol == "vertical" else np.cross(axis, k)
     return v / np.linalg.norm(v)
@@ -106,10 +111,12 @@ def fresnel(cos_t, e, d):
     g = np.exp(-2j * (2 * np.pi * d / lam) * root)
     return r * (1 - g) / (1 - r ** 2 * g)
 
-def leg(points):
-    """Co-polar factor of the specular chain through `points` (first and last are the ends)."""
+def leg(points, launched=None, received=None):
+    """Factor of the specular chain through `points` (first and last are the ends) between a
+    field launched and one received with the given polarizations (default: the antennas')."""
+    launched, received = launched or antenna, received or antenna
     k = points[1] - points[0]; k = k / np.linalg.norm(k)
-    field = field_dir(k).astype(complex)
+    field = field_dir(k, launched).astype(complex)
     for i in range(1, len(points) - 1):
         n, e, d = surface(points[i])
         k_out = points[i + 1] - points[i]; k_out = k_out / np.linalg.norm(k_out)
@@ -122,7 +129,7 @@ def leg(points):
             s = c / np.linalg.norm(c)
             field = r_s * (field @ s) * s + r_p * (field @ np.cross(s, k)) * np.cross(s, k_out)
         k = k_out
-    return field @ field_dir(k)
+    return field @ field_dir(k, received)
 
 tx = np.array(out["transmitter"]["position"])
 uav = np.array(out["target"]["position"])
@@ -141,7 +148,10 @@ for r in out["receivers"]:
         if "target" in kind:
             t = [i for i, x in enumerate(inter[used, p]) if x == "target"][0] + 1
             before, after = chain[: t + 1], chain[t:]
-            expected[p] = leg(before) * leg(after) / (length(before) * length(after))
+            t, t_cross = leg(before), leg(before, received=other)
+            r, r_cross = leg(after), leg(after, launched=other)
+            scattering = np.sqrt(1 - x) * t * r + np.sqrt(x) * (t * r_cross + t_cross * r)
+            expected[p] = scattering / (length(before) * length(after))
         else:
             expected[p] = leg(chain) * lam / (4 * np.pi * length(chain))
         expected[p] *= np.exp(-2j * np.pi * length(chain) / lam)  # the carrier phase over the path
@@ -162,13 +172,16 @@ print("ok")
 fn every_specular_path_carries_the_jones_vector_of_its_antennas() {
     let dir = tempdir();
     let state = TargetState { position: Vec3::new(20.0, 5.0, 10.0), velocity: Vec3::new(1.0, -2.0, 0.0) };
-    for polarization in ["vertical", "horizontal"] {
+    // Both polarizations, the co-polar UAV and one that depolarizes 30 % of its power.
+    for (polarization, depolarization) in
+        [("vertical", 0.0), ("horizontal", 0.0), ("vertical", 0.3), ("horizontal", 0.3)]
+    {
         let path = dir.path().join(format!("{polarization}.toml"));
-        std::fs::write(&path, scene(polarization)).unwrap();
+        std::fs::write(&path, scene(polarization, depolarization)).unwrap();
         let sim = Simulator::new(&Scene::from_file(&path).unwrap_or_else(|e| panic!("{e}")));
         let json = dir.path().join(format!("{polarization}.json"));
         std::fs::write(&json, serde_json::to_string(&SionnaPaths::new(&sim, &state)).unwrap()).unwrap();
-        let printed = run_python(CHECK, &[json.to_str().unwrap(), polarization]);
+        let printed = run_python(CHECK, &[json.to_str().unwrap(), polarization, &depolarization.to_string()]);
         eprintln!("{polarization}: {printed}");
         assert!(printed.trim_end().ends_with("ok"), "{printed}");
         // The paths that matter were there to be checked: facade and two-bounce reflections and

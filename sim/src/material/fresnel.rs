@@ -73,6 +73,16 @@ pub enum Polarization {
     Horizontal,
 }
 
+impl Polarization {
+    /// The other linear polarization.
+    pub fn orthogonal(self) -> Self {
+        match self {
+            Self::Vertical => Self::Horizontal,
+            Self::Horizontal => Self::Vertical,
+        }
+    }
+}
+
 /// A complex electric-field vector (re + j im, each a real 3-vector), transverse to its
 /// direction of propagation: the Jones vector of a wave in the global frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -151,12 +161,24 @@ pub fn chain_coefficient(
     first: Vec3,
     bounces: impl IntoIterator<Item = (Vec3, Vec3, Reflector)>,
 ) -> Complex64 {
-    let mut field = Field::real(field_direction(polarization, first));
+    chain_response(polarization, polarization, wavelength_m, first, bounces)
+}
+
+/// [`chain_coefficient`] between a field launched with polarization `launched` and one
+/// received with `received` (the cross-polar response when they differ; 0 for no bounce).
+pub fn chain_response(
+    launched: Polarization,
+    received: Polarization,
+    wavelength_m: f64,
+    first: Vec3,
+    bounces: impl IntoIterator<Item = (Vec3, Vec3, Reflector)>,
+) -> Complex64 {
+    let mut field = Field::real(field_direction(launched, first));
     let mut direction = first;
     for (incoming, normal, surface) in bounces {
         (field, direction) = reflect(field, incoming, normal, &surface, wavelength_m);
     }
-    field.along(field_direction(polarization, direction))
+    field.along(field_direction(received, direction))
 }
 
 /// The co-polar reflection coefficient of one bounce ([`chain_coefficient`] of that bounce):

@@ -4,7 +4,7 @@
 use num_complex::Complex64;
 
 use super::{Interaction, InteractionKind, Tracer};
-use crate::material::fresnel::{chain_coefficient, Reflector};
+use crate::material::fresnel::{chain_response, Reflector};
 use crate::math::Vec3;
 
 /// The highest reflection order [`trace`] supports.
@@ -20,8 +20,21 @@ pub struct Chain {
     /// polarization at the end ([`chain_coefficient`]), times the tracer's specular factor per
     /// bounce.
     pub coefficient: Complex64,
+    /// The cross-polar factors `(into, from)`: launched with the antennas' polarization and
+    /// received with the orthogonal one at `dst`, and launched with the orthogonal one at `src`
+    /// and received with the antennas' (both with the specular factor; 0 without a bounce).
+    /// The UAV's depolarization ([`crate::paths::target`]) uses them.
+    pub cross: (Complex64, Complex64),
     /// Length of the chain from `src` to `dst` (m).
     pub length_m: f64,
+}
+
+impl Chain {
+    /// The direct leg of length `length_m` (m): no bounce, co-polar factor 1.
+    pub fn direct(length_m: f64) -> Chain {
+        let zero = Complex64::new(0.0, 0.0);
+        Chain { interactions: Vec::new(), coefficient: Complex64::new(1.0, 0.0), cross: (zero, zero), length_m }
+    }
 }
 
 /// The specular chain from `src` via `facets` (indices into the world's facets, no index twice
@@ -69,13 +82,17 @@ pub fn trace(tracer: &Tracer, facets: &[usize], src: Vec3, dst: Vec3) -> Option<
     }
     length_m += (dst - prev).length();
     let first = ((*points.first().unwrap_or(&dst)) - src).normalize();
-    let coefficient =
-        chain_coefficient(tracer.polarization, tracer.wavelength_m, first, bounces[..facets.len()].iter().copied())
-            * tracer.specular_factor.powi(facets.len() as i32);
+    let (p, q) = (tracer.polarization, tracer.polarization.orthogonal());
+    let factor = tracer.specular_factor.powi(facets.len() as i32);
+    let response = |launched, received| {
+        let bounces = bounces[..facets.len()].iter().copied();
+        chain_response(launched, received, tracer.wavelength_m, first, bounces) * factor
+    };
+    let (coefficient, cross) = (response(p, p), (response(p, q), response(q, p)));
     let interactions = facets
         .iter()
         .zip(points.iter().copied())
         .map(|(&f, point)| Interaction { kind: InteractionKind::reflection(all[f].surface), point })
         .collect();
-    Some(Chain { interactions, coefficient, length_m })
+    Some(Chain { interactions, coefficient, cross, length_m })
 }

@@ -16,13 +16,29 @@
 
 use std::f64::consts::PI;
 
-use num_complex::Complex64;
-
 use super::specular::{self, Chain, MAX_ORDER};
 use super::{Interaction, InteractionKind, Path, PathKind, Tracer};
 use crate::geometry::world::SURFACE_EPSILON;
 use crate::geometry::World;
 use crate::math::Vec3;
+
+/// A point scatterer's radar response: its RCS and how much of the field it scatters into the
+/// orthogonal polarization.
+///
+/// In the bases of the antennas' polarization p and the orthogonal q along each leg's
+/// direction at the scatterer ([`crate::material::fresnel::field_direction`]), its scattering
+/// matrix is `sqrt(sigma) [[sqrt(1 - x), sqrt(x)], [sqrt(x), 0]]` with x the depolarization:
+/// x = 0 is the co-polar RCS model (the p part of the field that arrives leaves with p); for
+/// x > 0 a share x of the power scattered from p leaves as q and a q part that arrives (after
+/// bounces) leaves as p, reciprocally. Only legs with bounces carry q, so the direct echo is
+/// `sqrt(1 - x)` of the co-polar one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Scatterer {
+    /// Radar cross section sigma (m^2).
+    pub rcs_m2: f64,
+    /// Depolarization x in [0, 1] (dimensionless power share).
+    pub depolarization: f64,
+}
 
 /// Position (m) and velocity (m/s) of the UAV at one snapshot.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -135,8 +151,7 @@ pub fn transmitter_legs(tracer: &Tracer, plan: &LegPlan, uav: Vec3, max_bounces:
 fn leg_chains(tracer: &Tracer, plan: &LegPlan, station: Vec3, uav: Vec3, max_bounces: usize, out: &mut Vec<Chain>) {
     let free = if plan.station_first { tracer.world.visible(station, uav) } else { tracer.world.visible(uav, station) };
     if free {
-        let coefficient = Complex64::new(1.0, 0.0);
-        out.push(Chain { interactions: Vec::new(), coefficient, length_m: (uav - station).length() });
+        out.push(Chain::direct((uav - station).length()));
     }
     if max_bounces > 0 {
         plan.chains(tracer, uav, max_bounces, out);
@@ -145,15 +160,15 @@ fn leg_chains(tracer: &Tracer, plan: &LegPlan, station: Vec3, uav: Vec3, max_bou
 
 /// Appends every unoccluded target path for `state` to `out`: the echo and every pair of a
 /// Tx leg from `transmitter_legs` ([`transmitter_legs`] for the same state) and a leg to the
-/// tracer's Rx along `receiver_plan`, with at most `max_bounces` bounces together. `rcs_m2` is
-/// sigma (m^2). A UAV within [`SURFACE_EPSILON`] of the Tx or the Rx has no target path (the
-/// radar equation is singular there).
+/// tracer's Rx along `receiver_plan`, with at most `max_bounces` bounces together. `scatterer`
+/// is the UAV's (or a mover's) RCS and depolarization. A UAV within [`SURFACE_EPSILON`] of the
+/// Tx or the Rx has no target path (the radar equation is singular there).
 pub fn target_paths(
     tracer: &Tracer,
     transmitter_legs: &[Chain],
     receiver_plan: &LegPlan,
     state: &TargetState,
-    rcs_m2: f64,
+    scatterer: Scatterer,
     max_bounces: usize,
     out: &mut Vec<Path>,
 ) {
@@ -163,7 +178,8 @@ pub fn target_paths(
     }
     let mut receiver_legs = Vec::new();
     leg_chains(tracer, receiver_plan, rx, p, max_bounces, &mut receiver_legs);
-    let radar = rcs_m2.sqrt() * tracer.wavelength_m / (4.0 * PI).powf(1.5);
+    let radar = scatterer.rcs_m2.sqrt() * tracer.wavelength_m / (4.0 * PI).powf(1.5);
+    let (co, cross) = ((1.0 - scatterer.depolarization).sqrt(), scatterer.depolarization.sqrt());
     let uav = Interaction { kind: InteractionKind::Target, point: p };
     for a in transmitter_legs {
         for b in receiver_legs.iter().filter(|b| a.interactions.len() + b.interactions.len() <= max_bounces) {
@@ -175,7 +191,10 @@ pub fn target_paths(
             interactions.extend_from_slice(&a.interactions);
             interactions.push(uav);
             interactions.extend_from_slice(&b.interactions);
-            let amplitude = a.coefficient * b.coefficient * (radar / (a.length_m * b.length_m));
+            // t^T S r with S = [[sqrt(1 - x), sqrt(x)], [sqrt(x), 0]] over (co, cross) at the UAV.
+            let scattering =
+                co * a.coefficient * b.coefficient + cross * (a.coefficient * b.cross.1 + a.cross.0 * b.coefficient);
+            let amplitude = scattering * (radar / (a.length_m * b.length_m));
             let kind = match (a.interactions.len(), b.interactions.len()) {
                 (0, 0) => PathKind::Target,
                 (before, after) => PathKind::TargetBounces { before, after },

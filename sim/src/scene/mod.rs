@@ -118,6 +118,9 @@ pub struct TargetSettings {
     pub rcs_m2: f64,
     /// The most specular bounces traced over the UAV's two legs together (0: the bare echo).
     pub max_bounces: usize,
+    /// Share of the scattered power that leaves in the orthogonal polarization, in [0, 1]
+    /// (0: the co-polar RCS model; [`crate::paths::target::Scatterer`]).
+    pub depolarization: f64,
 }
 
 /// The box UAVs fly in.

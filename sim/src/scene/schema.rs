@@ -236,6 +236,10 @@ pub struct TargetFile {
     /// `false` for the bare echo.
     #[serde(default)]
     pub bounces: BounceSetting,
+    /// Share of the scattered power the UAV sends into the orthogonal polarization (default 0:
+    /// the co-polar RCS).
+    #[serde(default)]
+    pub depolarization: f64,
 }
 
 /// `target.bounces`: a count, or a flag.

@@ -311,7 +311,11 @@ pub(super) fn validate(raw: SceneFile, source: &str, file: &Path) -> Checked<Sce
         BounceSetting::Flag(false) => 0,
         BounceSetting::Count(n) => c.in_range("target.bounces", n as f64, 0.0, MAX_ORDER as f64)? as usize,
     };
-    let target = TargetSettings { rcs_m2: c.positive("target.rcs_m2", raw.target.rcs_m2)?, max_bounces };
+    let target = TargetSettings {
+        rcs_m2: c.positive("target.rcs_m2", raw.target.rcs_m2)?,
+        max_bounces,
+        depolarization: c.in_range("target.depolarization", raw.target.depolarization, 0.0, 1.0)?,
+    };
     let noise = match raw.noise {
         NoiseFile::None {} => NoiseModel::None,
         NoiseFile::Thermal { noise_figure_db, temperature_k } => NoiseModel::Thermal {

@@ -2,7 +2,6 @@
 
 use std::f64::consts::PI;
 
-use num_complex::Complex64;
 use skysense_sim::paths::specular::{self, Chain};
 use skysense_sim::paths::Tracer;
 use skysense_sim::{Interaction, InteractionKind, PathKind, Simulator, TargetState, Vec3};
@@ -67,8 +66,7 @@ fn target_out_of_sight_has_no_echo() {
 fn brute_force_legs(tracer: &Tracer, from: Vec3, to: Vec3, max: usize) -> Vec<Chain> {
     let mut legs = Vec::new();
     if tracer.world.visible(from, to) {
-        let one = Complex64::new(1.0, 0.0);
-        legs.push(Chain { interactions: Vec::new(), coefficient: one, length_m: (to - from).length() });
+        legs.push(Chain::direct((to - from).length()));
     }
     let n = tracer.world.facets().len();
     let mut sequences: Vec<Vec<usize>> = (0..n).map(|f| vec![f]).collect();
@@ -139,4 +137,19 @@ fn leg_plans_lose_no_path_that_a_brute_force_search_finds() {
             assert!(bounced > 0, "{name}: no two-bounce UAV path at all");
         }
     }
+}
+
+#[test]
+fn a_depolarizing_uav_keeps_sqrt_one_minus_x_of_its_direct_echo() {
+    let mut scene = shipped("ilmenau-twin");
+    let co = Simulator::new(&scene);
+    scene.target.depolarization = 0.36;
+    let depolarizing = Simulator::new(&scene);
+    let state = TargetState { position: Vec3::new(10.0, 50.0, 20.0), velocity: Vec3::ZERO };
+    let (a, b) = (co.target_paths(0, &state), depolarizing.target_paths(0, &state));
+    assert_eq!(a.len(), b.len());
+    let echo = |paths: &[skysense_sim::Path]| paths.iter().find(|p| p.kind == PathKind::Target).unwrap().gain;
+    assert!((echo(&b) / echo(&a) - 0.8).norm() < 1e-12);
+    // Paths with bounces gain cross-polar terms: not all of them scale by 0.8.
+    assert!(a.iter().zip(&b).any(|(p, q)| (q.gain / p.gain - 0.8).norm() > 1e-6));
 }
