@@ -113,6 +113,13 @@ fn main() {
         static_paths as f64 / m as f64,
         target_paths as f64 / cfrs
     );
+    let (tx_plan, rx_plans) = sim.leg_plans();
+    let rx_sizes: Vec<usize> = rx_plans.iter().map(|p| p.len()).collect();
+    let facets = sim.scene().world.facets().len();
+    println!(
+        "UAV leg plans: {} facet sequences from the Tx, {rx_sizes:?} to the receivers ({facets} facets)",
+        tx_plan.len()
+    );
     println!("throughput, {} rayon threads: {:.0} CFRs/s", rayon::current_num_threads(), cfrs / parallel_s);
     println!("single thread: {:.2} us/CFR ({:.0} CFRs/s)", serial_per_cfr * 1e6, 1.0 / serial_per_cfr);
     println!(

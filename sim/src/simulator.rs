@@ -93,6 +93,12 @@ impl Simulator {
         &self.scene.flight
     }
 
+    /// The facet sequences the UAV's legs can bounce along: the Tx's, and each receiver's in
+    /// scene order (planned once, [`LegPlan`]).
+    pub fn leg_plans(&self) -> (&LegPlan, &[LegPlan]) {
+        (&self.tx_leg, &self.rx_legs)
+    }
+
     /// Static paths of receiver `rx` (computed once).
     pub fn static_paths(&self, rx: usize) -> &[Path] {
         &self.static_paths[rx]

@@ -4,9 +4,10 @@
 //!
 //! Amplitude: the bistatic radar equation `sqrt(sigma) lambda / ((4 pi)^(3/2) R1 R2)` with
 //! R1 the unfolded length Tx -> UAV and R2 the unfolded length UAV -> Rx (through the facets
-//! where there are any), times each leg's co-polar reflection factor: the UAV scatters the
-//! co-polar part of the field that reaches it back with the antennas' polarization (element
-//! gains are applied by [`Tracer::assemble`]). Doppler: `f_D = -(1/lambda) v . (u_in + u_out)`
+//! where there are any), times the legs' reflection factors through the UAV's scattering
+//! matrix ([`Scatterer`]; by default the UAV scatters the co-polar part of the field that
+//! reaches it back with the antennas' polarization; element gains are applied by
+//! [`Tracer::assemble`]). Doppler: `f_D = -(1/lambda) v . (u_in + u_out)`
 //! with `u_in`, `u_out` the unit vectors to the UAV from its neighbouring path points (by
 //! Fermat's principle the moving reflection points add nothing to first order).
 //!
