@@ -87,7 +87,9 @@ pub mod simulator;
 pub mod synthesis;
 
 pub use antenna::{Array, ElementPattern};
-pub use bound::{position_crb, simulator_crb, Axes, BoundError, BoundReceiver, CrbOutcome, PositionBound};
+pub use bound::{
+    echo_crb, position_crb, simulator_crb, Axes, BoundError, BoundReceiver, CrbOutcome, EchoTerms, PositionBound,
+};
 pub use flight::{Flight, FlightError, FlightPlan, Kinematics, PlannedFlight, Sampling};
 pub use material::Material;
 pub use math::Vec3;

@@ -31,8 +31,12 @@
 //!
 //! Left out: the Doppler terms (velocity information), the angle-of-arrival information of
 //! multi-element arrays, and multipath (the bound assumes the direct echo is resolved from the
-//! static paths). The bound is a lower bound on the error of any unbiased estimator; at high SNR a
+//! static paths); [`multipath`] bounds the position from the UAV's whole echo instead. The bound is a lower bound on the error of any unbiased estimator; at high SNR a
 //! maximum-likelihood (or least-squares) multilateration reaches it.
+
+pub mod multipath;
+
+pub use multipath::{echo_crb, echo_fisher, path_delay_gradient, EchoTerms};
 
 use nalgebra::{Matrix2, Matrix3, SymmetricEigen, Vector3};
 
@@ -279,6 +283,19 @@ pub fn position_crb(
         info_sum += info;
         informative += 1;
     }
+    let range_std_m = SPEED_OF_LIGHT * (informative as f64 / info_sum).sqrt();
+    invert(fisher, axes, informative, range_std_m)
+}
+
+/// The outcome of the position Fisher information `fisher` (1/m^2) of `informative` receivers:
+/// [`CrbOutcome::Unbounded`] where it is singular or ill-conditioned (on the axes `axes`), else
+/// the bound with its GDOP against `range_std_m` (m). Errors where `fisher` is not finite.
+fn invert(
+    mut fisher: Matrix3<f64>,
+    axes: Axes,
+    informative: usize,
+    range_std_m: f64,
+) -> Result<CrbOutcome, BoundError> {
     if !fisher.iter().all(|v| v.is_finite()) {
         return Err(BoundError::NonFinite { what: "Fisher information (SNR too large)".into() });
     }
@@ -329,7 +346,6 @@ pub fn position_crb(
     }
     let var = [covariance[(0, 0)].max(0.0), covariance[(1, 1)].max(0.0), covariance[(2, 2)].max(0.0)];
     let rmse_m = (var[0] + var[1] + var[2]).sqrt();
-    let range_std_m = SPEED_OF_LIGHT * (informative as f64 / info_sum).sqrt();
     let bound = PositionBound {
         rmse_m,
         axis_std_m: [var[0].sqrt(), var[1].sqrt(), var[2].sqrt()],

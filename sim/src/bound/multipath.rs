@@ -1,0 +1,193 @@
+//! The position bound from the UAV's whole echo: the direct path and its bounces, as the
+//! simulator models them, instead of the direct delay alone.
+//!
+//! Receiver m observes `y_m = mu_m(p) + w` over its port pairs and subcarriers, white complex
+//! noise of variance sigma^2 per entry ([`crate::Simulator::add_noise`]'s). With `c_i` the CFR of
+//! the UAV's path i alone (its gain, carrier phase, array factors and delay ramp
+//! `exp(-j 2 pi f_k tau_i)`), three models ([`EchoTerms`]):
+//!
+//! - `Direct`: `mu = a c_echo / |..|` with `a` an unknown complex amplitude: the direct echo
+//!   alone, the delay bound of [`super::position_crb`] (what ranges alone give);
+//! - `Bounces`: `mu = sum_i a_i c_i / |..|` with every path's complex amplitude unknown: the
+//!   bounces' delays inform, their amplitudes and phases must be estimated;
+//! - `Scene`: `mu = a sum_i c_i` with one unknown complex amplitude per receiver: the relative
+//!   gains and carrier phases of the paths come from the scene, so the interference of the
+//!   bounces with the echo (it changes by a wavelength per about 1.5 degrees of elevation at
+//!   the testbed) informs as well.
+//!
+//! The derivative of path i's contribution by the position is `c_i (-j 2 pi f) grad tau_i^T`
+//! with `grad tau_i = (u_in + u_out) / c` (s/m; `u_in`, `u_out` the unit vectors to the UAV from
+//! its neighbouring path points, by Fermat's principle the moving reflection points add nothing)
+//! and `f` the subcarrier offset `f_k` where the phase at the carrier is a nuisance (`Direct`,
+//! `Bounces`) or the absolute frequency `f_c + f_k` where it is known (`Scene`). The changes of
+//! the paths' amplitudes and array factors with p are left out (per metre they are about
+//! 1 / range, against the phase's 2 pi / lambda). With `D` the stacked derivatives (entries x 3)
+//! and `S` the columns of the nuisance amplitudes, the Fisher information of p is
+//! `J = (2 N / sigma^2) Re(D^H P D)`, `P = I - S (S^H S)^+ S^H` the projection off the
+//! nuisances' span and N the integrated snapshots; receivers add. Paths closer than a delay
+//! resolution make `S^H S` near-singular: their unknown amplitudes then take the information of
+//! their delays, which is why unresolved bounces make `Bounces` worse than `Direct` can be.
+//!
+//! Left out: Doppler (velocity information), and a track's prior.
+
+use nalgebra::{DMatrix, Matrix3};
+use num_complex::Complex64;
+
+use super::{invert, Axes, BoundError, CrbOutcome};
+use crate::math::{Vec3, SPEED_OF_LIGHT};
+use crate::ofdm::subcarrier_frequencies;
+use crate::paths::target::TargetState;
+use crate::paths::{Path, PathKind};
+use crate::simulator::Simulator;
+
+/// What the bound knows of the UAV's echo (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EchoTerms {
+    /// The direct echo alone, its amplitude unknown.
+    Direct,
+    /// Every UAV path, each amplitude unknown.
+    Bounces,
+    /// Every UAV path with the scene's relative gains and phases; one unknown amplitude per
+    /// receiver.
+    Scene,
+}
+
+impl EchoTerms {
+    /// Every variant, in order of what they know.
+    pub const ALL: [EchoTerms; 3] = [EchoTerms::Direct, EchoTerms::Bounces, EchoTerms::Scene];
+
+    /// The name used in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            EchoTerms::Direct => "direct",
+            EchoTerms::Bounces => "bounces",
+            EchoTerms::Scene => "scene",
+        }
+    }
+}
+
+/// Singular values of the nuisance columns below this fraction of the largest count as zero.
+const NUISANCE_RCOND: f64 = 1e-9;
+
+/// The gradient of a UAV path's delay by the UAV's position (s/m): `(u_in + u_out) / c`.
+pub fn path_delay_gradient(path: &Path, tx: Vec3, rx: Vec3, uav: Vec3) -> Vec3 {
+    let at = path.interactions.iter().position(|i| i.kind == crate::paths::InteractionKind::Target);
+    let Some(at) = at else { return Vec3::ZERO };
+    let previous = if at == 0 { tx } else { path.interactions[at - 1].point };
+    let next = path.interactions.get(at + 1).map_or(rx, |i| i.point);
+    ((uav - previous).normalize() + (uav - next).normalize()) / SPEED_OF_LIGHT
+}
+
+/// The position Fisher information (1/m^2) that receiver `rx` contributes for the UAV at
+/// `state` over `snapshots` integrated snapshots, under `terms`. Zero where the echo (or, for
+/// `Bounces` and `Scene`, every UAV path) is occluded.
+pub fn echo_fisher(
+    sim: &Simulator,
+    rx: usize,
+    state: &TargetState,
+    snapshots: usize,
+    terms: EchoTerms,
+) -> Result<Matrix3<f64>, BoundError> {
+    if rx >= sim.receivers().len() {
+        return Err(BoundError::NoSuchReceiver { index: rx, count: sim.receivers().len() });
+    }
+    if snapshots == 0 {
+        return Err(BoundError::NoSnapshots);
+    }
+    let all = sim.target_paths(rx, state);
+    let clean = sim.cfr_with_target_paths(rx, &all);
+    let radio = sim.radio();
+    let variance = sim.scene().noise.variance(&clean.data, radio.subcarrier_spacing_hz, radio.num_subcarriers);
+    if variance.is_nan() || variance <= 0.0 {
+        return Err(BoundError::Noiseless);
+    }
+    let paths: Vec<&Path> = match terms {
+        EchoTerms::Direct => all.iter().filter(|p| p.kind == PathKind::Target).collect(),
+        EchoTerms::Bounces | EchoTerms::Scene => all.iter().collect(),
+    };
+    if paths.is_empty() {
+        return Ok(Matrix3::zeros());
+    }
+    let (tx, receiver) = (sim.transmitter().position, sim.receivers()[rx].position);
+    let offsets = subcarrier_frequencies(radio.subcarrier_spacing_hz, radio.num_subcarriers);
+    let k = offsets.len();
+    let carrier = if terms == EchoTerms::Scene { radio.carrier_hz } else { 0.0 };
+    let columns: Vec<Vec<Complex64>> = paths
+        .iter()
+        .map(|p| {
+            sim.cfr_of_paths(rx, std::slice::from_ref(*p))
+                .data
+                .iter()
+                .map(|h| Complex64::new(h.re.into(), h.im.into()))
+                .collect()
+        })
+        .collect();
+    let entries = columns[0].len();
+    let mut derivative = DMatrix::<Complex64>::zeros(entries, 3);
+    for (path, column) in paths.iter().zip(&columns) {
+        let g = path_delay_gradient(path, tx, receiver, state.position);
+        for (e, c) in column.iter().enumerate() {
+            let phase = Complex64::new(0.0, -2.0 * std::f64::consts::PI * (carrier + offsets[e % k]));
+            let d = c * phase;
+            derivative[(e, 0)] += d * g.x;
+            derivative[(e, 1)] += d * g.y;
+            derivative[(e, 2)] += d * g.z;
+        }
+    }
+    let nuisance = match terms {
+        EchoTerms::Scene => DMatrix::from_fn(entries, 1, |e, _| columns.iter().map(|c| c[e]).sum()),
+        EchoTerms::Direct | EchoTerms::Bounces => DMatrix::from_fn(entries, columns.len(), |e, i| columns[i][e]),
+    };
+    let projected = &derivative - &nuisance * project_coefficients(&nuisance, &derivative);
+    let information = derivative.adjoint() * projected;
+    let scale = 2.0 * snapshots as f64 / variance;
+    Ok(Matrix3::from_fn(|i, j| scale * information[(i, j)].re))
+}
+
+/// The least-squares coefficients `(S^H S)^+ S^H D` of `derivative` on the columns of
+/// `nuisance`, through a pseudo-inverse that drops directions below [`NUISANCE_RCOND`].
+fn project_coefficients(nuisance: &DMatrix<Complex64>, derivative: &DMatrix<Complex64>) -> DMatrix<Complex64> {
+    let gram = nuisance.adjoint() * nuisance;
+    let largest = gram.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let (rows, columns) = gram.shape();
+    let inverse = gram.svd(true, true).pseudo_inverse(NUISANCE_RCOND * largest);
+    inverse.unwrap_or_else(|_| DMatrix::zeros(columns, rows)) * (nuisance.adjoint() * derivative)
+}
+
+/// The position bound over the receivers `rxs` for the UAV at `state` under `terms`, with
+/// `snapshots` integrated snapshots: [`echo_fisher`] summed over the receivers, inverted as in
+/// [`super::position_crb`]; its GDOP is measured against the direct echo's bistatic range
+/// standard deviation from the same Fisher information (`c / sqrt(mean of the direct
+/// bound's per-receiver delay information)`).
+pub fn echo_crb(
+    sim: &Simulator,
+    rxs: &[usize],
+    state: &TargetState,
+    snapshots: usize,
+    terms: EchoTerms,
+    axes: Axes,
+) -> Result<CrbOutcome, BoundError> {
+    let mut fisher = Matrix3::zeros();
+    let (mut informative, mut delay_information) = (0, 0.0);
+    for &rx in rxs {
+        let part = echo_fisher(sim, rx, state, snapshots, terms)?;
+        if part.iter().any(|v| *v != 0.0) {
+            informative += 1;
+            let direct = echo_fisher(sim, rx, state, snapshots, EchoTerms::Direct)?;
+            let g = sim.target_paths(rx, state).iter().find(|p| p.kind == PathKind::Target).map(|p| {
+                path_delay_gradient(p, sim.transmitter().position, sim.receivers()[rx].position, state.position)
+            });
+            if let Some(g) = g {
+                let g = nalgebra::Vector3::new(g.x, g.y, g.z);
+                delay_information += (g.transpose() * direct * g)[(0, 0)] / g.norm_squared().powi(2);
+            }
+        }
+        fisher += part;
+    }
+    let range_std_m = if delay_information > 0.0 {
+        SPEED_OF_LIGHT * (informative as f64 / delay_information).sqrt()
+    } else {
+        f64::INFINITY
+    };
+    invert(fisher, axes, informative, range_std_m)
+}
