@@ -19,6 +19,7 @@
 
 #![warn(missing_docs)]
 
+pub mod bound_map;
 pub mod cli;
 pub mod dataset;
 pub mod eval;

@@ -311,3 +311,33 @@ fn paths_targets_answers_every_row_of_a_csv_or_npy_like_one_target_each() {
     run_python("import sys, numpy as np\nnp.save(sys.argv[1], np.zeros(6))", &[flat.to_str().unwrap()]);
     assert!(fails("flat.npy", &std::fs::read(&flat).unwrap()).contains("shape [6]"));
 }
+
+#[test]
+fn bound_maps_the_flight_region_per_altitude_and_terms() {
+    let dir = tempdir();
+    let out = dir.path().join("bound");
+    let args = ["bound", "--scene", "open-field", "--grid", "4", "--altitudes", "20,35", "--terms", "direct,scene"];
+    let text = skysense_in(dir.path(), &[&args[..], &["--out", out.to_str().unwrap()]].concat());
+    assert_eq!(text.matches("median").count() + text.matches("unbounded").count(), 4, "{text}");
+    let json: Value = serde_json::from_slice(&std::fs::read(out.join("bound.json")).unwrap()).unwrap();
+    let planes = json["planes"].as_array().unwrap();
+    assert_eq!(planes.len(), 4);
+    assert_eq!((json["east_m"].as_array().unwrap().len(), json["north_m"].as_array().unwrap().len()), (4, 4));
+    for plane in planes {
+        let cells = plane["rmse_m"].as_array().unwrap();
+        assert_eq!(cells.len(), 16);
+        // Open field, receivers around the Tx: every cell is bounded, by a positive number.
+        assert!(cells.iter().all(|c| c.as_f64().is_some_and(|v| v > 0.0 && v.is_finite())), "{plane}");
+    }
+    assert_eq!(&std::fs::read(out.join("bound.png")).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+    // Bad input is named.
+    for (bad, want) in [(["--terms", "angles"], "--terms"), (["--altitudes", "500"], "outside the flight region")] {
+        let out = skysense()
+            .current_dir(dir.path())
+            .args(["bound", "--scene", "open-field", "--grid", "4", "--out", "x", bad[0], bad[1]])
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        assert!(String::from_utf8_lossy(&out.stderr).contains(want), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+}

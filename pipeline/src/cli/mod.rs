@@ -1,6 +1,7 @@
 //! The `skysense` command line: flags are parsed into typed values here, resolved into validated
 //! settings, and handed to the library.
 
+mod bound;
 mod demo;
 mod features;
 mod inspect;
@@ -35,6 +36,9 @@ pub enum Command {
     /// Print every path the simulator finds, per receiver, for a UAV at one point or at each
     /// state of a file.
     Paths(paths::PathsArgs),
+    /// Map the position bound over a scene's flight region: from the direct echoes alone, with
+    /// the UAV's bounces, and with the scene's gains and phases known.
+    Bound(bound::BoundArgs),
     /// Stage I of a run: self-supervised pre-training on unlabelled frames.
     Pretrain(run::RunArgs),
     /// Stage II of a run: consistency training with labels (after `pretrain`, if it ran).
@@ -64,6 +68,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Inspect(args) => inspect::run(&args),
         Command::Features(args) => features::run(&args),
         Command::Paths(args) => paths::run(&args),
+        Command::Bound(args) => bound::run(&args),
         Command::Pretrain(args) => run::run(&args, run::Stage::Pretrain),
         Command::Train(args) => run::run(&args, run::Stage::Train),
         Command::Eval(args) => run::run(&args, run::Stage::Eval),

@@ -28,5 +28,7 @@ pub mod table;
 pub use metrics::{
     calibration, empirical_cdf, percentile, point_errors, Calibration, ErrorStats, MetricsError, PointError,
 };
-pub use plots::{error_cdf_png, label_curve_png, steps_curve_png, top_view_png, PlotError, PlotOptions};
+pub use plots::{
+    bound_map_png, error_cdf_png, label_curve_png, steps_curve_png, top_view_png, MapPanel, PlotError, PlotOptions,
+};
 pub use table::{paper_table, MethodResult, Supervision, TableError, FUSION_VIEW};

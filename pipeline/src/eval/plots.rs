@@ -17,6 +17,7 @@ use plotters::chart::SeriesAnno;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::colors::colormaps::ViridisRGB;
 
 use super::metrics::empirical_cdf;
 use skysense_learn::atomic::{AtomicError, AtomicPath};
@@ -209,6 +210,85 @@ pub fn top_view_png(
             .label("transmitter")
             .legend(|(x, y)| Cross::new((x + 10, y), 6, RED.stroke_width(3)));
         legend(&mut chart, SeriesLabelPosition::UpperRight)
+    })
+}
+
+/// One panel of [`bound_map_png`]: its title and the value per cell (row-major over (north,
+/// east); `None` drawn grey).
+pub struct MapPanel<'a> {
+    /// Panel title.
+    pub title: String,
+    /// Values per cell (m), `north.len() * east.len()` of them.
+    pub values: &'a [Option<f64>],
+}
+
+/// A grid of maps (`columns` panels per row) of values on the cells centred at `east` x
+/// `north` (m), coloured by log10 of the value on one scale shared by all panels (viridis, the
+/// range in the title), with the receivers and the transmitter marked. Errors if a panel's size
+/// does not match the grid or the file cannot be written.
+pub fn bound_map_png(
+    path: &Path,
+    title: &str,
+    (east, north): (&[f64], &[f64]),
+    panels: &[MapPanel<'_>],
+    columns: usize,
+    stations: &[(&str, [f64; 3])],
+    options: &PlotOptions,
+) -> Result<PathBuf, PlotError> {
+    if panels.is_empty() || east.len() < 2 || north.len() < 2 {
+        return Err(PlotError::NoData);
+    }
+    for panel in panels {
+        if panel.values.len() != east.len() * north.len() {
+            let problem = format!("{} values for a {} x {} grid", panel.values.len(), east.len(), north.len());
+            return Err(PlotError::BadValue { series: panel.title.clone(), problem });
+        }
+        check_values(
+            &panel.title,
+            panel.values.iter().flatten().map(|v| (*v, 0.0)),
+            |v| v > 0.0,
+            "a value must be positive",
+        )?;
+    }
+    let logs = || panels.iter().flat_map(|p| p.values.iter().flatten()).map(|v| v.log10());
+    let (lo, hi) = (logs().fold(f64::INFINITY, f64::min), logs().fold(f64::NEG_INFINITY, f64::max));
+    let (lo, hi) = if lo.is_finite() { (lo, hi.max(lo + 1e-6)) } else { (0.0, 1.0) };
+    let (dx, dy) = (east[1] - east[0], north[1] - north[0]);
+    let heading =
+        format!("{title}; colour: log10 from {:.3} m to {:.3} m, grey: unbounded", 10f64.powf(lo), 10f64.powf(hi));
+    render(path, options, |root| {
+        let body = root.titled(&heading, TEXT)?;
+        let rows = panels.len().div_ceil(columns.max(1));
+        let areas = body.split_evenly((rows, columns.max(1)));
+        for (panel, area) in panels.iter().zip(&areas) {
+            // The cells, and the stations wherever they stand.
+            let xs = stations.iter().map(|s| s.1[0]).chain([east[0] - dx / 2.0, east[east.len() - 1] + dx / 2.0]);
+            let ys = stations.iter().map(|s| s.1[1]).chain([north[0] - dy / 2.0, north[north.len() - 1] + dy / 2.0]);
+            let span = |v: Vec<f64>| {
+                let (lo, hi) = (
+                    v.iter().copied().fold(f64::INFINITY, f64::min),
+                    v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                );
+                let pad = 0.03 * (hi - lo);
+                (lo - pad)..(hi + pad)
+            };
+            let (x, y) = (span(xs.collect()), span(ys.collect()));
+            let mut chart = chart(area, &panel.title, ("East (m)", "North (m)"), |_| (x, y))?;
+            chart.draw_series(panel.values.iter().enumerate().map(|(i, v)| {
+                let (cx, cy) = (east[i % east.len()], north[i / east.len()]);
+                let fill = match v {
+                    Some(v) => ViridisRGB.get_color_normalized(v.log10() as f32, lo as f32, hi as f32).filled(),
+                    None => RGBColor(190, 190, 190).filled(),
+                };
+                Rectangle::new([(cx - dx / 2.0, cy - dy / 2.0), (cx + dx / 2.0, cy + dy / 2.0)], fill)
+            }))?;
+            chart.draw_series(stations.iter().map(|(name, p)| {
+                EmptyElement::at((p[0], p[1]))
+                    + TriangleMarker::new((0, 0), 6, RED.filled())
+                    + Text::new(name.to_string(), (6, -14), ("sans-serif", 12))
+            }))?;
+        }
+        Ok(())
     })
 }
 
