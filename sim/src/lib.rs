@@ -10,6 +10,9 @@
 //! `H[tx_port][rx_port][k]` ([`Cfr`]) on subcarriers `f_k = (k - K/2) * spacing`, adding
 //! complex Gaussian noise from seeded generators.
 //!
+//! With the simulator as the model, [`bound`] bounds the UAV's position (from the direct echoes
+//! alone or from its whole echo, [`bound::multipath`]) and [`dpe`] fits it to observed CFRs.
+//!
 //! Units are SI (m, s, Hz, rad); the frame is local ENU (x East, y North, z Up).
 //!
 //! ```no_run
@@ -72,6 +75,7 @@
 pub mod antenna;
 pub mod bound;
 pub mod clutter;
+pub mod dpe;
 pub mod flight;
 pub mod geometry;
 pub mod impairments;
@@ -90,6 +94,7 @@ pub use antenna::{Array, ElementPattern};
 pub use bound::{
     echo_crb, position_crb, simulator_crb, Axes, BoundError, BoundReceiver, CrbOutcome, EchoTerms, PositionBound,
 };
+pub use dpe::{DirectLocalizer, DpeConfig, DpeError, Hypothesis};
 pub use flight::{Flight, FlightError, FlightPlan, Kinematics, PlannedFlight, Sampling};
 pub use material::Material;
 pub use math::Vec3;

@@ -36,7 +36,7 @@
 
 pub mod multipath;
 
-pub use multipath::{echo_crb, echo_fisher, path_delay_gradient, EchoTerms};
+pub use multipath::{echo_crb, echo_fisher, echo_model, path_delay_gradient, EchoModel, EchoTerms};
 
 use nalgebra::{Matrix2, Matrix3, SymmetricEigen, Vector3};
 

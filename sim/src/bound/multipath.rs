@@ -78,6 +78,75 @@ pub fn path_delay_gradient(path: &Path, tx: Vec3, rx: Vec3, uav: Vec3) -> Vec3 {
     ((uav - previous).normalize() + (uav - next).normalize()) / SPEED_OF_LIGHT
 }
 
+/// Receiver `rx`'s model of the UAV's echo at `state` under `terms` (see the module docs), over
+/// its CFR entries (port pairs x subcarriers, the CFR's order): the nuisance columns `S`
+/// (entries x amplitudes: the paths' CFRs, or for `Scene` their sum, the echo `mu(p)` itself)
+/// and the derivative `D` of the echo by the position (entries x 3, per m), with the scene's
+/// noise variance per entry.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EchoModel {
+    /// Nuisance columns S.
+    pub columns: DMatrix<Complex64>,
+    /// Derivative D (per m).
+    pub derivative: DMatrix<Complex64>,
+    /// Noise variance per CFR entry (the scene's, for this state).
+    pub noise_variance: f64,
+}
+
+/// [`EchoModel`] of receiver `rx` at `state`; `None` where the echo (or, for `Bounces` and
+/// `Scene`, every UAV path) is occluded.
+pub fn echo_model(
+    sim: &Simulator,
+    rx: usize,
+    state: &TargetState,
+    terms: EchoTerms,
+) -> Result<Option<EchoModel>, BoundError> {
+    if rx >= sim.receivers().len() {
+        return Err(BoundError::NoSuchReceiver { index: rx, count: sim.receivers().len() });
+    }
+    let all = sim.target_paths(rx, state);
+    let clean = sim.cfr_with_target_paths(rx, &all);
+    let radio = sim.radio();
+    let noise_variance = sim.scene().noise.variance(&clean.data, radio.subcarrier_spacing_hz, radio.num_subcarriers);
+    if noise_variance.is_nan() || noise_variance <= 0.0 {
+        return Err(BoundError::Noiseless);
+    }
+    let paths: Vec<&Path> = match terms {
+        EchoTerms::Direct => all.iter().filter(|p| p.kind == PathKind::Target).collect(),
+        EchoTerms::Bounces | EchoTerms::Scene => all.iter().collect(),
+    };
+    if paths.is_empty() {
+        return Ok(None);
+    }
+    let (tx, receiver) = (sim.transmitter().position, sim.receivers()[rx].position);
+    let offsets = subcarrier_frequencies(radio.subcarrier_spacing_hz, radio.num_subcarriers);
+    let k = offsets.len();
+    let carrier = if terms == EchoTerms::Scene { radio.carrier_hz } else { 0.0 };
+    let per_path: Vec<Vec<Complex64>> = paths
+        .iter()
+        .map(|p| {
+            let cfr = sim.cfr_of_paths(rx, std::slice::from_ref(*p));
+            cfr.data.iter().map(|h| Complex64::new(h.re.into(), h.im.into())).collect()
+        })
+        .collect();
+    let entries = per_path[0].len();
+    let mut derivative = DMatrix::<Complex64>::zeros(entries, 3);
+    for (path, column) in paths.iter().zip(&per_path) {
+        let g = path_delay_gradient(path, tx, receiver, state.position);
+        for (e, c) in column.iter().enumerate() {
+            let d = c * Complex64::new(0.0, -2.0 * std::f64::consts::PI * (carrier + offsets[e % k]));
+            derivative[(e, 0)] += d * g.x;
+            derivative[(e, 1)] += d * g.y;
+            derivative[(e, 2)] += d * g.z;
+        }
+    }
+    let columns = match terms {
+        EchoTerms::Scene => DMatrix::from_fn(entries, 1, |e, _| per_path.iter().map(|c| c[e]).sum()),
+        EchoTerms::Direct | EchoTerms::Bounces => DMatrix::from_fn(entries, per_path.len(), |e, i| per_path[i][e]),
+    };
+    Ok(Some(EchoModel { columns, derivative, noise_variance }))
+}
+
 /// The position Fisher information (1/m^2) that receiver `rx` contributes for the UAV at
 /// `state` over `snapshots` integrated snapshots, under `terms`. Zero where the echo (or, for
 /// `Bounces` and `Scene`, every UAV path) is occluded.
@@ -88,65 +157,20 @@ pub fn echo_fisher(
     snapshots: usize,
     terms: EchoTerms,
 ) -> Result<Matrix3<f64>, BoundError> {
-    if rx >= sim.receivers().len() {
-        return Err(BoundError::NoSuchReceiver { index: rx, count: sim.receivers().len() });
-    }
     if snapshots == 0 {
         return Err(BoundError::NoSnapshots);
     }
-    let all = sim.target_paths(rx, state);
-    let clean = sim.cfr_with_target_paths(rx, &all);
-    let radio = sim.radio();
-    let variance = sim.scene().noise.variance(&clean.data, radio.subcarrier_spacing_hz, radio.num_subcarriers);
-    if variance.is_nan() || variance <= 0.0 {
-        return Err(BoundError::Noiseless);
-    }
-    let paths: Vec<&Path> = match terms {
-        EchoTerms::Direct => all.iter().filter(|p| p.kind == PathKind::Target).collect(),
-        EchoTerms::Bounces | EchoTerms::Scene => all.iter().collect(),
-    };
-    if paths.is_empty() {
-        return Ok(Matrix3::zeros());
-    }
-    let (tx, receiver) = (sim.transmitter().position, sim.receivers()[rx].position);
-    let offsets = subcarrier_frequencies(radio.subcarrier_spacing_hz, radio.num_subcarriers);
-    let k = offsets.len();
-    let carrier = if terms == EchoTerms::Scene { radio.carrier_hz } else { 0.0 };
-    let columns: Vec<Vec<Complex64>> = paths
-        .iter()
-        .map(|p| {
-            sim.cfr_of_paths(rx, std::slice::from_ref(*p))
-                .data
-                .iter()
-                .map(|h| Complex64::new(h.re.into(), h.im.into()))
-                .collect()
-        })
-        .collect();
-    let entries = columns[0].len();
-    let mut derivative = DMatrix::<Complex64>::zeros(entries, 3);
-    for (path, column) in paths.iter().zip(&columns) {
-        let g = path_delay_gradient(path, tx, receiver, state.position);
-        for (e, c) in column.iter().enumerate() {
-            let phase = Complex64::new(0.0, -2.0 * std::f64::consts::PI * (carrier + offsets[e % k]));
-            let d = c * phase;
-            derivative[(e, 0)] += d * g.x;
-            derivative[(e, 1)] += d * g.y;
-            derivative[(e, 2)] += d * g.z;
-        }
-    }
-    let nuisance = match terms {
-        EchoTerms::Scene => DMatrix::from_fn(entries, 1, |e, _| columns.iter().map(|c| c[e]).sum()),
-        EchoTerms::Direct | EchoTerms::Bounces => DMatrix::from_fn(entries, columns.len(), |e, i| columns[i][e]),
-    };
-    let projected = &derivative - &nuisance * project_coefficients(&nuisance, &derivative);
-    let information = derivative.adjoint() * projected;
-    let scale = 2.0 * snapshots as f64 / variance;
+    let Some(model) = echo_model(sim, rx, state, terms)? else { return Ok(Matrix3::zeros()) };
+    let projected = &model.derivative - &model.columns * project_coefficients(&model.columns, &model.derivative);
+    let information = model.derivative.adjoint() * projected;
+    let scale = 2.0 * snapshots as f64 / model.noise_variance;
     Ok(Matrix3::from_fn(|i, j| scale * information[(i, j)].re))
 }
 
 /// The least-squares coefficients `(S^H S)^+ S^H D` of `derivative` on the columns of
-/// `nuisance`, through a pseudo-inverse that drops directions below [`NUISANCE_RCOND`].
-fn project_coefficients(nuisance: &DMatrix<Complex64>, derivative: &DMatrix<Complex64>) -> DMatrix<Complex64> {
+/// `nuisance` (entries x amplitudes), through a pseudo-inverse that drops directions below
+/// [`NUISANCE_RCOND`] of the largest.
+pub fn project_coefficients(nuisance: &DMatrix<Complex64>, derivative: &DMatrix<Complex64>) -> DMatrix<Complex64> {
     let gram = nuisance.adjoint() * nuisance;
     let largest = gram.iter().map(|v| v.norm()).fold(0.0, f64::max);
     let (rows, columns) = gram.shape();

@@ -6,6 +6,7 @@ mod bound;
 mod cfr;
 mod determinism;
 mod diffuse;
+mod dpe;
 mod echo_bound;
 mod fresnel;
 mod mitsuba;

@@ -1,0 +1,334 @@
+//! Direct position estimation with the simulator in the loop: the UAV's position is fitted to
+//! the receivers' echo CFRs (clutter removed) by predicting, for a candidate position, every
+//! UAV path the scene gives (direct echo and bounces, their delays, relative gains and carrier
+//! phases) and matching the predicted CFR to the observed one, summed over receivers. No path
+//! is associated with a measurement, and a bounce the data lack costs nothing but its fit.
+//!
+//! Model (scene-aware): `y_m = alpha_m g_m(p) + w` with `g_m(p)` the noiseless CFR of the UAV's
+//! paths at receiver m ([`crate::Simulator::target_paths`]) and `alpha_m` one unknown complex
+//! amplitude per receiver (the RCS, gains and phase offsets the scene does not know). With
+//! `alpha_m` solved in closed form the fit maximizes `sum_m |g_m^H y_m|^2 / |g_m|^2`, the echo
+//! energy the model explains.
+//!
+//! Stages ([`DirectLocalizer::locate`]):
+//! 1. coarse: the delay spectrum of each receiver (zero-padded IFFT of its echo CFR, power summed
+//!    over port pairs) is read at the bistatic delay of every cell of a grid over the flight
+//!    region, normalized per receiver and summed: high along the ring the ranges leave;
+//! 2. the best `candidates` cells are scored with the scene's model;
+//! 3. the best of those, at least `separation_m` apart, are refined by Gauss-Newton on the
+//!    model (variable projection over the amplitudes; the derivative of
+//!    [`crate::bound::echo_model`]) and returned best first, each with the covariance
+//!    `sigma^2 / 2 (Re J^H J)^-1` of its fit (sigma^2 from the residual).
+//!
+//! The interference of the bounces with the direct echo makes the fit periodic (fringes about
+//! 1.6 m apart in height at the testbed): a coarse cell must land within half a fringe of the
+//! truth, which is why several hypotheses are refined and kept.
+
+use std::sync::Arc;
+
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use num_complex::{Complex32, Complex64};
+use rustfft::{Fft, FftPlanner};
+
+use crate::bound::multipath::project_coefficients;
+use crate::bound::{echo_model, EchoTerms};
+use crate::math::{Vec3, SPEED_OF_LIGHT};
+use crate::paths::target::TargetState;
+use crate::simulator::Simulator;
+
+/// Settings of the direct localizer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DpeConfig {
+    /// Coarse grid step over the flight region (m).
+    pub grid_step_m: f64,
+    /// Zero-padding factor of the delay spectrum (>= 1).
+    pub padding: usize,
+    /// Coarse cells scored with the scene's model.
+    pub candidates: usize,
+    /// Hypotheses refined and returned (at most).
+    pub hypotheses: usize,
+    /// Least distance between two hypotheses (m).
+    pub separation_m: f64,
+    /// Gauss-Newton iterations per hypothesis.
+    pub iterations: usize,
+}
+
+impl Default for DpeConfig {
+    fn default() -> Self {
+        Self { grid_step_m: 0.5, padding: 8, candidates: 400, hypotheses: 20, separation_m: 0.5, iterations: 24 }
+    }
+}
+
+/// One fitted position.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Hypothesis {
+    /// Position (m).
+    pub position: Vec3,
+    /// Share of the echo energy the model explains, `1 - |residual|^2 / |y|^2` summed over the
+    /// receivers (dimensionless, at most 1).
+    pub explained: f64,
+    /// Covariance of the fit (m^2), `None` where its normal matrix is singular.
+    pub covariance_m2: Option<Matrix3<f64>>,
+}
+
+/// Why no fix was made.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DpeError {
+    /// The number of CFRs differs from the receivers'.
+    #[error("{given} echo CFRs for {receivers} receivers")]
+    Receivers {
+        /// CFRs given.
+        given: usize,
+        /// Receivers of the scene.
+        receivers: usize,
+    },
+    /// A CFR of the wrong length.
+    #[error("receiver {receiver}: {given} CFR entries, expected {expected}")]
+    Length {
+        /// Receiver index.
+        receiver: usize,
+        /// Entries given.
+        given: usize,
+        /// Port pairs x subcarriers.
+        expected: usize,
+    },
+    /// A non-finite CFR entry.
+    #[error("receiver {0}: a CFR entry is not finite")]
+    NonFinite(usize),
+    /// No echo energy at any receiver, or no candidate outside the buildings.
+    #[error("no fix: {0}")]
+    NoFix(&'static str),
+}
+
+/// The direct localizer of one scene (the scene model it believes).
+pub struct DirectLocalizer<'a> {
+    sim: &'a Simulator,
+    config: DpeConfig,
+    /// Cells of the coarse grid outside the buildings (m).
+    cells: Vec<Vec3>,
+    /// Per receiver, the fractional delay-spectrum bin of every cell.
+    cell_bins: Vec<Vec<f32>>,
+    fft: Arc<dyn Fft<f64>>,
+    entries: usize,
+}
+
+impl<'a> DirectLocalizer<'a> {
+    /// A localizer over `sim`'s flight region, with `config`.
+    pub fn new(sim: &'a Simulator, config: DpeConfig) -> Self {
+        let region = sim.flight_region();
+        let axis = |lo: f64, hi: f64| {
+            let n = ((hi - lo) / config.grid_step_m).ceil().max(1.0) as usize;
+            (0..n).map(move |i| lo + (hi - lo) * (i as f64 + 0.5) / n as f64)
+        };
+        let mut cells = Vec::new();
+        for z in axis(region.min.z, region.max.z) {
+            for y in axis(region.min.y, region.max.y) {
+                for x in axis(region.min.x, region.max.x) {
+                    let p = Vec3::new(x, y, z);
+                    if sim.scene().world.solid_containing(p).is_none() {
+                        cells.push(p);
+                    }
+                }
+            }
+        }
+        let radio = sim.radio();
+        let k = radio.num_subcarriers;
+        let bins_per_s = (k * config.padding.max(1)) as f64 * radio.subcarrier_spacing_hz;
+        let tx = sim.transmitter().position;
+        let cell_bins = sim
+            .receivers()
+            .iter()
+            .map(|r| {
+                cells
+                    .iter()
+                    .map(|p| (((*p - tx).length() + (*p - r.position).length()) / SPEED_OF_LIGHT * bins_per_s) as f32)
+                    .collect()
+            })
+            .collect();
+        let fft = FftPlanner::new().plan_fft_inverse(k * config.padding.max(1));
+        let entries = sim.transmitter().array.len() * sim.receivers().first().map_or(0, |r| r.array.len()) * k;
+        DirectLocalizer { sim, config, cells, cell_bins, fft, entries }
+    }
+
+    /// The echo CFR of receiver `rx` once the scene's static CFR (its model of the background)
+    /// is removed from `cfr`.
+    pub fn without_static(&self, rx: usize, cfr: &[Complex32]) -> Vec<Complex64> {
+        let background = self.sim.cfr_of_paths(rx, self.sim.static_paths(rx));
+        cfr.iter()
+            .zip(&background.data)
+            .map(|(h, b)| Complex64::new((h.re - b.re).into(), (h.im - b.im).into()))
+            .collect()
+    }
+
+    /// Fits the UAV's position to the receivers' echo CFRs `echoes` (one per receiver, in scene
+    /// order, each port pairs x subcarriers, clutter removed): the hypotheses best first.
+    pub fn locate(&self, echoes: &[Vec<Complex64>]) -> Result<Vec<Hypothesis>, DpeError> {
+        let m = self.sim.receivers().len();
+        if echoes.len() != m {
+            return Err(DpeError::Receivers { given: echoes.len(), receivers: m });
+        }
+        for (rx, y) in echoes.iter().enumerate() {
+            let expected = self.sim.transmitter().array.len()
+                * self.sim.receivers()[rx].array.len()
+                * self.sim.radio().num_subcarriers;
+            if y.len() != expected {
+                return Err(DpeError::Length { receiver: rx, given: y.len(), expected });
+            }
+            if y.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
+                return Err(DpeError::NonFinite(rx));
+            }
+        }
+        let energy: f64 = echoes.iter().flatten().map(|v| v.norm_sqr()).sum();
+        if energy <= 0.0 {
+            return Err(DpeError::NoFix("no echo energy"));
+        }
+        // 1. Coarse: the normalized delay spectra at every cell's delays.
+        let spectra: Vec<Vec<f64>> = echoes.iter().map(|y| self.delay_spectrum(y)).collect();
+        let mut scores: Vec<(f32, usize)> = (0..self.cells.len())
+            .map(|c| {
+                let s: f64 = spectra.iter().zip(&self.cell_bins).map(|(spectrum, bins)| read(spectrum, bins[c])).sum();
+                (s as f32, c)
+            })
+            .collect();
+        if scores.is_empty() {
+            return Err(DpeError::NoFix("every grid cell lies inside a building"));
+        }
+        let keep = self.config.candidates.clamp(1, scores.len());
+        scores.select_nth_unstable_by(keep - 1, |a, b| b.0.total_cmp(&a.0));
+        // 2. The scene's model at the best cells.
+        let mut scored: Vec<(f64, Vec3)> =
+            scores[..keep].iter().map(|&(_, c)| (self.explained_at(echoes, self.cells[c]), self.cells[c])).collect();
+        scored.sort_by(|a, b| b.0.total_cmp(&a.0));
+        // 3. Refine the best distinct ones.
+        let mut hypotheses: Vec<Hypothesis> = Vec::new();
+        for (_, start) in scored {
+            if hypotheses.len() >= self.config.hypotheses {
+                break;
+            }
+            if hypotheses.iter().any(|h| (h.position - start).length() < self.config.separation_m) {
+                continue;
+            }
+            let refined = self.refine(echoes, start, energy);
+            if !hypotheses.iter().any(|h| (h.position - refined.position).length() < self.config.separation_m) {
+                hypotheses.push(refined);
+            }
+        }
+        hypotheses.sort_by(|a, b| b.explained.total_cmp(&a.explained));
+        Ok(hypotheses)
+    }
+
+    /// Power of the zero-padded IFFT of `y`, summed over port pairs, normalized to a peak of 1.
+    fn delay_spectrum(&self, y: &[Complex64]) -> Vec<f64> {
+        let k = self.sim.radio().num_subcarriers;
+        let n = self.fft.len();
+        let mut power = vec![0.0; n];
+        let mut buffer = vec![Complex64::new(0.0, 0.0); n];
+        for pair in y.chunks(k) {
+            buffer.iter_mut().for_each(|b| *b = Complex64::new(0.0, 0.0));
+            buffer[..k].copy_from_slice(pair);
+            self.fft.process(&mut buffer);
+            power.iter_mut().zip(&buffer).for_each(|(p, b)| *p += b.norm_sqr());
+        }
+        let peak = power.iter().copied().fold(0.0, f64::max);
+        if peak > 0.0 {
+            power.iter_mut().for_each(|p| *p /= peak);
+        }
+        power
+    }
+
+    /// `sum_m |g_m^H y_m|^2 / |g_m|^2` over the total echo energy at `p`.
+    fn explained_at(&self, echoes: &[Vec<Complex64>], p: Vec3) -> f64 {
+        let state = TargetState { position: p, velocity: Vec3::ZERO };
+        let paths = self.sim.target_paths_of_all(&state);
+        let energy: f64 = echoes.iter().flatten().map(|v| v.norm_sqr()).sum();
+        let mut explained = 0.0;
+        for (rx, (paths, y)) in paths.iter().zip(echoes).enumerate() {
+            let g = self.sim.cfr_of_paths(rx, paths);
+            let (mut dot, mut norm) = (Complex64::new(0.0, 0.0), 0.0);
+            for (gi, yi) in g.data.iter().zip(y) {
+                let gi = Complex64::new(gi.re.into(), gi.im.into());
+                dot += gi.conj() * yi;
+                norm += gi.norm_sqr();
+            }
+            if norm > 0.0 {
+                explained += dot.norm_sqr() / norm;
+            }
+        }
+        explained / energy
+    }
+
+    /// [`DirectLocalizer::locate`]'s refinement alone, from `start` (m).
+    pub fn refine_from(&self, echoes: &[Vec<Complex64>], start: Vec3) -> Hypothesis {
+        let energy: f64 = echoes.iter().flatten().map(|v| v.norm_sqr()).sum();
+        self.refine(echoes, start, energy)
+    }
+
+    /// Gauss-Newton from `start` on `sum_m |y_m - alpha_m g_m(p)|^2`, steps at most
+    /// [`MAX_STEP_M`], halved until the fit improves.
+    fn refine(&self, echoes: &[Vec<Complex64>], start: Vec3, energy: f64) -> Hypothesis {
+        let mut p = start;
+        let mut best = self.explained_at(echoes, p);
+        let mut normal = None;
+        for _ in 0..self.config.iterations {
+            let Some((h, b)) = self.normal_equations(echoes, p) else { break };
+            normal = Some(h);
+            let Some(step) = h.try_inverse().map(|inv| inv * b) else { break };
+            let mut step = Vec3::new(step.x, step.y, step.z);
+            if step.length() > MAX_STEP_M {
+                step = step.normalize() * MAX_STEP_M;
+            }
+            let mut improved = false;
+            for _ in 0..4 {
+                let candidate = p + step;
+                let score = self.explained_at(echoes, candidate);
+                if score > best && self.sim.scene().world.solid_containing(candidate).is_none() {
+                    (p, best, improved) = (candidate, score, true);
+                    break;
+                }
+                step *= 0.5;
+            }
+            if !improved || step.length() < 1e-4 {
+                break;
+            }
+        }
+        let residual_variance = (1.0 - best).max(0.0) * energy / (self.entries * echoes.len()).max(1) as f64;
+        let covariance_m2 =
+            normal.and_then(|h: Matrix3<f64>| h.try_inverse()).map(|inv| inv * (residual_variance / 2.0));
+        Hypothesis { position: p, explained: best, covariance_m2 }
+    }
+
+    /// `Re(J^H J)` and `Re(J^H r)` of the fit at `p`, J the variable-projection Jacobian
+    /// `alpha (I - g g^H / |g|^2) D` and r the residual, summed over receivers.
+    fn normal_equations(&self, echoes: &[Vec<Complex64>], p: Vec3) -> Option<(Matrix3<f64>, Vector3<f64>)> {
+        let state = TargetState { position: p, velocity: Vec3::ZERO };
+        let (mut h, mut b) = (Matrix3::zeros(), Vector3::zeros());
+        for (rx, y) in echoes.iter().enumerate() {
+            let Ok(Some(model)) = echo_model(self.sim, rx, &state, EchoTerms::Scene) else { continue };
+            let g = &model.columns;
+            let y = DMatrix::from_column_slice(y.len(), 1, y);
+            let alpha = (g.adjoint() * &y)[(0, 0)] / (g.adjoint() * g)[(0, 0)];
+            let residual = &y - g * alpha;
+            let jacobian = (&model.derivative - g * project_coefficients(g, &model.derivative)) * alpha;
+            let jj = jacobian.adjoint() * &jacobian;
+            let jr = jacobian.adjoint() * residual;
+            h += Matrix3::from_fn(|i, j| jj[(i, j)].re);
+            b += Vector3::new(jr[(0, 0)].re, jr[(1, 0)].re, jr[(2, 0)].re);
+        }
+        (h != Matrix3::zeros()).then_some((h, b))
+    }
+}
+
+/// The longest Gauss-Newton step (m): a fraction of the interference fringes' spacing, so that a
+/// step does not jump to the next fringe.
+const MAX_STEP_M: f64 = 0.1;
+
+/// `spectrum` read at the fractional bin `bin` by linear interpolation (0 past its end).
+fn read(spectrum: &[f64], bin: f32) -> f64 {
+    let i = bin.floor() as usize;
+    let t = f64::from(bin - bin.floor());
+    match (spectrum.get(i), spectrum.get(i + 1)) {
+        (Some(a), Some(b)) => a * (1.0 - t) + b * t,
+        (Some(a), None) => *a,
+        _ => 0.0,
+    }
+}

@@ -1,0 +1,72 @@
+//! Direct position estimation (`skysense_sim::dpe`) on ilmenau-twin CFRs: the refinement from
+//! within an interference fringe, the global fit on noiseless echoes, and bad input.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use skysense_sim::{DirectLocalizer, DpeConfig, DpeError, Simulator, TargetState, Vec3};
+
+use crate::util::shipped;
+
+fn echoes(sim: &Simulator, localizer: &DirectLocalizer, p: Vec3) -> Vec<Vec<num_complex::Complex64>> {
+    let s = TargetState { position: p, velocity: Vec3::ZERO };
+    (0..sim.receivers().len()).map(|rx| localizer.without_static(rx, &sim.clean_cfr(rx, &s).data)).collect()
+}
+
+#[test]
+fn refinement_converges_from_within_a_fringe() {
+    // The roof and ground bounces' interference with the direct echo makes the fit periodic
+    // (ground-bounce fringes only decimetres apart at low elevation): from a few centimetres
+    // off, Gauss-Newton lands on the truth and explains all the echo.
+    let sim = Simulator::new(&shipped("ilmenau-twin"));
+    let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
+    // (Away from visibility edges: at (50, 80, 9.975) a bounce disappears and the fit jumps.)
+    for truth in [Vec3::new(30.0, 60.0, 30.0), Vec3::new(5.0, 45.0, 18.0), Vec3::new(45.0, 70.0, 22.0)] {
+        let start = truth + Vec3::new(0.02, -0.015, 0.02);
+        let fit = localizer.refine_from(&echoes(&sim, &localizer, truth), start);
+        assert!((fit.position - truth).length() < 1e-3, "{truth}: {fit:?}");
+        assert!(fit.explained > 0.999_999 && fit.explained <= 1.0 + 1e-9, "{}", fit.explained);
+    }
+}
+
+#[test]
+fn the_global_fit_finds_noiseless_uavs_along_the_ring() {
+    // Measured over 3 x 20 positions (bench_dpe, NOISELESS=1, seeds 7..9): the best hypothesis
+    // within 1 m at 55-65 % of them; the rest are other fringes or other places on the ring.
+    let sim = Simulator::new(&shipped("ilmenau-twin"));
+    let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
+    let region = sim.flight_region().clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (mut tried, mut close) = (0, 0);
+    while tried < 12 {
+        let p = region.min + (region.max - region.min) * Vec3::new(rng.random(), rng.random(), rng.random());
+        if sim.scene().world.solid_containing(p).is_some() {
+            continue;
+        }
+        tried += 1;
+        let hypotheses = localizer.locate(&echoes(&sim, &localizer, p)).unwrap();
+        assert!(!hypotheses.is_empty() && hypotheses.len() <= DpeConfig::default().hypotheses);
+        assert!(hypotheses.windows(2).all(|w| w[0].explained >= w[1].explained), "best first");
+        for h in &hypotheses {
+            assert!(h.position.is_finite() && h.explained.is_finite() && h.explained <= 1.0 + 1e-9, "{h:?}");
+        }
+        close += usize::from((hypotheses[0].position - p).length() < 1.0);
+    }
+    assert!(close >= 4, "{close} of {tried} within 1 m");
+}
+
+#[test]
+fn bad_input_is_an_error_not_a_nan() {
+    let sim = Simulator::new(&shipped("ilmenau-twin"));
+    let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
+    let k = sim.radio().num_subcarriers;
+    let zero = vec![num_complex::Complex64::new(0.0, 0.0); k];
+    assert_eq!(localizer.locate(&[zero.clone(), zero.clone()]), Err(DpeError::Receivers { given: 2, receivers: 3 }));
+    assert!(matches!(localizer.locate(&[zero.clone(), zero.clone(), zero.clone()]), Err(DpeError::NoFix(_))));
+    let mut nan = zero.clone();
+    nan[3].re = f64::NAN;
+    assert_eq!(localizer.locate(&[zero.clone(), nan, zero.clone()]), Err(DpeError::NonFinite(1)));
+    assert!(matches!(
+        localizer.locate(&[zero.clone(), zero[..10].to_vec(), zero]),
+        Err(DpeError::Length { receiver: 1, .. })
+    ));
+}
