@@ -11,7 +11,8 @@
 //! complex Gaussian noise from seeded generators.
 //!
 //! With the simulator as the model, [`bound`] bounds the UAV's position (from the direct echoes
-//! alone or from its whole echo, [`bound::multipath`]) and [`dpe`] fits it to observed CFRs.
+//! alone or from its whole echo, [`bound::multipath`]), [`dpe`] fits it to observed CFRs and
+//! [`track`] follows it over a flight.
 //!
 //! Units are SI (m, s, Hz, rad); the frame is local ENU (x East, y North, z Up).
 //!
@@ -89,6 +90,7 @@ pub mod scene;
 pub mod seeds;
 pub mod simulator;
 pub mod synthesis;
+pub mod track;
 
 pub use antenna::{Array, ElementPattern};
 pub use bound::{
@@ -108,3 +110,4 @@ pub use realism::Realism;
 pub use scene::{FlightRegion, RadioSettings, Scene, SceneError, Station};
 pub use simulator::{snapshot_seed, Simulator};
 pub use synthesis::{bistatic_echo, FlightSynthesis, SnapshotOutput};
+pub use track::{hypothesis_weights, TrackPoint, Tracker, TrackerConfig};

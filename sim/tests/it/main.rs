@@ -15,5 +15,6 @@ mod reflection;
 mod scenes;
 mod sionna_paths;
 mod target;
+mod track;
 mod two_ray;
 mod util;
