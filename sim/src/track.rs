@@ -109,15 +109,19 @@ impl Tracker {
         Vec3::new(draw(), draw(), draw())
     }
 
+    /// A particle around `hypothesis` (its spread plus the fit's) with a random velocity.
+    fn draw_at(&mut self, hypothesis: &Hypothesis) -> (Vec3, Vec3) {
+        let spread = self.config.spread_m + hypothesis.covariance_m2.map_or(0.0, |c| c.trace().sqrt());
+        let p = hypothesis.position + self.gaussian() * spread;
+        (p, self.gaussian() * self.config.initial_speed_mps)
+    }
+
     fn initialize(&mut self, hypotheses: &[Hypothesis], weights: &[f64]) {
         let n = self.config.particles;
         for i in 0..n {
-            // Hypotheses in proportion to their weights, a uniform tenth for the rest.
-            let h = pick(weights, (i as f64 + 0.5) / n as f64);
-            let spread = self.config.spread_m + hypotheses[h].covariance_m2.map_or(0.0, |c| c.trace().sqrt());
-            let p = hypotheses[h].position + self.gaussian() * spread;
-            let v = self.gaussian() * self.config.initial_speed_mps;
-            self.particles.push((p, v));
+            // Hypotheses in proportion to their weights, spread evenly over the particles.
+            let particle = self.draw_at(&hypotheses[pick(weights, (i as f64 + 0.5) / n as f64)]);
+            self.particles.push(particle);
         }
         self.weights = vec![1.0 / n as f64; n];
     }
@@ -134,10 +138,7 @@ impl Tracker {
         let offset = self.rng.random_range(0..every);
         for i in (offset..n).step_by(every) {
             let h = pick(weights, self.rng.random());
-            let spread = self.config.spread_m + hypotheses[h].covariance_m2.map_or(0.0, |c| c.trace().sqrt());
-            let p = hypotheses[h].position + self.gaussian() * spread;
-            let v = self.gaussian() * self.config.initial_speed_mps;
-            self.particles[i] = (p, v);
+            self.particles[i] = self.draw_at(&hypotheses[h]);
             self.weights[i] = 1.0 / n as f64;
         }
         let sum: f64 = self.weights.iter().sum();
