@@ -9,6 +9,7 @@ use serde::Serialize;
 use skysense_learn::atomic::{write_bytes, AtomicError};
 
 use crate::eval::{bound_map_png, MapPanel, PlotError, PlotOptions};
+use skysense_dsp::Named;
 use skysense_sim::{echo_crb, Axes, BoundError, EchoTerms, Simulator, TargetState, Vec3};
 
 /// The bound on one altitude plane for one set of terms.
@@ -88,7 +89,7 @@ impl BoundMap {
         terms: &[EchoTerms],
         grid: usize,
         snapshots: usize,
-        progress: impl Fn(usize, usize) + Sync,
+        progress: impl Fn(usize, usize),
     ) -> Result<BoundMap, BoundMapError> {
         if grid < 2 {
             return Err(BoundMapError::Grid(grid));

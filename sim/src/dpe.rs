@@ -110,6 +110,8 @@ pub struct DirectLocalizer<'a> {
     cell_bins: Vec<Vec<f32>>,
     fft: Arc<dyn Fft<f64>>,
     entries: usize,
+    /// Per receiver, the scene's static CFR ([`DirectLocalizer::without_static`]).
+    backgrounds: Vec<Vec<Complex32>>,
 }
 
 impl<'a> DirectLocalizer<'a> {
@@ -147,15 +149,15 @@ impl<'a> DirectLocalizer<'a> {
             .collect();
         let fft = FftPlanner::new().plan_fft_inverse(k * config.padding.max(1));
         let entries = sim.transmitter().array.len() * sim.receivers().first().map_or(0, |r| r.array.len()) * k;
-        DirectLocalizer { sim, config, cells, cell_bins, fft, entries }
+        let backgrounds = (0..sim.receivers().len()).map(|rx| sim.cfr_with_target_paths(rx, &[]).data).collect();
+        DirectLocalizer { sim, config, cells, cell_bins, fft, entries, backgrounds }
     }
 
     /// The echo CFR of receiver `rx` once the scene's static CFR (its model of the background)
     /// is removed from `cfr`.
     pub fn without_static(&self, rx: usize, cfr: &[Complex32]) -> Vec<Complex64> {
-        let background = self.sim.cfr_of_paths(rx, self.sim.static_paths(rx));
         cfr.iter()
-            .zip(&background.data)
+            .zip(&self.backgrounds[rx])
             .map(|(h, b)| Complex64::new((h.re - b.re).into(), (h.im - b.im).into()))
             .collect()
     }
@@ -196,8 +198,10 @@ impl<'a> DirectLocalizer<'a> {
         let keep = self.config.candidates.clamp(1, scores.len());
         scores.select_nth_unstable_by(keep - 1, |a, b| b.0.total_cmp(&a.0));
         // 2. The scene's model at the best cells.
-        let mut scored: Vec<(f64, Vec3)> =
-            scores[..keep].iter().map(|&(_, c)| (self.explained_at(echoes, self.cells[c]), self.cells[c])).collect();
+        let mut scored: Vec<(f64, Vec3)> = scores[..keep]
+            .iter()
+            .map(|&(_, c)| (self.explained_at(echoes, energy, self.cells[c]), self.cells[c]))
+            .collect();
         scored.sort_by(|a, b| b.0.total_cmp(&a.0));
         // 3. Refine the best distinct ones.
         let mut hypotheses: Vec<Hypothesis> = Vec::new();
@@ -236,11 +240,10 @@ impl<'a> DirectLocalizer<'a> {
         power
     }
 
-    /// `sum_m |g_m^H y_m|^2 / |g_m|^2` over the total echo energy at `p`.
-    fn explained_at(&self, echoes: &[Vec<Complex64>], p: Vec3) -> f64 {
+    /// `sum_m |g_m^H y_m|^2 / |g_m|^2` at `p` over the echoes' total `energy`.
+    fn explained_at(&self, echoes: &[Vec<Complex64>], energy: f64, p: Vec3) -> f64 {
         let state = TargetState { position: p, velocity: Vec3::ZERO };
         let paths = self.sim.target_paths_of_all(&state);
-        let energy: f64 = echoes.iter().flatten().map(|v| v.norm_sqr()).sum();
         let mut explained = 0.0;
         for (rx, (paths, y)) in paths.iter().zip(echoes).enumerate() {
             let g = self.sim.cfr_of_paths(rx, paths);
@@ -267,7 +270,7 @@ impl<'a> DirectLocalizer<'a> {
     /// [`MAX_STEP_M`], halved until the fit improves.
     fn refine(&self, echoes: &[Vec<Complex64>], start: Vec3, energy: f64) -> Hypothesis {
         let mut p = start;
-        let mut best = self.explained_at(echoes, p);
+        let mut best = self.explained_at(echoes, energy, p);
         let mut normal = None;
         for _ in 0..self.config.iterations {
             let Some((h, b)) = self.normal_equations(echoes, p) else { break };
@@ -280,7 +283,7 @@ impl<'a> DirectLocalizer<'a> {
             let mut improved = false;
             for _ in 0..4 {
                 let candidate = p + step;
-                let score = self.explained_at(echoes, candidate);
+                let score = self.explained_at(echoes, energy, candidate);
                 if score > best && self.sim.scene().world.solid_containing(candidate).is_none() {
                     (p, best, improved) = (candidate, score, true);
                     break;

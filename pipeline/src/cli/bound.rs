@@ -3,9 +3,10 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use skysense_sim::{EchoTerms, Scene, Simulator};
 
+use super::named;
 use crate::bound_map::BoundMap;
 
 /// Arguments of `skysense bound`.
@@ -21,8 +22,8 @@ pub struct BoundArgs {
     /// Which knowledge of the UAV's echo: `direct` (the direct echo, its amplitude unknown),
     /// `bounces` (every UAV path, amplitudes unknown), `scene` (the scene's relative gains and
     /// phases known), comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "direct,bounces,scene")]
-    pub terms: Vec<String>,
+    #[arg(long, value_delimiter = ',', value_parser = named::<EchoTerms>(), default_value = "direct,bounces,scene")]
+    pub terms: Vec<EchoTerms>,
     /// Cells per horizontal axis of the flight region.
     #[arg(long, default_value_t = 24)]
     pub grid: usize,
@@ -37,19 +38,6 @@ pub struct BoundArgs {
 /// Runs `skysense bound`.
 pub fn run(args: &BoundArgs) -> anyhow::Result<()> {
     let scene = Scene::from_file(crate::shipped::resolve(crate::shipped::Kind::Scene, &args.scene)?)?;
-    let terms = args
-        .terms
-        .iter()
-        .map(|name| {
-            EchoTerms::ALL.into_iter().find(|t| t.name() == name.as_str()).with_context(|| {
-                let names: Vec<&str> = EchoTerms::ALL.iter().map(|t| t.name()).collect();
-                format!("--terms: unknown {name:?} (one of {})", names.join(", "))
-            })
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    if terms.is_empty() {
-        bail!("--terms: give at least one of direct, bounces, scene");
-    }
     let region = &scene.flight;
     let altitudes = match (&args.altitudes[..], &region.altitudes_m[..]) {
         ([], []) => vec![0.5 * (region.min.z + region.max.z)],
@@ -58,7 +46,7 @@ pub fn run(args: &BoundArgs) -> anyhow::Result<()> {
     };
     let sim = Simulator::new(&scene);
     std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
-    let map = BoundMap::compute(&sim, &altitudes, &terms, args.grid, args.snapshots, |done, total| {
+    let map = BoundMap::compute(&sim, &altitudes, &args.terms, args.grid, args.snapshots, |done, total| {
         eprintln!("[bound] {done}/{total} planes");
     })?;
     map.write_json(&args.out.join("bound.json"))?;

@@ -33,11 +33,11 @@
 use nalgebra::{DMatrix, Matrix3};
 use num_complex::Complex64;
 
-use super::{invert, Axes, BoundError, CrbOutcome};
+use super::{delay_gradient, invert, Axes, BoundError, CrbOutcome};
 use crate::math::{Vec3, SPEED_OF_LIGHT};
 use crate::ofdm::subcarrier_frequencies;
-use crate::paths::target::TargetState;
-use crate::paths::{Path, PathKind};
+use crate::paths::target::{length_gradient, TargetState};
+use crate::paths::{InteractionKind, Path, PathKind};
 use crate::simulator::Simulator;
 
 /// What the bound knows of the UAV's echo (see the module docs).
@@ -52,12 +52,11 @@ pub enum EchoTerms {
     Scene,
 }
 
-impl EchoTerms {
-    /// Every variant, in order of what they know.
-    pub const ALL: [EchoTerms; 3] = [EchoTerms::Direct, EchoTerms::Bounces, EchoTerms::Scene];
+impl skysense_dsp::Named for EchoTerms {
+    const WHAT: &'static str = "echo terms";
+    const ALL: &'static [Self] = &[EchoTerms::Direct, EchoTerms::Bounces, EchoTerms::Scene];
 
-    /// The name used in files and on the command line.
-    pub fn name(self) -> &'static str {
+    fn name(self) -> &'static str {
         match self {
             EchoTerms::Direct => "direct",
             EchoTerms::Bounces => "bounces",
@@ -69,13 +68,13 @@ impl EchoTerms {
 /// Singular values of the nuisance columns below this fraction of the largest count as zero.
 const NUISANCE_RCOND: f64 = 1e-9;
 
-/// The gradient of a UAV path's delay by the UAV's position (s/m): `(u_in + u_out) / c`.
+/// The gradient of a UAV path's delay by the UAV's position (s/m): [`length_gradient`] / c.
 pub fn path_delay_gradient(path: &Path, tx: Vec3, rx: Vec3, uav: Vec3) -> Vec3 {
-    let at = path.interactions.iter().position(|i| i.kind == crate::paths::InteractionKind::Target);
+    let at = path.interactions.iter().position(|i| i.kind == InteractionKind::Target);
     let Some(at) = at else { return Vec3::ZERO };
     let previous = if at == 0 { tx } else { path.interactions[at - 1].point };
     let next = path.interactions.get(at + 1).map_or(rx, |i| i.point);
-    ((uav - previous).normalize() + (uav - next).normalize()) / SPEED_OF_LIGHT
+    length_gradient(previous, uav, next) / SPEED_OF_LIGHT
 }
 
 /// Receiver `rx`'s model of the UAV's echo at `state` under `terms` (see the module docs), over
@@ -181,8 +180,7 @@ pub fn project_coefficients(nuisance: &DMatrix<Complex64>, derivative: &DMatrix<
 /// The position bound over the receivers `rxs` for the UAV at `state` under `terms`, with
 /// `snapshots` integrated snapshots: [`echo_fisher`] summed over the receivers, inverted as in
 /// [`super::position_crb`]; its GDOP is measured against the direct echo's bistatic range
-/// standard deviation from the same Fisher information (`c / sqrt(mean of the direct
-/// bound's per-receiver delay information)`).
+/// standard deviation, `c / sqrt(mean of the direct bound's per-receiver delay information)`.
 pub fn echo_crb(
     sim: &Simulator,
     rxs: &[usize],
@@ -193,18 +191,19 @@ pub fn echo_crb(
 ) -> Result<CrbOutcome, BoundError> {
     let mut fisher = Matrix3::zeros();
     let (mut informative, mut delay_information) = (0, 0.0);
+    let tx = sim.transmitter().position;
     for &rx in rxs {
         let part = echo_fisher(sim, rx, state, snapshots, terms)?;
         if part.iter().any(|v| *v != 0.0) {
             informative += 1;
-            let direct = echo_fisher(sim, rx, state, snapshots, EchoTerms::Direct)?;
-            let g = sim.target_paths(rx, state).iter().find(|p| p.kind == PathKind::Target).map(|p| {
-                path_delay_gradient(p, sim.transmitter().position, sim.receivers()[rx].position, state.position)
-            });
-            if let Some(g) = g {
-                let g = nalgebra::Vector3::new(g.x, g.y, g.z);
-                delay_information += (g.transpose() * direct * g)[(0, 0)] / g.norm_squared().powi(2);
-            }
+            // The direct bound's Fisher information is I_tau g g^T: I_tau = trace / |g|^2.
+            let direct = if terms == EchoTerms::Direct {
+                part
+            } else {
+                echo_fisher(sim, rx, state, snapshots, EchoTerms::Direct)?
+            };
+            let g = delay_gradient(state.position, tx, sim.receivers()[rx].position)?;
+            delay_information += direct.trace() / g.length_squared();
         }
         fisher += part;
     }

@@ -161,24 +161,25 @@ pub fn chain_coefficient(
     first: Vec3,
     bounces: impl IntoIterator<Item = (Vec3, Vec3, Reflector)>,
 ) -> Complex64 {
-    chain_response(polarization, polarization, wavelength_m, first, bounces)
+    let (field, direction) = chain_field(polarization, wavelength_m, first, bounces);
+    field.along(field_direction(polarization, direction))
 }
 
-/// [`chain_coefficient`] between a field launched with polarization `launched` and one
-/// received with `received` (the cross-polar response when they differ; 0 for no bounce).
-pub fn chain_response(
+/// The field launched with polarization `launched` along `first` after the `bounces` of
+/// [`chain_coefficient`], with the direction it then travels in: its projection onto a
+/// receiving antenna's [`field_direction`] along that direction is the chain's response.
+pub fn chain_field(
     launched: Polarization,
-    received: Polarization,
     wavelength_m: f64,
     first: Vec3,
     bounces: impl IntoIterator<Item = (Vec3, Vec3, Reflector)>,
-) -> Complex64 {
+) -> (Field, Vec3) {
     let mut field = Field::real(field_direction(launched, first));
     let mut direction = first;
     for (incoming, normal, surface) in bounces {
         (field, direction) = reflect(field, incoming, normal, &surface, wavelength_m);
     }
-    field.along(field_direction(received, direction))
+    (field, direction)
 }
 
 /// The co-polar reflection coefficient of one bounce ([`chain_coefficient`] of that bounce):

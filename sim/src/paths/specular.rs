@@ -4,7 +4,7 @@
 use num_complex::Complex64;
 
 use super::{Interaction, InteractionKind, Tracer};
-use crate::material::fresnel::{chain_response, Reflector};
+use crate::material::fresnel::{chain_field, field_direction, Reflector};
 use crate::math::Vec3;
 
 /// The highest reflection order [`trace`] supports.
@@ -84,11 +84,16 @@ pub fn trace(tracer: &Tracer, facets: &[usize], src: Vec3, dst: Vec3) -> Option<
     let first = ((*points.first().unwrap_or(&dst)) - src).normalize();
     let (p, q) = (tracer.polarization, tracer.polarization.orthogonal());
     let factor = tracer.specular_factor.powi(facets.len() as i32);
-    let response = |launched, received| {
+    // Two passes through the bounces: the antennas' polarization launched (received co- and
+    // cross-polar), then the orthogonal one (received co-polar).
+    let launch = |polarization| {
         let bounces = bounces[..facets.len()].iter().copied();
-        chain_response(launched, received, tracer.wavelength_m, first, bounces) * factor
+        chain_field(polarization, tracer.wavelength_m, first, bounces)
     };
-    let (coefficient, cross) = (response(p, p), (response(p, q), response(q, p)));
+    let ((from_p, direction), (from_q, _)) = (launch(p), launch(q));
+    let (along_p, along_q) = (field_direction(p, direction), field_direction(q, direction));
+    let coefficient = from_p.along(along_p) * factor;
+    let cross = (from_p.along(along_q) * factor, from_q.along(along_p) * factor);
     let interactions = facets
         .iter()
         .zip(points.iter().copied())

@@ -50,6 +50,14 @@ pub struct TargetState {
     pub velocity: Vec3,
 }
 
+/// The gradient of a target path's length by the UAV's position `uav` (dimensionless): the sum
+/// of the unit vectors to the UAV from its neighbouring path points `previous` and `next` (by
+/// Fermat's principle the moving reflection points add nothing to first order). The Doppler
+/// shift is `-v . gradient / lambda`, the delay's gradient `gradient / c`.
+pub fn length_gradient(previous: Vec3, uav: Vec3, next: Vec3) -> Vec3 {
+    (uav - previous).normalize() + (uav - next).normalize()
+}
+
 /// Vertices of a facet closer than this (m) to another facet's plane count as on it.
 const PLANE_TOLERANCE_M: f64 = 1e-6;
 
@@ -118,11 +126,10 @@ impl LegPlan {
         self.sequences.is_empty()
     }
 
-    /// The unoccluded chains of this leg with the UAV at `uav` (m) and at most `max_bounces`
-    /// facets, appended to `out`.
-    fn chains(&self, tracer: &Tracer, uav: Vec3, max_bounces: usize, out: &mut Vec<Chain>) {
+    /// The unoccluded chains of this leg between `station` and the UAV at `uav` (m) with at
+    /// most `max_bounces` facets, appended to `out`.
+    fn chains(&self, tracer: &Tracer, station: Vec3, uav: Vec3, max_bounces: usize, out: &mut Vec<Chain>) {
         let facets = tracer.world.facets();
-        let station = if self.station_first { tracer.tx.position } else { tracer.rx.position };
         for sequence in self.sequences.iter().take_while(|s| s.len() <= max_bounces) {
             let near_uav = if self.station_first { sequence[sequence.len() - 1] } else { sequence[0] };
             if !facets[near_uav].faces(facets[near_uav].signed_distance(uav)) {
@@ -155,7 +162,7 @@ fn leg_chains(tracer: &Tracer, plan: &LegPlan, station: Vec3, uav: Vec3, max_bou
         out.push(Chain::direct((uav - station).length()));
     }
     if max_bounces > 0 {
-        plan.chains(tracer, uav, max_bounces, out);
+        plan.chains(tracer, station, uav, max_bounces, out);
     }
 }
 
@@ -186,8 +193,7 @@ pub fn target_paths(
         for b in receiver_legs.iter().filter(|b| a.interactions.len() + b.interactions.len() <= max_bounces) {
             let previous = a.interactions.last().map_or(tx, |i| i.point);
             let next = b.interactions.first().map_or(rx, |i| i.point);
-            let u = (p - previous).normalize() + (p - next).normalize();
-            let doppler_hz = -state.velocity.dot(u) / tracer.wavelength_m;
+            let doppler_hz = -state.velocity.dot(length_gradient(previous, p, next)) / tracer.wavelength_m;
             let mut interactions = Vec::with_capacity(a.interactions.len() + 1 + b.interactions.len());
             interactions.extend_from_slice(&a.interactions);
             interactions.push(uav);
