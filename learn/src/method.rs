@@ -36,12 +36,26 @@ pub enum Method {
     /// Per-receiver bistatic delay from the CIR and multilateration (`skysense-dsp`): no labels,
     /// no learning (fused view only); listed here so that runs and reports name every method alike.
     Classical,
+    /// Direct position estimation on each snapshot's echo CFRs with the scene's model in the
+    /// loop (`skysense_sim::DirectLocalizer`): no labels, no learning (fused view only).
+    Physics,
+    /// The multiple-hypothesis tracker over the direct fits, smoothed over each run of test
+    /// snapshots (`skysense_sim::Tracker`): no labels, no learning (fused view only).
+    PhysicsTrack,
 }
 
 impl Method {
     /// Every method, in the order of reports.
-    pub const ALL: [Method; 6] =
-        [Method::Skysense, Method::Discriminative, Method::Ddpm, Method::FcAeGpr, Method::Sslul, Method::Classical];
+    pub const ALL: [Method; 8] = [
+        Method::Skysense,
+        Method::Discriminative,
+        Method::Ddpm,
+        Method::FcAeGpr,
+        Method::Sslul,
+        Method::Classical,
+        Method::Physics,
+        Method::PhysicsTrack,
+    ];
 
     /// The name in reports.
     pub fn name(self) -> &'static str {
@@ -52,12 +66,15 @@ impl Method {
             Method::FcAeGpr => "fc-ae-gpr",
             Method::Sslul => "sslul",
             Method::Classical => "classical",
+            Method::Physics => "physics",
+            Method::PhysicsTrack => "physics-track",
         }
     }
 
-    /// Whether the method is learned (trained and checkpointed; the classical one is not).
+    /// Whether the method is learned (trained and checkpointed; the classical and physics ones
+    /// are not).
     pub fn is_learned(self) -> bool {
-        self != Method::Classical
+        !matches!(self, Method::Classical | Method::Physics | Method::PhysicsTrack)
     }
 }
 
@@ -126,7 +143,9 @@ impl Trained {
             Method::FcAeGpr => {
                 Trained::Other(method, Box::new(FcAeGpr::new(cfg, &baselines.autoencoder, &baselines.gp, normalizer)?))
             }
-            Method::Classical => return Err(LearnError::Batch("the classical method is not learned")),
+            Method::Classical | Method::Physics | Method::PhysicsTrack => {
+                return Err(LearnError::Batch("the classical and physics methods are not learned"))
+            }
             Method::Sslul => {
                 let mut model = Sslul::new(cfg, &baselines.autoencoder, normalizer)?;
                 if ssl.is_some() {
@@ -145,7 +164,9 @@ impl Trained {
             Method::Ddpm => Trained::Other(method, Box::new(Ddpm::load(dir, device)?)),
             Method::FcAeGpr => Trained::Other(method, Box::new(FcAeGpr::load(dir, device)?)),
             Method::Sslul => Trained::Other(method, Box::new(Sslul::load(dir, device)?)),
-            Method::Classical => return Err(LearnError::Batch("the classical method has no checkpoint")),
+            Method::Classical | Method::Physics | Method::PhysicsTrack => {
+                return Err(LearnError::Batch("the classical and physics methods have no checkpoint"))
+            }
         })
     }
 

@@ -1,7 +1,8 @@
 //! Direct position estimation on ilmenau-twin: error and speed of single-snapshot fixes.
 //!
 //! `cargo run --release -p skysense-sim --example bench_dpe [-- SNAPSHOTS [TRUTH_SCENE [MODEL_SCENE]]]`
-//! (`NOISELESS=1` drops the noise, `SEED=N` draws other positions)
+//! (`NOISELESS=1` drops the noise, `SEED=N` draws other positions; `GRID`, `CANDIDATES`,
+//! `HYPOTHESES`, `ITERATIONS` override the localizer's defaults)
 //!
 //! Draws UAV positions uniformly over the flight region (outside buildings, seeded), simulates
 //! each receiver's noisy CFR with the scene's own noise, removes the static CFR of the scene
@@ -22,6 +23,25 @@ fn scene(name: &str) -> Scene {
     Scene::from_file(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// `DpeConfig::default()` with the overrides `GRID` (m), `CANDIDATES`, `HYPOTHESES`, `ITERATIONS`.
+fn config() -> DpeConfig {
+    let var = |name: &str| std::env::var(name).ok();
+    let mut config = DpeConfig::default();
+    if let Some(v) = var("GRID").and_then(|v| v.parse().ok()) {
+        config.grid_step_m = v;
+    }
+    if let Some(v) = var("CANDIDATES").and_then(|v| v.parse().ok()) {
+        config.candidates = v;
+    }
+    if let Some(v) = var("HYPOTHESES").and_then(|v| v.parse().ok()) {
+        config.hypotheses = v;
+    }
+    if let Some(v) = var("ITERATIONS").and_then(|v| v.parse().ok()) {
+        config.iterations = v;
+    }
+    config
+}
+
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
@@ -33,7 +53,7 @@ fn main() {
     let model_name = args.get(3).map_or("ilmenau-twin", String::as_str);
     let truth = Simulator::new(&scene(truth_name));
     let model = Simulator::new(&scene(model_name));
-    let localizer = DirectLocalizer::new(&model, DpeConfig::default());
+    let localizer = DirectLocalizer::new(&model, config());
     let region = truth.flight_region().clone();
     let seed = std::env::var("SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(7);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);

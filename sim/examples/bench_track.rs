@@ -1,37 +1,46 @@
 //! The tracker over straight flights on ilmenau-twin: its error against the single-snapshot fixes.
 //!
 //! `cargo run --release -p skysense-sim --example bench_track [-- FLIGHTS [FRAMES [DT_S]]]`
-//! (`SEED=N` draws other flights, `TEMPER` scales the hypotheses' log-likelihood ratios (default
-//! 0.02), `SPREAD` sets the tracker's hypothesis spread in m)
+//! (`SEED=N` draws other flights; `REFITS`, `GAIN`, `TRACKS`, `SPAWN_EVERY`, `MEMORY` override
+//! the tracker's defaults; `DEBUG=1` prints every frame's errors)
 //!
 //! Each flight is a straight 11 m/s leg at a random altitude and heading inside the flight
-//! region, clear of the buildings; every `DT_S` (default 0.05 s) a frame: each receiver's CFR
-//! with the scene's thermal noise, the static CFR of the scene subtracted, the direct
-//! localizer's hypotheses, the tracker's update. Prints, over the frames after the first 10 of
-//! every flight, the mean and median 3D error of the best single-snapshot hypothesis and of the
-//! tracker, and the frames per second on all rayon threads (flights in parallel).
+//! region, clear of the buildings; every `DT_S` (default 0.01 s, the corpora's frame interval) a
+//! frame: each receiver's CFR with the scene's thermal noise, the static CFR of the scene
+//! subtracted, the tracker's update (with the direct localizer's global fit every
+//! `spawn_every` frames); the snapshot fix is the global fit's best hypothesis at every frame.
+//! Prints, over the frames after the first 10 of every flight, the mean and median 3D error of
+//! the snapshot fix, the causal tracker and the smoother, and the tracker's frames per second
+//! (flights one after the other, each frame's fits in parallel on all rayon threads).
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
-use skysense_sim::{
-    hypothesis_weights, DirectLocalizer, DpeConfig, Scene, Simulator, TargetState, Tracker, TrackerConfig, Vec3,
-};
+use skysense_sim::{DirectLocalizer, DpeConfig, Scene, Simulator, TargetState, Tracker, TrackerConfig, Vec3};
 
 /// Frames at the start of a flight left out of the errors (the tracker's convergence).
 const BURN_IN: usize = 10;
 
+fn var<T: std::str::FromStr>(name: &str) -> Option<T> {
+    std::env::var(name).ok().and_then(|v| v.parse().ok())
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let flights: usize = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(4);
-    let frames: usize = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(40);
-    let dt: f64 = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(0.05);
-    let seed: u64 = std::env::var("SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(1);
-    let temper: f64 = std::env::var("TEMPER").ok().and_then(|v| v.parse().ok()).unwrap_or(0.02);
-    let spread_m: f64 =
-        std::env::var("SPREAD").ok().and_then(|v| v.parse().ok()).unwrap_or(TrackerConfig::default().spread_m);
+    let frames: usize = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(100);
+    let dt: f64 = args.get(3).and_then(|a| a.parse().ok()).unwrap_or(0.01);
+    let seed: u64 = var("SEED").unwrap_or(1);
+    let defaults = TrackerConfig::default();
+    let config = TrackerConfig {
+        refits: var("REFITS").unwrap_or(defaults.refits),
+        velocity_gain: var("GAIN").unwrap_or(defaults.velocity_gain),
+        tracks: var("TRACKS").unwrap_or(defaults.tracks),
+        spawn_every: var("SPAWN_EVERY").unwrap_or(defaults.spawn_every),
+        memory_frames: var("MEMORY").unwrap_or(defaults.memory_frames),
+        ..defaults
+    };
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/ilmenau-twin.toml");
     let sim = Simulator::new(&Scene::from_file(path).unwrap_or_else(|e| panic!("{e}")));
     let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
@@ -52,41 +61,64 @@ fn main() {
             legs.push((start, v));
         }
     }
-    let entries = sim.receivers().len() * sim.radio().num_subcarriers;
-    let clock = Instant::now();
-    let errors: Vec<Vec<(f64, f64)>> = legs
-        .par_iter()
-        .enumerate()
-        .map(|(f, &(start, v))| {
-            let config = TrackerConfig { seed: f as u64, spread_m, ..TrackerConfig::default() };
-            let mut tracker = Tracker::new(config, region.clone());
-            (0..frames)
-                .filter_map(|i| {
-                    let state = TargetState { position: start + v * (i as f64 * dt), velocity: v };
-                    let echoes: Vec<_> = (0..sim.receivers().len())
-                        .map(|rx| {
-                            let seed = 1_000_000 * seed + 1000 * f as u64 + i as u64;
-                            localizer.without_static(rx, &sim.cfr(rx, &state, seed * 8 + rx as u64).data)
-                        })
-                        .collect();
-                    let hypotheses = localizer.locate(&echoes).unwrap_or_default();
-                    let weights = hypothesis_weights(&hypotheses, entries, temper);
-                    let track = tracker.update(dt, &hypotheses, &weights)?;
-                    let snapshot = hypotheses.first().map_or(f64::NAN, |h| (h.position - state.position).length());
-                    (i >= BURN_IN).then_some((snapshot, (track.position - state.position).length()))
+    let (mut snapshot, mut causal, mut smooth) = (Vec::new(), Vec::new(), Vec::new());
+    let mut tracking = Duration::ZERO;
+    for (f, &(start, v)) in legs.iter().enumerate() {
+        let mut tracker = Tracker::new(&localizer, config);
+        let mut truths = Vec::new();
+        for i in 0..frames {
+            let state = TargetState { position: start + v * (i as f64 * dt), velocity: v };
+            let echoes: Vec<_> = (0..sim.receivers().len())
+                .map(|rx| {
+                    let seed = 1_000_000 * seed + 1000 * f as u64 + i as u64;
+                    localizer.without_static(rx, &sim.cfr(rx, &state, seed * 8 + rx as u64).data)
                 })
-                .collect()
-        })
-        .collect();
-    let seconds = clock.elapsed().as_secs_f64();
-    let all: Vec<(f64, f64)> = errors.into_iter().flatten().filter(|(s, _)| s.is_finite()).collect();
-    let summary = |mut v: Vec<f64>| {
+                .collect();
+            let clock = Instant::now();
+            let track = tracker.update(dt, &echoes);
+            tracking += clock.elapsed();
+            if std::env::var_os("DEBUG").is_some() {
+                let nearest = tracker.tracks().map(|t| (t.position - state.position).length()).fold(f64::INFINITY, f64::min);
+                let lead = track.as_ref().map_or(f64::NAN, |t| (t.position - state.position).length());
+                eprintln!("frame {i}: lead {lead:.2} m, nearest track {nearest:.2} m, {} tracks", tracker.tracks().count());
+            }
+            if i >= BURN_IN {
+                let best = localizer.locate(&echoes).ok().and_then(|h| h.first().map(|h| h.position));
+                snapshot.push(best.map_or(f64::NAN, |p| (p - state.position).length()));
+                causal.push(track.map_or(f64::NAN, |t| (t.position - state.position).length()));
+            }
+            truths.push(state.position);
+        }
+        for (point, truth) in tracker.smoothed().iter().zip(&truths).skip(BURN_IN) {
+            smooth.push(point.as_ref().map_or(f64::NAN, |p| (p.position - *truth).length()));
+        }
+        let mean = |v: &[f64]| v.iter().filter(|e| e.is_finite()).sum::<f64>() / v.len().max(1) as f64;
+        let scored = frames.saturating_sub(BURN_IN);
+        eprintln!(
+            "flight {} of {flights}: snapshot {:.2} m, tracker {:.2} m, smoother {:.2} m",
+            f + 1,
+            mean(&snapshot[snapshot.len() - scored..]),
+            mean(&causal[causal.len() - scored..]),
+            mean(&smooth[smooth.len() - scored..])
+        );
+    }
+    let summary = |v: &[f64]| {
+        let mut v: Vec<f64> = v.iter().copied().filter(|e| e.is_finite()).collect();
         v.sort_by(f64::total_cmp);
-        (v.iter().sum::<f64>() / v.len().max(1) as f64, v[v.len() / 2])
+        let within = 100.0 * v.iter().filter(|e| **e < 1.0).count() as f64 / v.len().max(1) as f64;
+        (v.iter().sum::<f64>() / v.len().max(1) as f64, v.get(v.len() / 2).copied().unwrap_or(f64::NAN), within)
     };
-    let (snapshot, track) = (summary(all.iter().map(|e| e.0).collect()), summary(all.iter().map(|e| e.1).collect()));
-    println!("ilmenau-twin: {flights} straight flights x {frames} frames every {dt} s, {} frames scored", all.len());
-    println!("snapshot fix (best hypothesis): mean {:.2} m, median {:.2} m", snapshot.0, snapshot.1);
-    println!("tracker: mean {:.2} m, median {:.2} m", track.0, track.1);
-    println!("{:.1} frames/s on {} rayon threads", (flights * frames) as f64 / seconds, rayon::current_num_threads());
+    println!(
+        "ilmenau-twin: {flights} straight flights x {frames} frames every {dt} s, {} frames scored; {config:?}",
+        snapshot.len()
+    );
+    for (label, errors) in [("snapshot fix", &snapshot), ("tracker (causal)", &causal), ("smoother", &smooth)] {
+        let (mean, median, within) = summary(errors);
+        println!("{label}: mean {mean:.2} m, median {median:.2} m, within 1 m {within:.0} %");
+    }
+    println!(
+        "tracker: {:.1} frames/s on {} rayon threads",
+        (flights * frames) as f64 / tracking.as_secs_f64(),
+        rayon::current_num_threads()
+    );
 }

@@ -28,16 +28,18 @@ use std::sync::Arc;
 
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use num_complex::{Complex32, Complex64};
+use rayon::prelude::*;
 use rustfft::{Fft, FftPlanner};
 
-use crate::bound::multipath::project_coefficients;
-use crate::bound::{echo_model, EchoTerms};
+use crate::bound::multipath::{echo_columns, project_coefficients};
+use crate::bound::EchoTerms;
 use crate::math::{Vec3, SPEED_OF_LIGHT};
 use crate::paths::target::TargetState;
 use crate::simulator::Simulator;
 
 /// Settings of the direct localizer.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct DpeConfig {
     /// Coarse grid step over the flight region (m).
     pub grid_step_m: f64,
@@ -162,17 +164,20 @@ impl<'a> DirectLocalizer<'a> {
             .collect()
     }
 
-    /// Fits the UAV's position to the receivers' echo CFRs `echoes` (one per receiver, in scene
-    /// order, each port pairs x subcarriers, clutter removed): the hypotheses best first.
-    pub fn locate(&self, echoes: &[Vec<Complex64>]) -> Result<Vec<Hypothesis>, DpeError> {
+    /// CFR entries of receiver `rx` (port pairs x subcarriers).
+    pub fn entries(&self, rx: usize) -> usize {
+        self.sim.transmitter().array.len() * self.sim.receivers()[rx].array.len() * self.sim.radio().num_subcarriers
+    }
+
+    /// The total energy of the echo CFRs `echoes` once checked (one per receiver, each port
+    /// pairs x subcarriers, finite, not all zero).
+    pub fn check(&self, echoes: &[Vec<Complex64>]) -> Result<f64, DpeError> {
         let m = self.sim.receivers().len();
         if echoes.len() != m {
             return Err(DpeError::Receivers { given: echoes.len(), receivers: m });
         }
         for (rx, y) in echoes.iter().enumerate() {
-            let expected = self.sim.transmitter().array.len()
-                * self.sim.receivers()[rx].array.len()
-                * self.sim.radio().num_subcarriers;
+            let expected = self.entries(rx);
             if y.len() != expected {
                 return Err(DpeError::Length { receiver: rx, given: y.len(), expected });
             }
@@ -184,6 +189,13 @@ impl<'a> DirectLocalizer<'a> {
         if energy <= 0.0 {
             return Err(DpeError::NoFix("no echo energy"));
         }
+        Ok(energy)
+    }
+
+    /// Fits the UAV's position to the receivers' echo CFRs `echoes` (one per receiver, in scene
+    /// order, each port pairs x subcarriers, clutter removed): the hypotheses best first.
+    pub fn locate(&self, echoes: &[Vec<Complex64>]) -> Result<Vec<Hypothesis>, DpeError> {
+        let energy = self.check(echoes)?;
         // 1. Coarse: the normalized delay spectra at every cell's delays.
         let spectra: Vec<Vec<f64>> = echoes.iter().map(|y| self.delay_spectrum(y)).collect();
         let mut scores: Vec<(f32, usize)> = (0..self.cells.len())
@@ -199,25 +211,29 @@ impl<'a> DirectLocalizer<'a> {
         scores.select_nth_unstable_by(keep - 1, |a, b| b.0.total_cmp(&a.0));
         // 2. The scene's model at the best cells.
         let mut scored: Vec<(f64, Vec3)> = scores[..keep]
-            .iter()
+            .par_iter()
             .map(|&(_, c)| (self.explained_at(echoes, energy, self.cells[c]), self.cells[c]))
             .collect();
         scored.sort_by(|a, b| b.0.total_cmp(&a.0));
         // 3. Refine the best distinct ones.
-        let mut hypotheses: Vec<Hypothesis> = Vec::new();
+        let mut starts: Vec<Vec3> = Vec::new();
         for (_, start) in scored {
-            if hypotheses.len() >= self.config.hypotheses {
+            if starts.len() >= self.config.hypotheses {
                 break;
             }
-            if hypotheses.iter().any(|h| (h.position - start).length() < self.config.separation_m) {
-                continue;
-            }
-            let refined = self.refine(echoes, start, energy);
-            if !hypotheses.iter().any(|h| (h.position - refined.position).length() < self.config.separation_m) {
-                hypotheses.push(refined);
+            if starts.iter().all(|s| (*s - start).length() >= self.config.separation_m) {
+                starts.push(start);
             }
         }
-        hypotheses.sort_by(|a, b| b.explained.total_cmp(&a.explained));
+        let mut refined: Vec<Hypothesis> =
+            starts.par_iter().map(|&start| self.refine(echoes, start, energy, self.config.iterations)).collect();
+        refined.sort_by(|a, b| b.explained.total_cmp(&a.explained));
+        let mut hypotheses: Vec<Hypothesis> = Vec::new();
+        for h in refined {
+            if hypotheses.iter().all(|k| (k.position - h.position).length() >= self.config.separation_m) {
+                hypotheses.push(h);
+            }
+        }
         Ok(hypotheses)
     }
 
@@ -260,22 +276,20 @@ impl<'a> DirectLocalizer<'a> {
         explained / energy
     }
 
-    /// [`DirectLocalizer::locate`]'s refinement alone, from `start` (m).
-    pub fn refine_from(&self, echoes: &[Vec<Complex64>], start: Vec3) -> Hypothesis {
+    /// [`DirectLocalizer::locate`]'s refinement alone, from `start` (m), with at most
+    /// `iterations` Gauss-Newton steps (a tracker's local fit around its prediction).
+    pub fn refine_from(&self, echoes: &[Vec<Complex64>], start: Vec3, iterations: usize) -> Hypothesis {
         let energy: f64 = echoes.iter().flatten().map(|v| v.norm_sqr()).sum();
-        self.refine(echoes, start, energy)
+        self.refine(echoes, start, energy, iterations)
     }
 
     /// Gauss-Newton from `start` on `sum_m |y_m - alpha_m g_m(p)|^2`, steps at most
     /// [`MAX_STEP_M`], halved until the fit improves.
-    fn refine(&self, echoes: &[Vec<Complex64>], start: Vec3, energy: f64) -> Hypothesis {
+    fn refine(&self, echoes: &[Vec<Complex64>], start: Vec3, energy: f64, iterations: usize) -> Hypothesis {
         let mut p = start;
-        let mut best = self.explained_at(echoes, energy, p);
-        let mut normal = None;
-        for _ in 0..self.config.iterations {
-            let Some((h, b)) = self.normal_equations(echoes, p) else { break };
-            normal = Some(h);
-            let Some(step) = h.try_inverse().map(|inv| inv * b) else { break };
+        let mut fit = self.fit_at(echoes, energy, p);
+        for _ in 0..iterations {
+            let Some(step) = fit.normal.and_then(|(h, b)| h.try_inverse().map(|inv| inv * b)) else { break };
             let mut step = Vec3::new(step.x, step.y, step.z);
             if step.length() > MAX_STEP_M {
                 step = step.normalize() * MAX_STEP_M;
@@ -283,10 +297,12 @@ impl<'a> DirectLocalizer<'a> {
             let mut improved = false;
             for _ in 0..4 {
                 let candidate = p + step;
-                let score = self.explained_at(echoes, energy, candidate);
-                if score > best && self.sim.scene().world.solid_containing(candidate).is_none() {
-                    (p, best, improved) = (candidate, score, true);
-                    break;
+                if self.sim.scene().world.solid_containing(candidate).is_none() {
+                    let next = self.fit_at(echoes, energy, candidate);
+                    if next.explained > fit.explained {
+                        (p, fit, improved) = (candidate, next, true);
+                        break;
+                    }
                 }
                 step *= 0.5;
             }
@@ -294,31 +310,45 @@ impl<'a> DirectLocalizer<'a> {
                 break;
             }
         }
-        let residual_variance = (1.0 - best).max(0.0) * energy / (self.entries * echoes.len()).max(1) as f64;
-        let covariance_m2 =
-            normal.and_then(|h: Matrix3<f64>| h.try_inverse()).map(|inv| inv * (residual_variance / 2.0));
-        Hypothesis { position: p, explained: best, covariance_m2 }
+        let residual_variance = (1.0 - fit.explained).max(0.0) * energy / (self.entries * echoes.len()).max(1) as f64;
+        let covariance_m2 = fit.normal.and_then(|(h, _)| h.try_inverse()).map(|inv| inv * (residual_variance / 2.0));
+        Hypothesis { position: p, explained: fit.explained, covariance_m2 }
     }
 
-    /// `Re(J^H J)` and `Re(J^H r)` of the fit at `p`, J the variable-projection Jacobian
-    /// `alpha (I - g g^H / |g|^2) D` and r the residual, summed over receivers.
-    fn normal_equations(&self, echoes: &[Vec<Complex64>], p: Vec3) -> Option<(Matrix3<f64>, Vector3<f64>)> {
+    /// The scene's model fitted at `p`: the explained share of the echoes' `energy` and the
+    /// normal equations `Re(J^H J)`, `Re(J^H r)` of the fit, J the variable-projection Jacobian
+    /// `alpha (I - g g^H / |g|^2) D` and r the residual, summed over receivers (`None` where no
+    /// receiver sees a UAV path).
+    fn fit_at(&self, echoes: &[Vec<Complex64>], energy: f64, p: Vec3) -> Fit {
         let state = TargetState { position: p, velocity: Vec3::ZERO };
-        let (mut h, mut b) = (Matrix3::zeros(), Vector3::zeros());
-        for (rx, y) in echoes.iter().enumerate() {
-            let Ok(Some(model)) = echo_model(self.sim, rx, &state, EchoTerms::Scene) else { continue };
-            let g = &model.columns;
+        let (mut h, mut b, mut explained) = (Matrix3::zeros(), Vector3::zeros(), 0.0);
+        for (rx, (paths, y)) in self.sim.target_paths_of_all(&state).iter().zip(echoes).enumerate() {
+            let Some((g, derivative)) = echo_columns(self.sim, rx, &state, paths, EchoTerms::Scene) else { continue };
             let y = DMatrix::from_column_slice(y.len(), 1, y);
-            let alpha = (g.adjoint() * &y)[(0, 0)] / (g.adjoint() * g)[(0, 0)];
-            let residual = &y - g * alpha;
-            let jacobian = (&model.derivative - g * project_coefficients(g, &model.derivative)) * alpha;
+            let norm = g.norm_squared();
+            if norm <= 0.0 {
+                continue;
+            }
+            let dot = (g.adjoint() * &y)[(0, 0)];
+            explained += dot.norm_sqr() / norm;
+            let alpha = dot / norm;
+            let residual = &y - &g * alpha;
+            let jacobian = (&derivative - &g * project_coefficients(&g, &derivative)) * alpha;
             let jj = jacobian.adjoint() * &jacobian;
             let jr = jacobian.adjoint() * residual;
             h += Matrix3::from_fn(|i, j| jj[(i, j)].re);
             b += Vector3::new(jr[(0, 0)].re, jr[(1, 0)].re, jr[(2, 0)].re);
         }
-        (h != Matrix3::zeros()).then_some((h, b))
+        Fit { explained: explained / energy, normal: (h != Matrix3::zeros()).then_some((h, b)) }
     }
+}
+
+/// The scene's model fitted at one position ([`DirectLocalizer::fit_at`]).
+struct Fit {
+    /// Share of the echo energy explained.
+    explained: f64,
+    /// `Re(J^H J)` and `Re(J^H r)`.
+    normal: Option<(Matrix3<f64>, Vector3<f64>)>,
 }
 
 /// The longest Gauss-Newton step (m): a fraction of the interference fringes' spacing, so that a

@@ -1,265 +1,242 @@
-//! A particle filter over a flight with the direct localizer's hypotheses as measurements, so
-//! that the places on the ring and the interference fringes that one snapshot cannot tell apart
-//! are carried until the motion decides.
+//! A multiple-hypothesis tracker over a flight with the direct localizer in the loop: the places
+//! on the ring and the interference fringes that one snapshot cannot tell apart are carried as
+//! separate tracks until the fits over many frames decide.
 //!
-//! State: position and velocity (m, m/s), a nearly-constant-velocity model with white
-//! acceleration of standard deviation `acceleration_mps2` per axis. Measurement: a snapshot's
-//! hypotheses h with positions `mu_h` and fit covariances `S_h`; a particle at p has the
-//! likelihood `miss / V + (1 - miss) sum_h pi_h N(p; mu_h, S_h + r^2 I)`, with V the flight
-//! region's volume, `r = spread_m` the spread of a hypothesis around its fringe, and `pi_h` the
-//! hypotheses' weights from their fits: the concentrated log-likelihood
-//! `-|y - alpha g(p)|^2 / sigma^2` differs between two hypotheses by
-//! `n (explained_h - explained_best) / (1 - explained_best)` with n the CFR entries and the
-//! noise variance estimated from the best fit's residual ([`hypothesis_weights`]).
-//! Systematic resampling when the effective sample size falls below half the particles; at every
-//! snapshot a share of the particles is renewed at its hypotheses, so that a lost track is found
-//! again. The estimate is the posterior's main mode, not its mean.
+//! Each track has a position and a velocity (m, m/s). At every frame it is predicted with its
+//! velocity and refitted locally to the frame's echoes ([`DirectLocalizer::refine_from`], a few
+//! Gauss-Newton steps from the prediction); its velocity follows its moves (an alpha-beta filter
+//! with gain `velocity_gain`). Every `spawn_every` frames (and whenever no track is left) the
+//! global fit ([`DirectLocalizer::locate`]) adds its hypotheses as new tracks. Tracks are
+//! ranked by their fits: with `e` a track's explained share of the echo energy, `e*` the best of
+//! the frame's and `n` the CFR entries, the frame's concentrated log-likelihood ratio is
+//! `n (e - e*) / (1 - e*)` (the noise variance estimated from the best fit's residual). A
+//! track's score
+//! sums these with the weight `exp(-age / memory_frames)`; a new track inherits the worst
+//! score of the tracks it joins, so that it must outfit them to lead.
+//!
+//! Two outputs: causal ([`Tracker::update`]: the best-scored track at each frame) and offline
+//! ([`Tracker::smoothed`]: at each frame the track whose fits, weighted `exp(-|age| /
+//! memory_frames)` over the past and the future, are best; frames a track was not alive count at
+//! the frame's worst ratio).
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
+use nalgebra::Matrix3;
+use num_complex::Complex64;
+use rayon::prelude::*;
 
-use crate::dpe::Hypothesis;
+use crate::dpe::{DirectLocalizer, DpeError, Hypothesis};
 use crate::math::Vec3;
-use crate::scene::FlightRegion;
 
 /// Settings of the tracker.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct TrackerConfig {
-    /// Particles.
-    pub particles: usize,
-    /// Standard deviation of the white acceleration per axis (m/s^2).
-    pub acceleration_mps2: f64,
-    /// Spread of a hypothesis around its position beyond its fit covariance (m).
-    pub spread_m: f64,
-    /// Probability that no hypothesis is near the UAV at a snapshot.
-    pub miss: f64,
-    /// Initial velocity standard deviation per axis (m/s).
-    pub initial_speed_mps: f64,
-    /// Seed of the particle draws.
-    pub seed: u64,
+    /// Tracks carried at most.
+    pub tracks: usize,
+    /// Gauss-Newton iterations of a track's local fit per frame.
+    pub refits: usize,
+    /// Frames between two global fits that add tracks (1: every frame).
+    pub spawn_every: usize,
+    /// Memory of a track's score (frames).
+    pub memory_frames: f64,
+    /// Gain of the velocity update from a track's latest move (0..=1).
+    pub velocity_gain: f64,
+    /// Largest speed a track may take (m/s).
+    pub max_speed_mps: f64,
+    /// Two tracks closer than this merge into the better-scored one (m).
+    pub separation_m: f64,
 }
 
 impl Default for TrackerConfig {
     fn default() -> Self {
-        Self { particles: 4000, acceleration_mps2: 3.0, spread_m: 0.3, miss: 0.2, initial_speed_mps: 8.0, seed: 0 }
+        Self {
+            tracks: 8,
+            refits: 3,
+            spawn_every: 10,
+            memory_frames: 20.0,
+            velocity_gain: 0.3,
+            max_speed_mps: 25.0,
+            separation_m: 0.3,
+        }
     }
 }
 
-/// The filter's estimate at one snapshot.
+/// A track's state at one frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrackPoint {
-    /// Posterior mean position (m).
+    /// Position (m).
     pub position: Vec3,
-    /// Posterior mean velocity (m/s).
+    /// Velocity (m/s).
     pub velocity: Vec3,
-    /// Posterior standard deviation of the position per axis (m).
-    pub position_std_m: Vec3,
+    /// Covariance of the frame's fit (m^2), `None` where its normal matrix is singular.
+    pub covariance_m2: Option<Matrix3<f64>>,
+    /// Share of the frame's echo energy the fit explains.
+    pub explained: f64,
 }
 
-/// The weights `pi_h` of a snapshot's hypotheses (summing to 1) from their fits, for fits over
-/// `entries` CFR entries in all (see the module docs); equal weights when the best fit has no
-/// residual to estimate the noise from.
-pub fn hypothesis_weights(hypotheses: &[Hypothesis], entries: usize, temper: f64) -> Vec<f64> {
-    let best = hypotheses.iter().map(|h| h.explained).fold(f64::NEG_INFINITY, f64::max);
-    let residual = 1.0 - best;
-    let log: Vec<f64> = hypotheses
-        .iter()
-        .map(|h| if residual > 1e-12 { temper * entries as f64 * (h.explained - best) / residual } else { 0.0 })
-        .collect();
-    let sum: f64 = log.iter().map(|l| l.exp()).sum();
-    log.iter().map(|l| l.exp() / sum).collect()
+/// One carried track.
+#[derive(Clone, Debug)]
+struct Track {
+    id: usize,
+    point: TrackPoint,
+    score: f64,
 }
 
-/// A particle filter over one flight.
-pub struct Tracker {
+/// What the smoother keeps of a track: its first frame, then per frame its point and
+/// log-likelihood ratio (a track lives over consecutive frames).
+#[derive(Clone, Debug)]
+struct Life {
+    start: usize,
+    points: Vec<(TrackPoint, f64)>,
+}
+
+/// The tracker of one flight.
+pub struct Tracker<'a> {
+    localizer: &'a DirectLocalizer<'a>,
     config: TrackerConfig,
-    region: FlightRegion,
-    rng: ChaCha8Rng,
-    particles: Vec<(Vec3, Vec3)>,
-    weights: Vec<f64>,
+    tracks: Vec<Track>,
+    /// Per track id, its life.
+    lives: Vec<Life>,
+    /// Per frame, the worst log-likelihood ratio of its tracks (0 for a frame without data).
+    worst: Vec<f64>,
 }
 
-impl Tracker {
-    /// A tracker in `region`, particles drawn at the first update.
-    pub fn new(config: TrackerConfig, region: FlightRegion) -> Tracker {
-        let rng = ChaCha8Rng::seed_from_u64(config.seed);
-        Tracker { config, region, rng, particles: Vec::new(), weights: Vec::new() }
+impl<'a> Tracker<'a> {
+    /// A tracker fitting with `localizer` (the scene it believes), with `config`.
+    pub fn new(localizer: &'a DirectLocalizer<'a>, config: TrackerConfig) -> Self {
+        Tracker { localizer, config, tracks: Vec::new(), lives: Vec::new(), worst: Vec::new() }
     }
 
-    /// Moves the particles by `dt_s` (s) and weighs them by the snapshot's `hypotheses` (with
-    /// `weights` from [`hypothesis_weights`]); returns the estimate. The first call draws the
-    /// particles around the hypotheses; a snapshot without hypotheses only predicts.
-    pub fn update(&mut self, dt_s: f64, hypotheses: &[Hypothesis], weights: &[f64]) -> Option<TrackPoint> {
-        if self.particles.is_empty() {
-            if hypotheses.is_empty() {
-                return None;
-            }
-            self.initialize(hypotheses, weights);
-        } else {
-            self.predict(dt_s);
-            self.renew(hypotheses, weights);
-            self.weigh(hypotheses, weights);
+    /// Takes the next frame's echo CFRs (as for [`DirectLocalizer::locate`]), `dt_s` seconds
+    /// after the previous frame: the best-scored track's point. A frame without echo energy
+    /// keeps the tracks' predictions and is answered with [`DpeError::NoFix`].
+    pub fn update(&mut self, dt_s: f64, echoes: &[Vec<Complex64>]) -> Result<TrackPoint, DpeError> {
+        if let Err(error) = self.localizer.check(echoes) {
+            self.coast(dt_s);
+            return Err(error);
         }
-        Some(self.estimate())
-    }
-
-    fn gaussian(&mut self) -> Vec3 {
-        let mut draw = || -> f64 { StandardNormal.sample(&mut self.rng) };
-        Vec3::new(draw(), draw(), draw())
-    }
-
-    /// A particle around `hypothesis` (its spread plus the fit's) with a random velocity.
-    fn draw_at(&mut self, hypothesis: &Hypothesis) -> (Vec3, Vec3) {
-        let spread = self.config.spread_m + hypothesis.covariance_m2.map_or(0.0, |c| c.trace().sqrt());
-        let p = hypothesis.position + self.gaussian() * spread;
-        (p, self.gaussian() * self.config.initial_speed_mps)
-    }
-
-    fn initialize(&mut self, hypotheses: &[Hypothesis], weights: &[f64]) {
-        let n = self.config.particles;
-        for i in 0..n {
-            // Hypotheses in proportion to their weights, spread evenly over the particles.
-            let particle = self.draw_at(&hypotheses[pick(weights, (i as f64 + 0.5) / n as f64)]);
-            self.particles.push(particle);
-        }
-        self.weights = vec![1.0 / n as f64; n];
-    }
-
-    /// Replaces a share [`RENEWAL`] of the particles (every k-th) by new ones drawn at the
-    /// snapshot's hypotheses with random velocities, at the mean weight: a lost track can be
-    /// found again, and a new one is weighed like the rest.
-    fn renew(&mut self, hypotheses: &[Hypothesis], weights: &[f64]) {
-        if hypotheses.is_empty() {
-            return;
-        }
-        let n = self.particles.len();
-        let every = (1.0 / RENEWAL).round() as usize;
-        let offset = self.rng.random_range(0..every);
-        for i in (offset..n).step_by(every) {
-            let h = pick(weights, self.rng.random());
-            self.particles[i] = self.draw_at(&hypotheses[h]);
-            self.weights[i] = 1.0 / n as f64;
-        }
-        let sum: f64 = self.weights.iter().sum();
-        self.weights.iter_mut().for_each(|w| *w /= sum);
-    }
-
-    fn predict(&mut self, dt_s: f64) {
-        let sigma = self.config.acceleration_mps2;
-        for i in 0..self.particles.len() {
-            let a = self.gaussian() * sigma;
-            let (p, v) = self.particles[i];
-            self.particles[i] = (p + v * dt_s + a * (0.5 * dt_s * dt_s), v + a * dt_s);
-        }
-    }
-
-    fn weigh(&mut self, hypotheses: &[Hypothesis], weights: &[f64]) {
-        if hypotheses.is_empty() {
-            return;
-        }
-        let size = self.region.max - self.region.min;
-        let floor = self.config.miss / (size.x * size.y * size.z).max(1e-9);
-        let spread2 = self.config.spread_m * self.config.spread_m;
-        let terms: Vec<(Vec3, f64, f64)> = hypotheses
-            .iter()
-            .zip(weights)
-            .map(|(h, w)| {
-                // An isotropic Gaussian of the fit's mean variance plus the spread.
-                let var = spread2 + h.covariance_m2.map_or(0.0, |c| c.trace() / 3.0);
-                (h.position, (1.0 - self.config.miss) * w / (2.0 * std::f64::consts::PI * var).powf(1.5), var)
+        let config = self.config;
+        let refitted: Vec<Track> = self
+            .tracks
+            .par_iter()
+            .map(|track| {
+                let predicted = track.point.position + track.point.velocity * dt_s;
+                let fit = self.localizer.refine_from(echoes, predicted, config.refits);
+                let moved = if dt_s > 0.0 { (fit.position - track.point.position) / dt_s } else { Vec3::ZERO };
+                let velocity = track.point.velocity + (moved - track.point.velocity) * config.velocity_gain;
+                let point = self.point(fit, velocity);
+                Track { id: track.id, point, score: track.score }
             })
             .collect();
-        for ((p, _), weight) in self.particles.iter().zip(self.weights.iter_mut()) {
-            let likelihood: f64 =
-                terms.iter().map(|(mu, scale, var)| scale * (-(*p - *mu).length_squared() / (2.0 * var)).exp()).sum();
-            *weight *= floor + likelihood;
+        let frame = self.worst.len();
+        let mut born = Vec::new();
+        if refitted.is_empty() || frame % config.spawn_every.max(1) == 0 {
+            let far = |h: &Hypothesis| refitted.iter().all(|t| (t.point.position - h.position).length() >= config.separation_m);
+            for hypothesis in self.localizer.locate(echoes).unwrap_or_default().into_iter().filter(far) {
+                born.push(Track { id: self.lives.len(), point: self.point(hypothesis, Vec3::ZERO), score: 0.0 });
+                self.lives.push(Life { start: frame, points: Vec::new() });
+            }
         }
-        let sum: f64 = self.weights.iter().sum();
-        if !(sum > 0.0) || !sum.is_finite() {
-            let n = self.weights.len();
-            self.weights.iter_mut().for_each(|w| *w = 1.0 / n as f64);
-            return;
+        if refitted.is_empty() && born.is_empty() {
+            self.coast(dt_s);
+            return Err(DpeError::NoFix("no track and no hypothesis"));
         }
-        self.weights.iter_mut().for_each(|w| *w /= sum);
-        let ess = 1.0 / self.weights.iter().map(|w| w * w).sum::<f64>();
-        if ess < 0.5 * self.weights.len() as f64 {
-            self.resample();
+        let best = refitted.iter().chain(&born).map(|t| t.point.explained).fold(f64::NEG_INFINITY, f64::max);
+        let entries = echoes.iter().map(Vec::len).sum::<usize>();
+        let ratio = |explained: f64| log_likelihood_ratio(explained, best, entries);
+        let decay = (-1.0 / config.memory_frames.max(1e-9)).exp();
+        let inherited = refitted.iter().map(|t| t.score).fold(f64::INFINITY, f64::min);
+        let inherited = if inherited.is_finite() { inherited } else { 0.0 };
+        let mut tracks: Vec<Track> = refitted
+            .into_iter()
+            .map(|t| Track { score: decay * t.score, ..t })
+            .chain(born.into_iter().map(|t| Track { score: decay * inherited, ..t }))
+            .map(|t| Track { score: t.score + ratio(t.point.explained), ..t })
+            .collect();
+        tracks.sort_by(|a, b| b.score.total_cmp(&a.score));
+        let mut kept: Vec<Track> = Vec::with_capacity(config.tracks);
+        for track in tracks {
+            if kept.len() < config.tracks.max(1)
+                && kept.iter().all(|k| (k.point.position - track.point.position).length() >= config.separation_m)
+            {
+                kept.push(track);
+            }
         }
+        for track in &kept {
+            self.lives[track.id].points.push((track.point.clone(), ratio(track.point.explained)));
+        }
+        self.worst.push(kept.iter().map(|t| ratio(t.point.explained)).fold(0.0, f64::min));
+        self.tracks = kept;
+        Ok(self.tracks[0].point.clone())
     }
 
-    /// Systematic resampling.
-    fn resample(&mut self) {
-        let n = self.particles.len();
-        let offset: f64 = self.rng.random();
-        let mut cumulative = 0.0;
-        let mut j = 0;
-        let mut next = Vec::with_capacity(n);
-        for (i, w) in self.weights.iter().enumerate() {
-            cumulative += w;
-            while j < n && (j as f64 + offset) / n as f64 <= cumulative {
-                next.push(self.particles[i]);
-                j += 1;
-            }
-        }
-        while next.len() < n {
-            next.push(self.particles[n - 1]);
-        }
-        self.particles = next;
-        self.weights = vec![1.0 / n as f64; n];
+    /// The tracks carried now, best-scored first.
+    pub fn tracks(&self) -> impl Iterator<Item = &TrackPoint> {
+        self.tracks.iter().map(|t| &t.point)
     }
 
-    /// The mean and spread of the particles within [`MODE_RADIUS_M`] of the particle with the
-    /// most weight around it (the posterior's main mode: the mean over two sides of a ring would
-    /// lie on neither).
-    fn estimate(&self) -> TrackPoint {
-        let n = self.particles.len();
-        let stride = (n / 200).max(1);
-        let r2 = MODE_RADIUS_M * MODE_RADIUS_M;
-        let mass = |c: Vec3| -> f64 {
-            self.particles
-                .iter()
-                .zip(&self.weights)
-                .filter(|((q, _), _)| (*q - c).length_squared() < r2)
-                .map(|(_, w)| w)
-                .sum()
-        };
-        let centre = (0..n).step_by(stride).map(|i| self.particles[i].0).max_by(|a, b| mass(*a).total_cmp(&mass(*b)));
-        let centre = centre.unwrap_or(Vec3::ZERO);
-        let (mut p, mut v, mut total) = (Vec3::ZERO, Vec3::ZERO, 0.0);
-        for ((q, u), w) in self.particles.iter().zip(&self.weights) {
-            if (*q - centre).length_squared() < r2 {
-                p += *q * *w;
-                v += *u * *w;
-                total += w;
+    /// The tracks carried on, with no fit, over a frame without data.
+    fn coast(&mut self, dt_s: f64) {
+        for track in &mut self.tracks {
+            track.point.position = track.point.position + track.point.velocity * dt_s;
+            self.lives[track.id].points.push((track.point.clone(), 0.0));
+        }
+        self.worst.push(0.0);
+    }
+
+    /// A track's point from its frame's fit, with the velocity bounded by the largest speed.
+    fn point(&self, fit: Hypothesis, velocity: Vec3) -> TrackPoint {
+        let speed = velocity.length();
+        let velocity = if speed > self.config.max_speed_mps { velocity * (self.config.max_speed_mps / speed) } else { velocity };
+        TrackPoint { position: fit.position, velocity, covariance_m2: fit.covariance_m2, explained: fit.explained }
+    }
+
+    /// The offline estimate of every frame so far (see the module docs); a frame without data
+    /// has the tracks' predictions, and `None` where no track was alive yet.
+    pub fn smoothed(&self) -> Vec<Option<TrackPoint>> {
+        let n = self.worst.len();
+        let decay = (-1.0 / self.config.memory_frames.max(1e-9)).exp();
+        // Exponential sums of the worst ratios up to and from each frame: what the frames
+        // outside a track's life add to its score.
+        let (mut before, mut after) = (vec![0.0; n + 1], vec![0.0; n + 1]);
+        for t in 0..n {
+            before[t + 1] = decay * before[t] + self.worst[t];
+        }
+        for t in (0..n).rev() {
+            after[t] = decay * after[t + 1] + self.worst[t];
+        }
+        let mut best: Vec<Option<(f64, &TrackPoint)>> = vec![None; n];
+        for life in &self.lives {
+            let (start, len) = (life.start, life.points.len());
+            let end = start + len;
+            // Within the life: forward sums (past and now), then backward (future).
+            let mut forward = Vec::with_capacity(len);
+            let mut sum = before[start];
+            for (_, ratio) in &life.points {
+                sum = decay * sum + ratio;
+                forward.push(sum);
+            }
+            let mut future = after[end];
+            for i in (0..len).rev() {
+                let score = forward[i] + decay * future;
+                future = decay * future + life.points[i].1;
+                let t = start + i;
+                if best[t].is_none_or(|(b, _)| score > b) {
+                    best[t] = Some((score, &life.points[i].0));
+                }
             }
         }
-        let (p, v) = if total > 0.0 { (p / total, v / total) } else { (centre, Vec3::ZERO) };
-        let mut var = Vec3::ZERO;
-        for ((q, _), w) in self.particles.iter().zip(&self.weights) {
-            if (*q - centre).length_squared() < r2 {
-                let d = *q - p;
-                var += d * d * (*w / total.max(f64::MIN_POSITIVE));
-            }
-        }
-        TrackPoint { position: p, velocity: v, position_std_m: Vec3::new(var.x.sqrt(), var.y.sqrt(), var.z.sqrt()) }
+        best.into_iter().map(|b| b.map(|(_, p)| p.clone())).collect()
     }
 }
 
-/// Share of the particles renewed at every snapshot's hypotheses.
-const RENEWAL: f64 = 0.05;
-
-/// Radius (m) of the posterior mode [`Tracker`] reports.
-const MODE_RADIUS_M: f64 = 3.0;
-
-/// The index whose cumulative weight first reaches `u` in [0, 1).
-fn pick(weights: &[f64], u: f64) -> usize {
-    let mut cumulative = 0.0;
-    for (i, w) in weights.iter().enumerate() {
-        cumulative += w;
-        if u < cumulative {
-            return i;
-        }
+/// The concentrated log-likelihood ratio of a fit explaining `explained` of the echo energy
+/// against the frame's best fit `best`, over `entries` CFR entries (see the module docs); 0
+/// where the best fit leaves no residual to estimate the noise from.
+pub fn log_likelihood_ratio(explained: f64, best: f64, entries: usize) -> f64 {
+    let residual = 1.0 - best;
+    if residual > 1e-12 {
+        entries as f64 * (explained - best) / residual
+    } else {
+        0.0
     }
-    weights.len() - 1
 }

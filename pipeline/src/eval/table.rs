@@ -39,7 +39,7 @@ impl Supervision {
     /// The table column of `method` in a run with or without unlabelled pre-training.
     pub fn of(method: Method, pretrained: bool) -> Supervision {
         match method {
-            Method::FcAeGpr | Method::Classical => Supervision::Full,
+            Method::FcAeGpr | Method::Classical | Method::Physics | Method::PhysicsTrack => Supervision::Full,
             _ if pretrained => Supervision::Semi,
             _ => Supervision::Full,
         }

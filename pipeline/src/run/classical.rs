@@ -54,20 +54,7 @@ pub fn classical_prediction(
     let mut unresolved = 0;
     let mut offset = 0;
     for scenario in scan_scenarios(&target.dir)? {
-        let channels = target
-            .receivers
-            .iter()
-            .map(|name| {
-                let files = scenario.receivers.iter().find(|r| &r.receiver == name).ok_or_else(|| {
-                    RunError::MissingReceiver {
-                        corpus: target.dir.clone(),
-                        scenario: scenario.name.clone(),
-                        receiver: name.clone(),
-                    }
-                })?;
-                Ok(crate::dataset::ChannelFile::open(&files.channel)?)
-            })
-            .collect::<Result<Vec<_>, RunError>>()?;
+        let channels = target.channels(&scenario)?;
         let shape = channels[0].shape();
         let mut localizer = ClassicalLocalizer::new(
             &config.localizer,

@@ -30,7 +30,11 @@
 //! steps = [1, 2]                    # inference steps; the first is the headline
 //! hypotheses = 32                   # noise draws per test point for the uncertainty
 //!
-//! methods = ["skysense", "discriminative", "ddpm", "fc-ae-gpr", "sslul", "classical"]
+//! methods = ["skysense", "discriminative", "ddpm", "fc-ae-gpr", "sslul", "classical", "physics", "physics-track"]
+//!
+//! [physics]                         # the physics methods: the scene they believe, clutter window
+//! scene = "../scenes/ilmenau-twin.toml"
+//! clutter_window = 64
 //!
 //! [model]                           # skysense_learn::SkySenseConfig (backbone, sizes, device, ...)
 //! backbone.kind = "mlp"
@@ -196,6 +200,9 @@ pub struct RunConfig {
     /// Settings of the classical localizer (method `classical`).
     #[serde(default)]
     pub classical: super::classical::ClassicalRunConfig,
+    /// Settings of the physics methods (`physics`, `physics-track`).
+    #[serde(default)]
+    pub physics: super::physics::PhysicsRunConfig,
 }
 
 fn default_methods() -> Vec<Method> {
@@ -234,6 +241,19 @@ impl RunConfig {
                 });
             }
             *corpus = resolved;
+        }
+        if let Some(scene) = config.physics.scene.as_mut() {
+            let joined = base.join(&*scene);
+            let resolved = std::path::absolute(&joined).unwrap_or(joined);
+            if !resolved.is_file() {
+                return Err(RunConfigError::Value {
+                    path: path.into(),
+                    field: "physics.scene",
+                    value: scene.display().to_string(),
+                    expected: "an existing scene file (relative to the run file's folder)",
+                });
+            }
+            *scene = resolved;
         }
         config.validate(path)?;
         Ok(config)
@@ -274,6 +294,10 @@ impl RunConfig {
             if steps.is_empty() || steps.contains(&0) {
                 return value(field, format!("{steps:?}"), "a non-empty list of step counts >= 1");
             }
+        }
+        let physics = self.methods.iter().any(|m| matches!(m, Method::Physics | Method::PhysicsTrack));
+        if physics && self.physics.scene.is_none() {
+            return value("physics.scene", "none".into(), "the scene file the physics methods believe");
         }
         if let Err(e) = self.model.validate() {
             return Err(RunConfigError::Parse { path: path.into(), message: format!("[model]: {e}") });

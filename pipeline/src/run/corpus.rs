@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 use skysense_dsp::frontend::FrontEndConfig;
 use skysense_learn::{Frames, ReceiverFeatures};
 
+use super::RunError;
+use crate::dataset::{ChannelFile, Scenario};
 use crate::features::{write_features, Features, FeaturesError};
 
 /// One corpus, ready for learning.
@@ -110,6 +112,24 @@ impl Corpus {
     /// Feature length d.
     pub fn feature_len(&self) -> usize {
         self.frames.feature_len()
+    }
+
+    /// The channel files of `scenario` (one of this corpus' flights), in the order of
+    /// `receivers`.
+    pub fn channels(&self, scenario: &Scenario) -> Result<Vec<ChannelFile>, RunError> {
+        self.receivers
+            .iter()
+            .map(|name| {
+                let files = scenario.receivers.iter().find(|r| &r.receiver == name).ok_or_else(|| {
+                    RunError::MissingReceiver {
+                        corpus: self.dir.clone(),
+                        scenario: scenario.name.clone(),
+                        receiver: name.clone(),
+                    }
+                })?;
+                Ok(ChannelFile::open(&files.channel)?)
+            })
+            .collect()
     }
 
     /// Indices of the test snapshots (first and last 10% of each flight).

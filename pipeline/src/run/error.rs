@@ -71,6 +71,33 @@ pub enum RunError {
         /// What does not fit.
         source: FrontEndError,
     },
+    /// A physics method without `[physics] scene`.
+    #[error("the physics methods need the scene they believe: set [physics] scene = \"FILE.toml\" in the run file")]
+    NoPhysicsScene,
+    /// The physics methods' scene file does not read.
+    #[error("[physics] scene {scene}: {source}")]
+    PhysicsScene {
+        /// The scene file.
+        scene: PathBuf,
+        /// Why it does not read.
+        source: Box<skysense_sim::SceneError>,
+    },
+    /// A receiver of the target is not in the physics methods' scene.
+    #[error("[physics] scene {scene} has no receiver {receiver} (the target's receivers are matched by name)")]
+    PhysicsReceiver {
+        /// The scene file.
+        scene: PathBuf,
+        /// The receiver's name.
+        receiver: String,
+    },
+    /// The physics localizer does not fit the target's CFRs.
+    #[error("{corpus}: physics localizer: {source}")]
+    Physics {
+        /// The corpus folder.
+        corpus: PathBuf,
+        /// What does not fit.
+        source: skysense_sim::DpeError,
+    },
     /// The corpus changed since its features were computed.
     #[error(
         "{corpus}: the corpus changed since its features were computed ({found} snapshots, {expected} in the features)"

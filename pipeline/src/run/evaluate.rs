@@ -5,6 +5,7 @@
 use skysense_learn::{Fusion, Inputs, Method, Sampling, Trained};
 
 use super::classical::classical_prediction;
+use super::physics::{physics_prediction, PhysicsPrediction};
 use super::predict::{add_uncertainty, predict_views, ViewPrediction};
 use super::{RunConfig, RunData, RunError};
 use crate::eval::{calibration, ErrorStats, MethodResult, Supervision};
@@ -47,10 +48,10 @@ fn record(
         None => None,
     };
     let backbone = match method {
-        Method::FcAeGpr | Method::Classical => "-".into(),
+        Method::FcAeGpr | Method::Classical | Method::Physics | Method::PhysicsTrack => "-".into(),
         _ => config.model.backbone.kind.name().into(),
     };
-    let pretrained = config.pretrain.steps > 0 && method != Method::Classical;
+    let pretrained = config.pretrain.steps > 0 && method.is_learned();
     let result = MethodResult {
         method,
         backbone,
@@ -92,6 +93,42 @@ pub fn evaluate_classical(config: &RunConfig, data: &RunData) -> Result<Evaluate
     record(config, Method::Classical, prediction, &truth)
 }
 
+/// The physics methods of the run (`physics`, `physics-track`, those it has) at the target
+/// snapshots `test` with the receivers `taking_part`: each method with its estimates.
+fn physics_estimates(
+    config: &RunConfig,
+    data: &RunData,
+    test: &[usize],
+    taking_part: &[usize],
+) -> Result<Vec<(Method, ViewPrediction)>, RunError> {
+    let methods: Vec<Method> =
+        [Method::Physics, Method::PhysicsTrack].into_iter().filter(|m| config.methods.contains(m)).collect();
+    if methods.is_empty() {
+        return Ok(Vec::new());
+    }
+    let track = methods.contains(&Method::PhysicsTrack);
+    let PhysicsPrediction { snapshot, track: tracked, unresolved } =
+        physics_prediction(&config.physics, data, test, taking_part, track)?;
+    eprintln!(
+        "[run] physics: {} (snapshot) and {} (track) of {} snapshots without a fix (placed at the mean labelled position)",
+        unresolved.0,
+        unresolved.1,
+        test.len()
+    );
+    Ok(methods.into_iter().map(|m| (m, if m == Method::Physics { snapshot.clone() } else { tracked.clone() })).collect())
+}
+
+/// Evaluates the physics methods of the run (fused view only) on the target's test snapshots.
+pub fn evaluate_physics(config: &RunConfig, data: &RunData) -> Result<Vec<Evaluated>, RunError> {
+    let (test, truth) = data.test_truth();
+    eprintln!("[run] evaluating the physics localizer on {} test snapshots", test.len());
+    let all: Vec<usize> = (0..data.target.receivers.len()).collect();
+    physics_estimates(config, data, &test, &all)?
+        .into_iter()
+        .map(|(method, prediction)| record(config, method, prediction, &truth))
+        .collect()
+}
+
 /// Each method's report name and its estimates (m), one per scored snapshot.
 pub type Estimates = Vec<(String, Vec<[f64; 3]>)>;
 
@@ -99,7 +136,8 @@ pub type Estimates = Vec<(String, Vec<[f64; 3]>)>;
 /// `taking_part` (indices into the target's receivers), at each method's headline step count:
 /// SkySense once per fusion of `fusions` (`skysense-<fusion>`), the other learned methods with
 /// their own fusion, the classical localizer (if the run has it) with the receivers at
-/// `rx_positions` (m, the positions it believes).
+/// `rx_positions` (m, the positions it believes), the physics methods (if the run has them) with
+/// the receivers of their scene.
 pub fn estimates(
     config: &RunConfig,
     data: &RunData,
@@ -130,6 +168,9 @@ pub fn estimates(
             test.len()
         );
         out.push((Method::Classical.name().into(), prediction.positions));
+    }
+    for (method, prediction) in physics_estimates(config, data, test, taking_part)? {
+        out.push((method.name().into(), prediction.positions));
     }
     Ok(out)
 }

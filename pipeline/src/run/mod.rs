@@ -23,6 +23,7 @@
 //! ```
 
 mod classical;
+mod physics;
 mod config;
 mod corpus;
 mod error;
@@ -40,6 +41,7 @@ use std::path::{Path, PathBuf};
 use skysense_learn::{Fusion, Method, SslModel, Trained};
 
 pub use classical::ClassicalRunConfig;
+pub use physics::PhysicsRunConfig;
 pub use config::{EvalConfig, PretrainConfig, RunConfig, RunConfigError, StageTwoConfig};
 pub use corpus::{Corpus, CorpusError};
 pub use error::RunError;
@@ -313,7 +315,8 @@ fn train_methods(
         .collect()
 }
 
-/// Evaluates every trained method of `models` (and the classical one, if `config` has it) and
+/// Evaluates every trained method of `models` (and the classical and physics ones, if `config`
+/// has them) and
 /// writes the report into `out/report`.
 fn evaluate_methods(
     config: &RunConfig,
@@ -328,5 +331,6 @@ fn evaluate_methods(
     if config.methods.contains(&Method::Classical) {
         evaluated.push(evaluate::evaluate_classical(config, data)?);
     }
+    evaluated.extend(evaluate::evaluate_physics(config, data)?);
     report::write_report(config, data, &evaluated, out)
 }

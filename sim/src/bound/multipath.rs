@@ -110,13 +110,31 @@ pub fn echo_model(
     if noise_variance.is_nan() || noise_variance <= 0.0 {
         return Err(BoundError::Noiseless);
     }
+    Ok(echo_columns(sim, rx, state, &all, terms).map(|(columns, derivative)| EchoModel {
+        columns,
+        derivative,
+        noise_variance,
+    }))
+}
+
+/// The nuisance columns `S` and the derivative `D` (per m) of [`EchoModel`] for receiver `rx`
+/// with the UAV at `state`, from its UAV paths `all` ([`Simulator::target_paths`]); `None` where
+/// `terms` keeps none of them.
+pub fn echo_columns(
+    sim: &Simulator,
+    rx: usize,
+    state: &TargetState,
+    all: &[Path],
+    terms: EchoTerms,
+) -> Option<(DMatrix<Complex64>, DMatrix<Complex64>)> {
     let paths: Vec<&Path> = match terms {
         EchoTerms::Direct => all.iter().filter(|p| p.kind == PathKind::Target).collect(),
         EchoTerms::Bounces | EchoTerms::Scene => all.iter().collect(),
     };
     if paths.is_empty() {
-        return Ok(None);
+        return None;
     }
+    let radio = sim.radio();
     let (tx, receiver) = (sim.transmitter().position, sim.receivers()[rx].position);
     let offsets = subcarrier_frequencies(radio.subcarrier_spacing_hz, radio.num_subcarriers);
     let k = offsets.len();
@@ -143,7 +161,7 @@ pub fn echo_model(
         EchoTerms::Scene => DMatrix::from_fn(entries, 1, |e, _| per_path.iter().map(|c| c[e]).sum()),
         EchoTerms::Direct | EchoTerms::Bounces => DMatrix::from_fn(entries, per_path.len(), |e, i| per_path[i][e]),
     };
-    Ok(Some(EchoModel { columns, derivative, noise_variance }))
+    Some((columns, derivative))
 }
 
 /// The position Fisher information (1/m^2) that receiver `rx` contributes for the UAV at

@@ -22,7 +22,7 @@ fn refinement_converges_from_within_a_fringe() {
     // (Away from visibility edges: at (50, 80, 9.975) a bounce disappears and the fit jumps.)
     for truth in [Vec3::new(30.0, 60.0, 30.0), Vec3::new(5.0, 45.0, 18.0), Vec3::new(45.0, 70.0, 22.0)] {
         let start = truth + Vec3::new(0.02, -0.015, 0.02);
-        let fit = localizer.refine_from(&echoes(&sim, &localizer, truth), start);
+        let fit = localizer.refine_from(&echoes(&sim, &localizer, truth), start, DpeConfig::default().iterations);
         assert!((fit.position - truth).length() < 1e-3, "{truth}: {fit:?}");
         assert!(fit.explained > 0.999_999 && fit.explained <= 1.0 + 1e-9, "{}", fit.explained);
     }
