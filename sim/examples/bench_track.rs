@@ -78,9 +78,13 @@ fn main() {
             let track = tracker.update(dt, &echoes);
             tracking += clock.elapsed();
             if std::env::var_os("DEBUG").is_some() {
-                let nearest = tracker.tracks().map(|t| (t.position - state.position).length()).fold(f64::INFINITY, f64::min);
+                let nearest =
+                    tracker.tracks().map(|t| (t.position - state.position).length()).fold(f64::INFINITY, f64::min);
                 let lead = track.as_ref().map_or(f64::NAN, |t| (t.position - state.position).length());
-                eprintln!("frame {i}: lead {lead:.2} m, nearest track {nearest:.2} m, {} tracks", tracker.tracks().count());
+                eprintln!(
+                    "frame {i}: lead {lead:.2} m, nearest track {nearest:.2} m, {} tracks",
+                    tracker.tracks().count()
+                );
             }
             if i >= BURN_IN {
                 let best = localizer.locate(&echoes).ok().and_then(|h| h.first().map(|h| h.position));

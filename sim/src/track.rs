@@ -129,8 +129,10 @@ impl<'a> Tracker<'a> {
             .collect();
         let frame = self.worst.len();
         let mut born = Vec::new();
-        if refitted.is_empty() || frame % config.spawn_every.max(1) == 0 {
-            let far = |h: &Hypothesis| refitted.iter().all(|t| (t.point.position - h.position).length() >= config.separation_m);
+        if refitted.is_empty() || frame.is_multiple_of(config.spawn_every.max(1)) {
+            let far = |h: &Hypothesis| {
+                refitted.iter().all(|t| (t.point.position - h.position).length() >= config.separation_m)
+            };
             for hypothesis in self.localizer.locate(echoes).unwrap_or_default().into_iter().filter(far) {
                 born.push(Track { id: self.lives.len(), point: self.point(hypothesis, Vec3::ZERO), score: 0.0 });
                 self.lives.push(Life { start: frame, points: Vec::new() });
@@ -177,7 +179,7 @@ impl<'a> Tracker<'a> {
     /// The tracks carried on, with no fit, over a frame without data.
     fn coast(&mut self, dt_s: f64) {
         for track in &mut self.tracks {
-            track.point.position = track.point.position + track.point.velocity * dt_s;
+            track.point.position += track.point.velocity * dt_s;
             self.lives[track.id].points.push((track.point.clone(), 0.0));
         }
         self.worst.push(0.0);
@@ -186,7 +188,8 @@ impl<'a> Tracker<'a> {
     /// A track's point from its frame's fit, with the velocity bounded by the largest speed.
     fn point(&self, fit: Hypothesis, velocity: Vec3) -> TrackPoint {
         let speed = velocity.length();
-        let velocity = if speed > self.config.max_speed_mps { velocity * (self.config.max_speed_mps / speed) } else { velocity };
+        let velocity =
+            if speed > self.config.max_speed_mps { velocity * (self.config.max_speed_mps / speed) } else { velocity };
         TrackPoint { position: fit.position, velocity, covariance_m2: fit.covariance_m2, explained: fit.explained }
     }
 

@@ -16,6 +16,7 @@ mod frontend_numpy;
 mod fuzz;
 mod memory;
 mod mirror;
+mod physics_run;
 mod polarization;
 mod run_config;
 mod sim2real;

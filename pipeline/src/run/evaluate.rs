@@ -115,7 +115,10 @@ fn physics_estimates(
         unresolved.1,
         test.len()
     );
-    Ok(methods.into_iter().map(|m| (m, if m == Method::Physics { snapshot.clone() } else { tracked.clone() })).collect())
+    Ok(methods
+        .into_iter()
+        .map(|m| (m, if m == Method::Physics { snapshot.clone() } else { tracked.clone() }))
+        .collect())
 }
 
 /// Evaluates the physics methods of the run (fused view only) on the target's test snapshots.

@@ -23,12 +23,12 @@
 //! ```
 
 mod classical;
-mod physics;
 mod config;
 mod corpus;
 mod error;
 mod evaluate;
 mod labels;
+mod physics;
 mod plots;
 mod predict;
 mod report;
@@ -41,11 +41,11 @@ use std::path::{Path, PathBuf};
 use skysense_learn::{Fusion, Method, SslModel, Trained};
 
 pub use classical::ClassicalRunConfig;
-pub use physics::PhysicsRunConfig;
 pub use config::{EvalConfig, PretrainConfig, RunConfig, RunConfigError, StageTwoConfig};
 pub use corpus::{Corpus, CorpusError};
 pub use error::RunError;
 pub use evaluate::Estimates;
+pub use physics::PhysicsRunConfig;
 pub use report::Evaluation;
 
 /// Writes `text` to `path` atomically (replacing an earlier run's file of the same name).

@@ -75,10 +75,10 @@ pub fn physics_prediction(
         .receivers
         .iter()
         .map(|name| {
-            sim.receivers().iter().position(|r| &r.name == name).ok_or_else(|| RunError::PhysicsReceiver {
-                scene: scene_path.clone(),
-                receiver: name.clone(),
-            })
+            sim.receivers()
+                .iter()
+                .position(|r| &r.name == name)
+                .ok_or_else(|| RunError::PhysicsReceiver { scene: scene_path.clone(), receiver: name.clone() })
         })
         .collect::<Result<Vec<_>, RunError>>()?;
     let localizer = DirectLocalizer::new(&sim, config.localizer);
@@ -107,8 +107,9 @@ pub fn physics_prediction(
             for per_receiver in &echoes {
                 // The scene's receiver order; a receiver not observing sends zeros (it adds
                 // nothing to the fits).
-                let mut frame: Vec<Vec<Complex64>> =
-                    (0..sim.receivers().len()).map(|rx| vec![Complex64::new(0.0, 0.0); localizer.entries(rx)]).collect();
+                let mut frame: Vec<Vec<Complex64>> = (0..sim.receivers().len())
+                    .map(|rx| vec![Complex64::new(0.0, 0.0); localizer.entries(rx)])
+                    .collect();
                 for (slot, y) in slots.iter().zip(per_receiver).filter(|(_, y)| !y.is_empty()) {
                     frame[*slot] = y.clone();
                 }
@@ -139,7 +140,11 @@ pub fn physics_prediction(
         offset += snapshots;
     }
     if offset != target.snapshots() || snapshot.len() != test.len() {
-        return Err(RunError::CorpusChanged { corpus: target.dir.clone(), found: offset, expected: target.snapshots() });
+        return Err(RunError::CorpusChanged {
+            corpus: target.dir.clone(),
+            found: offset,
+            expected: target.snapshots(),
+        });
     }
     let view = |positions| ViewPrediction { view: FUSION_VIEW.into(), steps: None, positions, uncertainty: None };
     Ok(PhysicsPrediction { snapshot: view(snapshot), track: view(tracked), unresolved })

@@ -49,7 +49,9 @@ pub fn write_plots(
     let estimates: Vec<(String, &[[f64; 3]])> = evaluated
         .iter()
         .filter(|e| {
-            is_headline(e, config) && shown(e) && matches!(e.result.method, Method::Skysense | Method::Discriminative)
+            is_headline(e, config)
+                && shown(e)
+                && matches!(e.result.method, Method::Skysense | Method::Discriminative | Method::PhysicsTrack)
         })
         .map(|e| (format!("{} {}", e.result.method.name(), e.result.view), e.prediction.positions.as_slice()))
         .collect();
