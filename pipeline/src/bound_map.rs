@@ -1,24 +1,71 @@
-//! The position bound over a scene's flight region: per altitude and per set of echo terms
-//! ([`EchoTerms`]), the CRB's RMSE on a grid of horizontal positions, so that a user sees where
+//! The position bound over a scene's flight region: per altitude and per set of terms
+//! ([`MapTerms`]: what the bound knows of the echo, and whether it follows the UAV over a window
+//! of snapshots), the CRB's RMSE on a grid of horizontal positions, so that a user sees where
 //! the ring of the ranges is broken and by what (`skysense bound`).
 
+use std::fmt;
 use std::path::{Path, PathBuf};
+use std::str::FromStr;
 
 use rayon::prelude::*;
 use serde::Serialize;
 use skysense_learn::atomic::{write_bytes, AtomicError};
 
 use crate::eval::{bound_map_png, MapPanel, PlotError, PlotOptions};
-use skysense_dsp::Named;
-use skysense_sim::{echo_crb, Axes, BoundError, EchoTerms, Simulator, TargetState, Vec3};
+use skysense_dsp::{Named, UnknownName};
+use skysense_sim::{echo_crb, window_crb, Axes, BoundError, EchoTerms, Motion, Simulator, TargetState, Vec3, Window};
+
+/// One set of terms of a map: the echo's terms, and the motion model over a window of snapshots
+/// (`None`: the snapshots integrated by a hovering UAV). Written `scene` or `scene+doppler`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MapTerms {
+    /// What the bound knows of the UAV's echo.
+    pub echo: EchoTerms,
+    /// The window's motion model, if any.
+    pub motion: Option<Motion>,
+}
+
+impl fmt::Display for MapTerms {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.motion {
+            None => write!(f, "{}", self.echo.name()),
+            Some(m) => write!(f, "{}+{}", self.echo.name(), m.name()),
+        }
+    }
+}
+
+impl FromStr for MapTerms {
+    type Err = UnknownName;
+
+    fn from_str(text: &str) -> Result<Self, UnknownName> {
+        let (echo, motion) = match text.split_once('+') {
+            Some((echo, motion)) => (echo, Some(Motion::parse(motion)?)),
+            None => (text, None),
+        };
+        Ok(MapTerms { echo: EchoTerms::parse(echo)?, motion })
+    }
+}
+
+/// How the map's cells are bounded, besides the terms.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MapSettings {
+    /// Cells per horizontal axis (>= 2).
+    pub grid: usize,
+    /// Snapshots integrated by a hovering UAV, for terms without a motion model.
+    pub snapshots: usize,
+    /// The window of the terms with a motion model.
+    pub window: Window,
+    /// The UAV's velocity in every cell, for the terms with a motion model (m/s).
+    pub velocity_mps: Vec3,
+}
 
 /// The bound on one altitude plane for one set of terms.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct BoundPlane {
     /// Altitude (m).
     pub altitude_m: f64,
-    /// The terms' name (`direct`, `bounces`, `scene`).
-    pub terms: &'static str,
+    /// The terms' name (`direct`, `scene+doppler`, ...: [`MapTerms`]).
+    pub terms: String,
     /// RMSE bound (m) per cell, row-major over (y, x) as [`BoundMap::north_m`] x
     /// [`BoundMap::east_m`]; `None` where unbounded or inside a building.
     pub rmse_m: Vec<Option<f64>>,
@@ -33,8 +80,14 @@ pub struct BoundMap {
     pub east_m: Vec<f64>,
     /// Cell centres along North (m).
     pub north_m: Vec<f64>,
-    /// Integrated snapshots per fix.
+    /// Integrated snapshots per fix, for terms without a motion model.
     pub snapshots: usize,
+    /// Snapshots of the window of terms with a motion model.
+    pub window_snapshots: usize,
+    /// Their interval (s).
+    pub window_interval_s: f64,
+    /// The UAV's velocity in every cell for them (m/s).
+    pub velocity_mps: [f64; 3],
     /// Transmitter position (m).
     pub transmitter: [f64; 3],
     /// Receiver names and positions (m).
@@ -79,18 +132,18 @@ pub enum BoundMapError {
 }
 
 impl BoundMap {
-    /// The bound of `sim`'s scene with every receiver, on `grid` x `grid` cell centres over the
-    /// flight region's horizontal extent, at each of `altitudes` (m) and for each of `terms`,
-    /// with `snapshots` integrated snapshots. Cells run in parallel; `progress` is called with
-    /// the number of planes done.
+    /// The bound of `sim`'s scene with every receiver, on `settings.grid` x `settings.grid` cell
+    /// centres over the flight region's horizontal extent, at each of `altitudes` (m) and for
+    /// each of `terms`. Cells run in parallel; `progress` is called with the number of planes
+    /// done.
     pub fn compute(
         sim: &Simulator,
         altitudes: &[f64],
-        terms: &[EchoTerms],
-        grid: usize,
-        snapshots: usize,
+        terms: &[MapTerms],
+        settings: &MapSettings,
         progress: impl Fn(usize, usize),
     ) -> Result<BoundMap, BoundMapError> {
+        let grid = settings.grid;
         if grid < 2 {
             return Err(BoundMapError::Grid(grid));
         }
@@ -107,7 +160,7 @@ impl BoundMap {
         let total = altitudes.len() * terms.len();
         let mut planes = Vec::with_capacity(total);
         for &altitude_m in altitudes {
-            for &t in terms {
+            for t in terms {
                 let cells: Vec<(f64, f64)> =
                     north_m.iter().flat_map(|&y| east_m.iter().map(move |&x| (x, y))).collect();
                 let rmse_m = cells
@@ -117,11 +170,20 @@ impl BoundMap {
                         if sim.scene().world.solid_containing(p).is_some() {
                             return Ok(None);
                         }
-                        let state = TargetState { position: p, velocity: Vec3::ZERO };
-                        Ok(echo_crb(sim, &receivers, &state, snapshots, t, Axes::Full3d)?.rmse_m())
+                        let outcome = match t.motion {
+                            None => {
+                                let state = TargetState { position: p, velocity: Vec3::ZERO };
+                                echo_crb(sim, &receivers, &state, settings.snapshots, t.echo, Axes::Full3d)?
+                            }
+                            Some(motion) => {
+                                let state = TargetState { position: p, velocity: settings.velocity_mps };
+                                window_crb(sim, &receivers, &state, settings.window, t.echo, motion, Axes::Full3d)?
+                            }
+                        };
+                        Ok(outcome.rmse_m())
                     })
                     .collect::<Result<Vec<_>, BoundError>>()?;
-                planes.push(BoundPlane { altitude_m, terms: t.name(), rmse_m });
+                planes.push(BoundPlane { altitude_m, terms: t.to_string(), rmse_m });
                 progress(planes.len(), total);
             }
         }
@@ -129,7 +191,10 @@ impl BoundMap {
             scene: sim.scene().name.clone(),
             east_m,
             north_m,
-            snapshots,
+            snapshots: settings.snapshots,
+            window_snapshots: settings.window.snapshots,
+            window_interval_s: settings.window.interval_s,
+            velocity_mps: settings.velocity_mps.to_array(),
             transmitter: sim.transmitter().position.to_array(),
             receivers: sim.receivers().iter().map(|r| (r.name.clone(), r.position.to_array())).collect(),
             planes,
@@ -165,7 +230,14 @@ impl BoundMap {
             self.receivers.iter().map(|(n, p)| (n.as_str(), *p)).chain([("Tx", self.transmitter)]).collect();
         let rows = self.planes.len().div_ceil(columns.max(1)) as u32;
         let options = PlotOptions { width_px: 480 * columns as u32, height_px: 40 + 400 * rows, overwrite: true };
-        let title = format!("{}: position bound (RMSE), {} snapshot(s)", self.scene, self.snapshots);
+        let [vx, vy, vz] = self.velocity_mps;
+        let title = format!(
+            "{}: position bound (RMSE), {} snapshot(s); windows of {} x {} ms at ({vx}, {vy}, {vz}) m/s",
+            self.scene,
+            self.snapshots,
+            self.window_snapshots,
+            1e3 * self.window_interval_s
+        );
         Ok(bound_map_png(path, &title, (&self.east_m, &self.north_m), &panels, columns, &stations, &options)?)
     }
 }

@@ -94,7 +94,8 @@ pub mod track;
 
 pub use antenna::{Array, ElementPattern};
 pub use bound::{
-    echo_crb, position_crb, simulator_crb, Axes, BoundError, BoundReceiver, CrbOutcome, EchoTerms, PositionBound,
+    echo_crb, position_crb, simulator_crb, window_crb, Axes, BoundError, BoundReceiver, CrbOutcome, EchoTerms, Motion,
+    PositionBound, Window,
 };
 pub use dpe::{DirectLocalizer, DpeConfig, DpeError, Hypothesis};
 pub use flight::{Flight, FlightError, FlightPlan, Kinematics, PlannedFlight, Sampling};

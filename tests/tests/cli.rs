@@ -316,12 +316,16 @@ fn paths_targets_answers_every_row_of_a_csv_or_npy_like_one_target_each() {
 fn bound_maps_the_flight_region_per_altitude_and_terms() {
     let dir = tempdir();
     let out = dir.path().join("bound");
-    let args = ["bound", "--scene", "open-field", "--grid", "4", "--altitudes", "20,35", "--terms", "direct,scene"];
-    let text = skysense_in(dir.path(), &[&args[..], &["--out", out.to_str().unwrap()]].concat());
-    assert_eq!(text.matches("median").count() + text.matches("unbounded").count(), 4, "{text}");
+    let terms = ["direct", "scene", "direct+doppler"];
+    let args = ["bound", "--scene", "open-field", "--grid", "4", "--altitudes", "20,35", "--terms", &terms.join(",")];
+    let text = skysense_in(dir.path(), &[&args[..], &["--window", "4", "--out", out.to_str().unwrap()]].concat());
+    assert_eq!(text.matches("median").count() + text.matches("unbounded").count(), 6, "{text}");
     let json: Value = serde_json::from_slice(&std::fs::read(out.join("bound.json")).unwrap()).unwrap();
     let planes = json["planes"].as_array().unwrap();
-    assert_eq!(planes.len(), 4);
+    assert_eq!(planes.len(), 6);
+    let named: Vec<&str> = planes.iter().map(|p| p["terms"].as_str().unwrap()).collect();
+    assert_eq!(named, [terms, terms].concat());
+    assert_eq!((json["window_snapshots"].as_u64(), json["velocity_mps"][0].as_f64()), (Some(4), Some(5.0)));
     assert_eq!((json["east_m"].as_array().unwrap().len(), json["north_m"].as_array().unwrap().len()), (4, 4));
     for plane in planes {
         let cells = plane["rmse_m"].as_array().unwrap();
@@ -331,7 +335,13 @@ fn bound_maps_the_flight_region_per_altitude_and_terms() {
     }
     assert_eq!(&std::fs::read(out.join("bound.png")).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
     // Bad input is named.
-    for (bad, want) in [(["--terms", "angles"], "--terms"), (["--altitudes", "500"], "outside the flight region")] {
+    for (bad, want) in [
+        (["--terms", "angles"], "--terms"),
+        (["--terms", "scene+angles"], "unknown motion model `angles`"),
+        (["--altitudes", "500"], "outside the flight region"),
+        (["--velocity", "1,2"], "--velocity: 3 components"),
+        (["--window", "1"], "a window of 1 snapshot(s)"),
+    ] {
         let out = skysense()
             .current_dir(dir.path())
             .args(["bound", "--scene", "open-field", "--grid", "4", "--out", "x", bad[0], bad[1]])

@@ -29,13 +29,17 @@
 //! [`Axes::KnownAltitude`] restricts the bound to the horizontal position (x, y) when z is known
 //! (e.g. from a barometer): the Fisher information of (x, y) is then the upper-left 2x2 block of J.
 //!
-//! Left out: the Doppler terms (velocity information), the angle-of-arrival information of
+//! Left out here: the Doppler terms (velocity information), the angle-of-arrival information of
 //! multi-element arrays, and multipath (the bound assumes the direct echo is resolved from the
-//! static paths); [`multipath`] bounds the position from the UAV's whole echo instead. The bound is a lower bound on the error of any unbiased estimator; at high SNR a
+//! static paths); [`multipath`] bounds the position from the UAV's whole echo instead, and
+//! [`motion`] over a window of snapshots of a flying UAV (a motion model, the Doppler). The
+//! bound is a lower bound on the error of any unbiased estimator; at high SNR a
 //! maximum-likelihood (or least-squares) multilateration reaches it.
 
+pub mod motion;
 pub mod multipath;
 
+pub use motion::{window_crb, window_fisher, Motion, Window};
 pub use multipath::{echo_crb, echo_fisher, echo_model, path_delay_gradient, EchoModel, EchoTerms};
 
 use nalgebra::{Matrix2, Matrix3, SymmetricEigen, Vector3};
@@ -92,6 +96,14 @@ pub enum BoundError {
     /// Zero snapshots integrated.
     #[error("zero snapshots integrated")]
     NoSnapshots,
+    /// A window of fewer than 2 snapshots or without a positive, finite interval.
+    #[error("a window of {snapshots} snapshot(s) {interval_s} s apart: at least 2, a positive interval")]
+    Window {
+        /// Snapshots given.
+        snapshots: usize,
+        /// Interval given (s).
+        interval_s: f64,
+    },
 }
 
 /// Which coordinates are unknown.

@@ -28,7 +28,8 @@
 //! resolution make `S^H S` near-singular: their unknown amplitudes then take the information of
 //! their delays, which is why unresolved bounces make `Bounces` worse than `Direct` can be.
 //!
-//! Left out: Doppler (velocity information), and a track's prior.
+//! Left out here: Doppler (velocity information) and the motion over several snapshots, which
+//! [`super::motion`] adds.
 
 use nalgebra::{DMatrix, Matrix3};
 use num_complex::Complex64;
@@ -127,41 +128,67 @@ pub fn echo_columns(
     all: &[Path],
     terms: EchoTerms,
 ) -> Option<(DMatrix<Complex64>, DMatrix<Complex64>)> {
-    let paths: Vec<&Path> = match terms {
+    let carrier = if terms == EchoTerms::Scene { sim.radio().carrier_hz } else { 0.0 };
+    let per_path = path_terms(sim, rx, state, &kept_paths(all, terms), carrier);
+    let first = per_path.first()?;
+    let entries = first.column.len();
+    let mut derivative = DMatrix::<Complex64>::zeros(entries, 3);
+    for path in &per_path {
+        derivative += &path.derivative;
+    }
+    let columns = match terms {
+        EchoTerms::Scene => DMatrix::from_fn(entries, 1, |e, _| per_path.iter().map(|p| p.column[e]).sum()),
+        EchoTerms::Direct | EchoTerms::Bounces => {
+            DMatrix::from_fn(entries, per_path.len(), |e, i| per_path[i].column[e])
+        }
+    };
+    Some((columns, derivative))
+}
+
+/// The UAV paths of `all` that `terms` keeps: the direct echo for `Direct`, every one otherwise.
+pub(crate) fn kept_paths(all: &[Path], terms: EchoTerms) -> Vec<&Path> {
+    match terms {
         EchoTerms::Direct => all.iter().filter(|p| p.kind == PathKind::Target).collect(),
         EchoTerms::Bounces | EchoTerms::Scene => all.iter().collect(),
-    };
-    if paths.is_empty() {
-        return None;
     }
+}
+
+/// One UAV path's contribution to receiver `rx`'s CFR and its derivative by the UAV's position.
+pub(crate) struct PathTerm<'a> {
+    /// The path.
+    pub path: &'a Path,
+    /// Its CFR alone (port pairs x subcarriers, the CFR's order).
+    pub column: Vec<Complex64>,
+    /// `column (-j 2 pi (carrier + f_k)) grad tau^T` (entries x 3, per m).
+    pub derivative: DMatrix<Complex64>,
+}
+
+/// [`PathTerm`]s of `paths` for receiver `rx` with the UAV at `state`, the phase's derivative
+/// taken at `carrier_hz + f_k` (`carrier_hz` 0 where the carrier phase is a nuisance).
+pub(crate) fn path_terms<'a>(
+    sim: &Simulator,
+    rx: usize,
+    state: &TargetState,
+    paths: &[&'a Path],
+    carrier_hz: f64,
+) -> Vec<PathTerm<'a>> {
     let radio = sim.radio();
     let (tx, receiver) = (sim.transmitter().position, sim.receivers()[rx].position);
     let offsets = subcarrier_frequencies(radio.subcarrier_spacing_hz, radio.num_subcarriers);
     let k = offsets.len();
-    let carrier = if terms == EchoTerms::Scene { radio.carrier_hz } else { 0.0 };
-    let per_path: Vec<Vec<Complex64>> = paths
+    paths
         .iter()
-        .map(|p| {
-            let cfr = sim.cfr_of_paths(rx, std::slice::from_ref(*p));
-            cfr.data.iter().map(|h| Complex64::new(h.re.into(), h.im.into())).collect()
+        .map(|&path| {
+            let cfr = sim.cfr_of_paths(rx, std::slice::from_ref(path));
+            let column: Vec<Complex64> = cfr.data.iter().map(|h| Complex64::new(h.re.into(), h.im.into())).collect();
+            let g = path_delay_gradient(path, tx, receiver, state.position);
+            let derivative = DMatrix::from_fn(column.len(), 3, |e, axis| {
+                let rate = Complex64::new(0.0, -2.0 * std::f64::consts::PI * (carrier_hz + offsets[e % k]));
+                column[e] * rate * g.to_array()[axis]
+            });
+            PathTerm { path, column, derivative }
         })
-        .collect();
-    let entries = per_path[0].len();
-    let mut derivative = DMatrix::<Complex64>::zeros(entries, 3);
-    for (path, column) in paths.iter().zip(&per_path) {
-        let g = path_delay_gradient(path, tx, receiver, state.position);
-        for (e, c) in column.iter().enumerate() {
-            let d = c * Complex64::new(0.0, -2.0 * std::f64::consts::PI * (carrier + offsets[e % k]));
-            derivative[(e, 0)] += d * g.x;
-            derivative[(e, 1)] += d * g.y;
-            derivative[(e, 2)] += d * g.z;
-        }
-    }
-    let columns = match terms {
-        EchoTerms::Scene => DMatrix::from_fn(entries, 1, |e, _| per_path.iter().map(|c| c[e]).sum()),
-        EchoTerms::Direct | EchoTerms::Bounces => DMatrix::from_fn(entries, per_path.len(), |e, i| per_path[i][e]),
-    };
-    Some((columns, derivative))
+        .collect()
 }
 
 /// The position Fisher information (1/m^2) that receiver `rx` contributes for the UAV at
@@ -197,8 +224,8 @@ pub fn project_coefficients(nuisance: &DMatrix<Complex64>, derivative: &DMatrix<
 
 /// The position bound over the receivers `rxs` for the UAV at `state` under `terms`, with
 /// `snapshots` integrated snapshots: [`echo_fisher`] summed over the receivers, inverted as in
-/// [`super::position_crb`]; its GDOP is measured against the direct echo's bistatic range
-/// standard deviation, `c / sqrt(mean of the direct bound's per-receiver delay information)`.
+/// [`super::position_crb`]; its GDOP is measured against [`range_std_m`] of the informative
+/// receivers.
 pub fn echo_crb(
     sim: &Simulator,
     rxs: &[usize],
@@ -208,27 +235,38 @@ pub fn echo_crb(
     axes: Axes,
 ) -> Result<CrbOutcome, BoundError> {
     let mut fisher = Matrix3::zeros();
-    let (mut informative, mut delay_information) = (0, 0.0);
-    let tx = sim.transmitter().position;
+    let mut informative = Vec::new();
     for &rx in rxs {
         let part = echo_fisher(sim, rx, state, snapshots, terms)?;
         if part.iter().any(|v| *v != 0.0) {
-            informative += 1;
-            // The direct bound's Fisher information is I_tau g g^T: I_tau = trace / |g|^2.
-            let direct = if terms == EchoTerms::Direct {
-                part
-            } else {
-                echo_fisher(sim, rx, state, snapshots, EchoTerms::Direct)?
-            };
-            let g = delay_gradient(state.position, tx, sim.receivers()[rx].position)?;
-            delay_information += direct.trace() / g.length_squared();
+            informative.push(rx);
         }
         fisher += part;
     }
-    let range_std_m = if delay_information > 0.0 {
-        SPEED_OF_LIGHT * (informative as f64 / delay_information).sqrt()
+    let range_std = range_std_m(sim, &informative, state, snapshots)?;
+    invert(fisher, axes, informative.len(), range_std)
+}
+
+/// The direct echoes' bistatic range standard deviation over the receivers `rxs` (m):
+/// `c / sqrt(mean of their delay information)` over `snapshots` snapshots, the scale the GDOP
+/// is measured in; infinite where none informs.
+pub(crate) fn range_std_m(
+    sim: &Simulator,
+    rxs: &[usize],
+    state: &TargetState,
+    snapshots: usize,
+) -> Result<f64, BoundError> {
+    let tx = sim.transmitter().position;
+    let mut delay_information = 0.0;
+    for &rx in rxs {
+        // The direct bound's Fisher information is I_tau g g^T: I_tau = trace / |g|^2.
+        let direct = echo_fisher(sim, rx, state, snapshots, EchoTerms::Direct)?;
+        let g = delay_gradient(state.position, tx, sim.receivers()[rx].position)?;
+        delay_information += direct.trace() / g.length_squared();
+    }
+    Ok(if delay_information > 0.0 {
+        SPEED_OF_LIGHT * (rxs.len() as f64 / delay_information).sqrt()
     } else {
         f64::INFINITY
-    };
-    invert(fisher, axes, informative, range_std_m)
+    })
 }

@@ -18,3 +18,4 @@ mod target;
 mod track;
 mod two_ray;
 mod util;
+mod window_bound;
