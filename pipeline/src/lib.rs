@@ -24,6 +24,7 @@ pub mod cli;
 pub mod dataset;
 pub mod eval;
 pub mod features;
+pub mod localize;
 pub mod run;
 pub mod shipped;
 pub mod split;

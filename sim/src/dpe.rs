@@ -164,6 +164,11 @@ impl<'a> DirectLocalizer<'a> {
             .collect()
     }
 
+    /// The simulator of the scene the localizer believes.
+    pub fn simulator(&self) -> &'a Simulator {
+        self.sim
+    }
+
     /// CFR entries of receiver `rx` (port pairs x subcarriers).
     pub fn entries(&self, rx: usize) -> usize {
         self.sim.transmitter().array.len() * self.sim.receivers()[rx].array.len() * self.sim.radio().num_subcarriers

@@ -44,7 +44,8 @@ fn hdf5_error(name: &str, case: &toml::Table) -> String {
         "target" => read_trajectory(&file()).err().map(|e| e.to_string()),
         "features" => {
             let out = dir.path().join("out/features.h5");
-            let err = write_features(dir.path(), &out, &FrontEndConfig { taps: 8, ..Default::default() }, false).err();
+            let err =
+                write_features(dir.path(), &out, &FrontEndConfig { taps: 8, ..Default::default() }, None, false).err();
             assert!(
                 !dir.path().join("out").exists() || std::fs::read_dir(dir.path().join("out")).unwrap().next().is_none(),
                 "{name}: a failed features run left files"

@@ -51,7 +51,7 @@ fn bad_corpus(case: &str) -> tempfile::TempDir {
 
 fn features_error(dir: &Path) -> String {
     let out = dir.join("out").join("features.h5");
-    let err = write_features(dir, &out, &Default::default(), false).unwrap_err().to_string();
+    let err = write_features(dir, &out, &Default::default(), None, false).unwrap_err().to_string();
     let left: Vec<_> =
         std::fs::read_dir(dir.join("out")).map(|d| d.map(|e| e.unwrap().path()).collect()).unwrap_or_default();
     assert!(left.is_empty(), "a failed features run left {left:?}");

@@ -76,10 +76,13 @@ fn losses(log: &str) -> Vec<f64> {
 /// bit-identical across thread counts: with 2 threads some reductions (sums in matrix products
 /// and losses) add their terms in another order, a last-bit difference that training carries on.
 /// Measured on the tiny run (400 steps, widths 32): largest weight difference 2.4e-7 for SkySense
-/// and 4.2e-7 for the discriminative regressor (2 to 4 ulp of weights near 1), logged losses (4
-/// decimals) equal; the bound leaves room for growth over the steps while catching any real
-/// divergence. The same thread count twice is bit-identical.
-const THREAD_TOLERANCE: f64 = 1e-5;
+/// and 4.2e-7 for the discriminative regressor on one machine, 3.0e-7 and 1.8e-5 on another
+/// (another CPU: its kernels split the reductions differently, and the regressor's training
+/// carries the last-bit differences further), logged losses (4 decimals) equal on both; the
+/// bound leaves a factor 5 over the worst seen while catching any real divergence (a change of
+/// the batch order or initialization moves weights by far more). The same thread count twice
+/// is bit-identical.
+const THREAD_TOLERANCE: f64 = 1e-4;
 
 /// The largest absolute difference between the same-named tensors of two checkpoint files.
 fn max_difference(a: &Path, b: &Path) -> f64 {

@@ -97,3 +97,97 @@ fn inspect_shows_what_the_python_reader_shows() {
         assert!(text.contains(part), "inspect output lacks `{part}`:\n{text}");
     }
 }
+
+/// Checks the `Physics` group of a features file of an ilmenau-twin corpus with numpy: its
+/// layout, the fixes against the labels, the measured Doppler against the direct echo's
+/// Doppler from the labelled positions' finite differences.
+const CHECK_PHYSICS: &str = r#"
+import sys, json, numpy as np, h5py
+path, stations, wavelength = sys.argv[1], json.loads(sys.argv[2]), float(sys.argv[3])
+with h5py.File(path, "r") as f:
+    p = f["Physics"]
+    n = f["Positions/Data"].shape[0]
+    m = len(f["Features/Receivers"][()])
+    shapes = {k: p[k].shape for k in p}
+    want = {"Fix": (n, 3), "FixCovariance": (n, 3, 3), "FixExplained": (n,), "Track": (n, 3), "TrackVelocity": (n, 3),
+            "TrackCovariance": (n, 3, 3), "Delays": (m, n, 4), "Doppler": (m, n)}
+    assert shapes == want, shapes
+    assert all(p[k].dtype == np.float64 for k in p)
+    assert p.attrs["paths"] == 4 and p.attrs["scene"].endswith("ilmenau-twin.toml"), dict(p.attrs)
+    truth, t = f["Positions/Data"][()], f["Time/Data"][()]
+    fix, track = p["Fix"][()], p["Track"][()]
+    fixed = ~np.isnan(fix[:, 0])
+    assert fixed.mean() >= 0.9, fixed.mean()
+    cov = p["FixCovariance"][()][fixed]
+    ok = ~np.isnan(cov[:, 0, 0])
+    assert np.allclose(cov[ok], np.transpose(cov[ok], (0, 2, 1))) and (cov[ok][:, [0, 1, 2], [0, 1, 2]] > 0).all()
+    assert not np.isnan(track).any()
+    fix_error = np.linalg.norm(fix[fixed] - truth[fixed], axis=1)
+    track_error = np.linalg.norm(track - truth, axis=1)
+    delays = p["Delays"][()]
+    # The direct echo's delay at the fix is the first one, ascending after it.
+    assert (np.diff(delays, axis=2)[~np.isnan(np.diff(delays, axis=2))] > 0).all()
+    tx = np.array(stations["tx"])
+    doppler = p["Doppler"][()]
+    assert np.isnan(doppler[:, 0]).all()
+    misses = []
+    for r, rx in enumerate(stations["rx"]):
+        length = np.linalg.norm(truth - tx, axis=1) + np.linalg.norm(truth - np.array(rx), axis=1)
+        true = -np.gradient(length, t) / wavelength
+        measured = doppler[r, 1:]
+        misses.append(np.median(np.abs(measured - true[1:])) / np.median(np.abs(true)))
+    print(json.dumps({"fix_median_m": float(np.median(fix_error)), "track_median_m": float(np.median(track_error)),
+                      "doppler_miss": [float(x) for x in misses]}))
+"#;
+
+#[test]
+fn physics_measurements_go_into_the_features_file() {
+    // One ilmenau-twin flight at the radio's full snapshot rate (320 us: the echo's Doppler
+    // is unambiguous up to 1.56 kHz), 80 snapshots.
+    let dir = tempdir();
+    let scene_path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/ilmenau-twin.toml");
+    let settings = skysense_pipeline::synth::SynthSettings {
+        flights: 1,
+        seed: crate::util::seed(5),
+        realism: skysense_sim::Realism::ideal(),
+        decimate: 1,
+        max_snapshots: Some(80),
+        ..skysense_pipeline::synth::SynthSettings::new(&scene_path, dir.path().join("corpus"))
+    };
+    skysense_pipeline::synth::synthesize(&settings, &indicatif::ProgressBar::hidden()).unwrap();
+    let out = dir.path().join("features.h5");
+    let (corpus, file) = (dir.path().join("corpus"), out.to_str().unwrap().to_string());
+    let args = ["skysense", "features", "--in", corpus.to_str().unwrap(), "--out", &file, "--physics-scene"];
+    cli::run(Cli::parse_from(args.iter().copied().chain(["ilmenau-twin"]))).unwrap();
+
+    let scene = skysense_sim::Scene::from_file(&scene_path).unwrap();
+    let sim = skysense_sim::Simulator::new(&scene);
+    let stations = serde_json::json!({
+        "tx": sim.transmitter().position.to_array(),
+        "rx": sim.receivers().iter().map(|r| r.position.to_array()).collect::<Vec<_>>(),
+    });
+    let wavelength = 299_792_458.0 / scene.radio.carrier_hz;
+    let report = run_python(CHECK_PHYSICS, &[&file, &stations.to_string(), &wavelength.to_string()]);
+    eprintln!("{report}");
+    let report: serde_json::Value = serde_json::from_str(report.trim()).unwrap();
+    crate::util::record(
+        "physics-features",
+        &[
+            ("fix_median_m", report["fix_median_m"].as_f64().unwrap()),
+            ("track_median_m", report["track_median_m"].as_f64().unwrap()),
+        ],
+    );
+    for miss in report["doppler_miss"].as_array().unwrap() {
+        // The echo's phase turn between snapshots, projected on the scene's echo at the
+        // estimate: within 10% of the true direct-echo Doppler (median).
+        assert!(miss.as_f64().unwrap() < 0.1, "{report}");
+    }
+
+    // The reader gives the same group; a features file without it reads as before.
+    let features = Features::read(&out).unwrap();
+    let physics = features.physics.expect("the Physics group");
+    assert_eq!((physics.fix.len(), physics.doppler.len()), (80, 3 * 80));
+    // A scene without the corpus' receivers is named.
+    let err = cli::run(Cli::parse_from(args.iter().copied().chain(["open-field", "--force"]))).unwrap_err();
+    assert!(err.to_string().contains("is not in the scene model"), "{err}");
+}

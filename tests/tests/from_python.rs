@@ -44,7 +44,7 @@ fn readme_python_snippet_runs_on_a_features_file() {
     std::fs::create_dir(&corpus).unwrap();
     write_fixtures(&corpus, "canonical", 300, 64, &[]);
     let config = FrontEndConfig { taps: 16, ..FrontEndConfig::default() };
-    write_features(&corpus, &dir.path().join("features.h5"), &config, false).unwrap();
+    write_features(&corpus, &dir.path().join("features.h5"), &config, None, false).unwrap();
     let script = format!("import os, sys\nos.chdir(sys.argv[1])\n{}\n{CHECKS}", readme_snippet());
     assert_eq!(run_python(&script, &[dir.path().to_str().unwrap()]).trim(), "ok");
 }

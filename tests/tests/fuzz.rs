@@ -239,7 +239,7 @@ fn read_corpus(dir: &Path, out: &Path) -> Result<bool, TestCaseError> {
         }
     }
     let config = FrontEndConfig { taps: 8, ..Default::default() };
-    match write_features(dir, out, &config, true) {
+    match write_features(dir, out, &config, None, true) {
         Ok(_) => Ok(true),
         Err(e) => {
             prop_assert!(!e.to_string().trim().is_empty());

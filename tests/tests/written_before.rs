@@ -1,6 +1,6 @@
 //! Files written before the structural step (issue 15; `tests/fixtures/written-before-0.2/`,
 //! made by the `skysense` of commit 670553f) read the same with today's code: the resolved run
-//! file parses and writes back byte for byte, the run's features of the old corpus are computed
+//! file parses and writes back byte for byte (with the sections added since at their defaults), the run's features of the old corpus are computed
 //! again to the same values, its labels are drawn again, and its report records read and gather
 //! into the paper's table.
 
@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use skysense_pipeline::eval::MethodResult;
 use skysense_pipeline::features::Features;
+use skysense_pipeline::localize::PhysicsConfig;
 use skysense_pipeline::run::{Run, RunConfig};
 
 use crate::util::{tempdir, torch_threads};
@@ -27,7 +28,15 @@ fn an_old_run_file_reads_and_writes_back_the_same() {
     let dir = tempdir();
     let text = run_file_text();
     let config = RunConfig::from_toml(&text, &dir.path().join("run.toml")).unwrap();
-    assert_eq!(toml::to_string(&config).unwrap(), text);
+    let written = toml::to_string(&config).unwrap();
+    let mut table: toml::Table = written.parse().unwrap();
+    // The section added since the fixture was written reads at its defaults from a file
+    // without it.
+    let added = table.remove("physics").expect("[physics] is written back");
+    assert_eq!(added, toml::Value::try_from(PhysicsConfig::default()).unwrap(), "[physics] at its defaults");
+    // Every old key keeps its value, and the old sections write back byte for byte.
+    assert_eq!(table, text.parse::<toml::Table>().unwrap());
+    assert_eq!(toml::to_string(&table).unwrap(), text);
 }
 
 #[test]

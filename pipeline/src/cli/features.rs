@@ -7,6 +7,7 @@ use skysense_learn::atomic::AtomicError;
 use super::named;
 use crate::dataset::DatasetError;
 use crate::features::{write_features, FeaturesError};
+use crate::localize::PhysicsConfig;
 use skysense_dsp::frontend::{ClutterKind, FrontEndConfig, PhaseForm};
 
 /// Arguments of `skysense features`. The CFRs are streamed in chunks of 2,048 snapshots: peak
@@ -34,6 +35,14 @@ pub struct FeaturesArgs {
     /// Phase as raw angle or as cos/sin.
     #[arg(long, value_parser = named::<PhaseForm>(), default_value = "raw")]
     pub phase: PhaseForm,
+    /// A scene file the physics localizer believes (or a shipped scene's name): adds the
+    /// `Physics` group (fixes, track, delays, Doppler per snapshot; see the features layout).
+    /// Each snapshot costs a global fit (about 0.2 s on 2 cores at the testbed).
+    #[arg(long)]
+    pub physics_scene: Option<PathBuf>,
+    /// Snapshots of the centred moving mean the physics localizer removes (slow-time clutter).
+    #[arg(long, default_value_t = PhysicsConfig::default().clutter_window)]
+    pub physics_clutter_window: usize,
     /// Replace an existing output file.
     #[arg(long)]
     pub force: bool,
@@ -48,13 +57,22 @@ impl FeaturesArgs {
 
 /// Runs `skysense features`.
 pub fn run(args: &FeaturesArgs) -> anyhow::Result<()> {
-    let summary = write_features(&args.input, &args.out, &args.front_end(), args.force).map_err(|e| {
-        if matches!(&e, FeaturesError::Dataset(DatasetError::Atomic(AtomicError::Exists { .. }))) {
-            anyhow::anyhow!("{e} (pass --force to replace it)")
-        } else {
-            e.into()
-        }
-    })?;
+    let physics = match &args.physics_scene {
+        Some(scene) => Some(PhysicsConfig {
+            scene: Some(crate::shipped::resolve(crate::shipped::Kind::Scene, scene)?),
+            clutter_window: args.physics_clutter_window,
+            ..PhysicsConfig::default()
+        }),
+        None => None,
+    };
+    let summary =
+        write_features(&args.input, &args.out, &args.front_end(), physics.as_ref(), args.force).map_err(|e| {
+            if matches!(&e, FeaturesError::Dataset(DatasetError::Atomic(AtomicError::Exists { .. }))) {
+                anyhow::anyhow!("{e} (pass --force to replace it)")
+            } else {
+                e.into()
+            }
+        })?;
     println!(
         "wrote {}: {} receivers ({}), {} flights, {} snapshots, d = {}",
         summary.path.display(),

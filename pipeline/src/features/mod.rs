@@ -11,6 +11,7 @@
 //! | `Time/Data` | float64 (N,) | seconds since the flight's start |
 //! | `Split/Train` | uint8 (N,) | 1 for the middle 80% of each flight, 0 for its first and last 10% |
 //! | `Normalization/Mean`, `Normalization/Std` | float32 (M, d) | statistics of the training snapshots only; a constant feature's std is stored as 1 |
+//! | `Physics/*` | (see [`physics`]) | optional: the physics localizer's fixes, track, delays and Doppler |
 //!
 //! The front-end settings are attributes of `Features` (`taps`, `clutter`, `window`, `phase`,
 //! `subcarriers`, `tx_ports`, `rx_ports`, `order`). Snapshots of all flights are concatenated in
@@ -25,6 +26,8 @@
 //! commands, e.g. `eval`) reads the features whole, M N d 4 B, and a run holds about six times
 //! that (see BENCHMARKS.md, "Memory"; checked by `tests/tests/memory.rs`).
 
+mod physics;
+
 use skysense_dsp::Named;
 use std::path::{Path, PathBuf};
 
@@ -33,7 +36,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use ndarray::{s, Array2, ArrayView2};
 
 use crate::dataset::{self, open_hdf5, write_text_attr, DatasetError, InFile};
+use crate::localize::{MissingReceiver, PhysicsConfig};
 use crate::split;
+
+pub use physics::{PhysicsFeatures, PHYSICS_PATHS};
 use skysense_dsp::frontend::{FrontEnd, FrontEndConfig, FrontEndError};
 use skysense_learn::atomic::AtomicPath;
 
@@ -49,6 +55,33 @@ pub enum FeaturesError {
     /// The front-end settings do not fit the CFRs.
     #[error("front end: {0}")]
     FrontEnd(#[from] FrontEndError),
+    /// Physics was asked for without a scene model.
+    #[error("the physics measurements need the scene the localizer believes (--physics-scene FILE.toml)")]
+    NoPhysicsScene,
+    /// The physics scene file does not read.
+    #[error("physics scene {scene}: {source}")]
+    PhysicsScene {
+        /// The scene file.
+        scene: PathBuf,
+        /// Why it does not read.
+        source: Box<skysense_sim::SceneError>,
+    },
+    /// A corpus receiver is not in the physics scene.
+    #[error("physics scene {scene}: {source} (the corpus' receivers are matched by name)")]
+    PhysicsReceiver {
+        /// The scene file.
+        scene: PathBuf,
+        /// The receiver.
+        source: MissingReceiver,
+    },
+    /// The physics localizer does not fit the corpus' CFRs.
+    #[error("physics scene {scene}: the localizer: {source}")]
+    Physics {
+        /// The scene file.
+        scene: PathBuf,
+        /// What does not fit.
+        source: skysense_sim::DpeError,
+    },
     /// The corpus is not one consistent set of receivers and CFR shapes.
     #[error("{path}: {problem}")]
     Inconsistent {
@@ -134,11 +167,13 @@ fn string_list(items: &[String]) -> Result<Vec<VarLenUnicode>, hdf5::Error> {
 }
 
 /// Runs the front end over every flight and receiver of the corpus `input` and writes the features
-/// file `output` (atomically; an existing file is kept unless `overwrite`).
+/// file `output` (atomically; an existing file is kept unless `overwrite`), with the `Physics`
+/// group where `physics` is given (its scene required).
 pub fn write_features(
     input: &Path,
     output: &Path,
     config: &FrontEndConfig,
+    physics: Option<&PhysicsConfig>,
     overwrite: bool,
 ) -> Result<FeaturesSummary, FeaturesError> {
     let scenarios = dataset::scan_scenarios(input)?;
@@ -280,6 +315,9 @@ pub fn write_features(
         file.new_dataset_builder().with_data(&view).create(name).in_file(at)?;
     }
     drop((data, group, flights));
+    if let Some(physics) = physics {
+        physics::write_physics(&file, at, physics, &receivers, &channels)?;
+    }
     file.close().in_file(at)?;
     let path = out.commit().map_err(DatasetError::from)?;
     Ok(FeaturesSummary { path, receivers, flights: names, snapshots: total, feature_len: d })
@@ -308,6 +346,8 @@ pub struct Features {
     pub mean: Vec<f32>,
     /// Per-receiver feature std over training snapshots, flat (M, d).
     pub std: Vec<f32>,
+    /// The physics localizer's measurements, where the file has them.
+    pub physics: Option<PhysicsFeatures>,
 }
 
 impl Features {
@@ -344,7 +384,9 @@ impl Features {
             .into());
         }
         let train: Vec<u8> = need("Split/Train")?.read_raw().in_file(path)?;
+        let physics = PhysicsFeatures::read(&file, path, receivers.len(), n)?;
         Ok(Self {
+            physics,
             data: data_ds.read_raw().in_file(path)?,
             feature_len: dims[2],
             positions: positions.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),

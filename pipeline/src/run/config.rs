@@ -202,7 +202,7 @@ pub struct RunConfig {
     pub classical: super::classical::ClassicalRunConfig,
     /// Settings of the physics methods (`physics`, `physics-track`).
     #[serde(default)]
-    pub physics: super::physics::PhysicsRunConfig,
+    pub physics: crate::localize::PhysicsConfig,
 }
 
 fn default_methods() -> Vec<Method> {

@@ -75,7 +75,7 @@ impl Corpus {
         frontend: &FrontEndConfig,
         receivers: &[String],
     ) -> Result<Self, CorpusError> {
-        write_features(dir, features_file, frontend, true)?;
+        write_features(dir, features_file, frontend, None, true)?;
         let f = Features::read(features_file)?;
         let wanted: Vec<String> = if receivers.is_empty() { f.receivers.clone() } else { receivers.to_vec() };
         let (n, d) = (f.snapshots(), f.feature_len);

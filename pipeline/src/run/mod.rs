@@ -45,7 +45,6 @@ pub use config::{EvalConfig, PretrainConfig, RunConfig, RunConfigError, StageTwo
 pub use corpus::{Corpus, CorpusError};
 pub use error::RunError;
 pub use evaluate::Estimates;
-pub use physics::PhysicsRunConfig;
 pub use report::Evaluation;
 
 /// Writes `text` to `path` atomically (replacing an earlier run's file of the same name).

@@ -70,3 +70,59 @@ fn bad_input_is_an_error_not_a_nan() {
         Err(DpeError::Length { receiver: 1, .. })
     ));
 }
+
+#[test]
+fn the_local_fit_reaches_the_bound_with_bounce_terms_at_high_snr() {
+    // open-field at 30 dB: 200 noise draws of the UAV's echo (direct and ground bounces), each
+    // fitted by Gauss-Newton from the truth (the local maximum-likelihood estimate of the
+    // scene-aware model): its RMSE against the bound with the scene's bounce terms. Measured
+    // over seeds 1..4: ratios 0.96-1.04 (the RMSE of 200 draws scatters by about 4 %).
+    use rand_distr::{Distribution, Normal};
+    let mut scene = shipped("open-field");
+    scene.noise = skysense_sim::NoiseModel::Snr { snr: 1e3 };
+    let sim = Simulator::new(&scene);
+    let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
+    for (truth, seed) in [(Vec3::new(12.0, -7.0, 30.0), 1), (Vec3::new(-20.0, 15.0, 18.0), 2)] {
+        let state = TargetState { position: truth, velocity: Vec3::ZERO };
+        let bound = skysense_sim::echo_crb(
+            &sim,
+            &[0, 1, 2],
+            &state,
+            1,
+            skysense_sim::EchoTerms::Scene,
+            skysense_sim::Axes::Full3d,
+        )
+        .unwrap()
+        .rmse_m()
+        .expect("bounded in the open field");
+        let clean = echoes(&sim, &localizer, truth);
+        let radio = sim.radio();
+        let sigma: Vec<f64> = (0..3)
+            .map(|rx| {
+                let full = sim.clean_cfr(rx, &state);
+                (sim.scene().noise.variance(&full.data, radio.subcarrier_spacing_hz, radio.num_subcarriers) / 2.0)
+                    .sqrt()
+            })
+            .collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let draws = 200;
+        let mut squared = 0.0;
+        for _ in 0..draws {
+            let noisy: Vec<Vec<num_complex::Complex64>> = clean
+                .iter()
+                .zip(&sigma)
+                .map(|(y, &s)| {
+                    let normal = Normal::new(0.0, s).unwrap();
+                    y.iter()
+                        .map(|v| v + num_complex::Complex64::new(normal.sample(&mut rng), normal.sample(&mut rng)))
+                        .collect()
+                })
+                .collect();
+            let fit = localizer.refine_from(&noisy, truth, DpeConfig::default().iterations);
+            squared += (fit.position - truth).length_squared();
+        }
+        let rmse = (squared / draws as f64).sqrt();
+        eprintln!("open-field at {truth}: fit RMSE {rmse:.4} m, bound {bound:.4} m, ratio {:.3}", rmse / bound);
+        assert!((0.8..=1.25).contains(&(rmse / bound)), "RMSE {rmse} m against the bound {bound} m");
+    }
+}

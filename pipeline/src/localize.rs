@@ -1,0 +1,188 @@
+//! The physics localizer over recorded flights: the scene model it believes, slow-time clutter
+//! removal, every snapshot's global fit ([`DirectLocalizer::locate`]) and the tracker's smoothed
+//! estimates ([`Tracker`]) over runs of consecutive snapshots. The run methods `physics` and
+//! `physics-track` ([`crate::run`]) and the features file's `Physics` group
+//! ([`crate::features`]) are both made here.
+//!
+//! Clutter is removed on slow time, at the corpus' own snapshot rate: each receiver's CFR minus
+//! its centred moving mean over `clutter_window` snapshots of the flight (fewer at the flight's
+//! ends), so that whatever stands still (the buildings, the Tx's direct path) goes whatever the
+//! model believes; a hovering UAV goes with it, and such snapshots come out without a fix.
+
+use std::ops::Range;
+use std::path::PathBuf;
+
+use num_complex::{Complex32, Complex64};
+use serde::{Deserialize, Serialize};
+use skysense_sim::{DirectLocalizer, DpeConfig, DpeError, Hypothesis, Simulator, TrackPoint, Tracker, TrackerConfig};
+
+use crate::dataset::{ChannelFile, DatasetError};
+
+/// Settings of the physics localizer over recorded flights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsConfig {
+    /// The scene file the localizer believes (in a run file, resolved against its folder);
+    /// nothing physical is computed without it.
+    pub scene: Option<PathBuf>,
+    /// Snapshots of the centred moving mean removed from each CFR (slow-time clutter removal).
+    pub clutter_window: usize,
+    /// The direct localizer.
+    pub localizer: DpeConfig,
+    /// The tracker.
+    pub tracker: TrackerConfig,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        Self { scene: None, clutter_window: 64, localizer: DpeConfig::default(), tracker: TrackerConfig::default() }
+    }
+}
+
+/// A corpus receiver the scene model has no receiver of that name for.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("receiver {0} is not in the scene model")]
+pub struct MissingReceiver(pub String);
+
+/// The scene's receiver index of each of `names` (a corpus' receivers), matched by name.
+pub fn receiver_slots(sim: &Simulator, names: &[String]) -> Result<Vec<usize>, MissingReceiver> {
+    names
+        .iter()
+        .map(|name| sim.receivers().iter().position(|r| &r.name == name).ok_or_else(|| MissingReceiver(name.clone())))
+        .collect()
+}
+
+/// What the physics localizer makes of a run of consecutive snapshots.
+#[derive(Debug, Clone)]
+pub struct Localization {
+    /// Per snapshot, the global fit's best hypothesis (`None`: no fix).
+    pub fixes: Vec<Option<Hypothesis>>,
+    /// Per snapshot, the tracker's smoothed estimate (`None` where no track was alive); empty
+    /// where the tracker was not run.
+    pub track: Vec<Option<TrackPoint>>,
+}
+
+/// The physics localizer over one run of consecutive snapshots, fed frame by frame: per frame,
+/// the echo CFR of every scene receiver in the scene's order (as for
+/// [`DirectLocalizer::locate`]), `interval_s` after the previous one.
+pub struct RunLocalizer<'a> {
+    localizer: &'a DirectLocalizer<'a>,
+    tracker: Option<Tracker<'a>>,
+    interval_s: f64,
+    fixes: Vec<Option<Hypothesis>>,
+}
+
+impl<'a> RunLocalizer<'a> {
+    /// A run fitted with `localizer`, tracked with `tracker` where given.
+    pub fn new(localizer: &'a DirectLocalizer<'a>, tracker: Option<TrackerConfig>, interval_s: f64) -> Self {
+        let tracker = tracker.map(|config| Tracker::new(localizer, config));
+        RunLocalizer { localizer, tracker, interval_s, fixes: Vec::new() }
+    }
+
+    /// Takes the next frame: its global fit, and the tracker's update.
+    pub fn push(&mut self, frame: &[Vec<Complex64>]) -> Result<(), DpeError> {
+        self.fixes.push(match self.localizer.locate(frame) {
+            Ok(h) => h.into_iter().next(),
+            Err(DpeError::NoFix(_)) => None,
+            Err(e) => return Err(e),
+        });
+        if let Some(tracker) = self.tracker.as_mut() {
+            match tracker.update(self.interval_s, frame) {
+                Ok(_) | Err(DpeError::NoFix(_)) => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(())
+    }
+
+    /// The fits and the tracker's smoothed estimates of every frame taken.
+    pub fn finish(self) -> Localization {
+        let track = self.tracker.map(|t| t.smoothed()).unwrap_or_default();
+        Localization { fixes: self.fixes, track }
+    }
+}
+
+/// [`RunLocalizer`] over the frames `frames`, all at once.
+pub fn localize(
+    localizer: &DirectLocalizer,
+    tracker: Option<TrackerConfig>,
+    interval_s: f64,
+    frames: &[Vec<Vec<Complex64>>],
+) -> Result<Localization, DpeError> {
+    let mut run = RunLocalizer::new(localizer, tracker, interval_s);
+    for frame in frames {
+        run.push(frame)?;
+    }
+    Ok(run.finish())
+}
+
+/// The frames of a [`RunLocalizer`] for the snapshots `range` (flight-local) of one flight's channel
+/// files `channels` (the corpus' receiver order), clutter removed over `clutter_window`
+/// snapshots: the corpus receiver i goes to the scene receiver `slots[i]`; a corpus receiver not
+/// `taking_part` (indices into `channels`), and a scene receiver the corpus lacks, send zeros
+/// (they add nothing to the fits).
+pub fn scene_frames(
+    localizer: &DirectLocalizer,
+    slots: &[usize],
+    channels: &[ChannelFile],
+    taking_part: &[usize],
+    clutter_window: usize,
+    range: Range<usize>,
+) -> Result<Vec<Vec<Vec<Complex64>>>, DatasetError> {
+    let echoes = slow_time_echoes(channels, taking_part, clutter_window, range)?;
+    let receivers = localizer.simulator().receivers().len();
+    Ok(echoes
+        .into_iter()
+        .map(|per_receiver| {
+            let mut frame: Vec<Vec<Complex64>> =
+                (0..receivers).map(|rx| vec![Complex64::new(0.0, 0.0); localizer.entries(rx)]).collect();
+            for (slot, y) in slots.iter().zip(per_receiver).filter(|(_, y)| !y.is_empty()) {
+                frame[*slot] = y;
+            }
+            frame
+        })
+        .collect())
+}
+
+/// Per snapshot of `range` (flight-local), the echo CFR of every receiver of `channels` taking
+/// part (empty for the others): the CFR minus its centred moving mean over `window` snapshots
+/// of the flight (fewer at the flight's ends).
+fn slow_time_echoes(
+    channels: &[ChannelFile],
+    taking_part: &[usize],
+    window: usize,
+    range: Range<usize>,
+) -> Result<Vec<Vec<Vec<Complex64>>>, DatasetError> {
+    let snapshots = channels[0].shape().snapshots;
+    let half = window.max(1) / 2;
+    let (lo, hi) = (range.start.saturating_sub(half), (range.end + half).min(snapshots));
+    let mut out = vec![vec![Vec::new(); channels.len()]; range.len()];
+    for (m, channel) in channels.iter().enumerate() {
+        if !taking_part.contains(&m) {
+            continue;
+        }
+        let width = channel.shape().per_snapshot();
+        let cfr: Vec<Complex32> = channel.read_cfr(lo..hi)?;
+        // Prefix sums over slow time, per entry.
+        let mut prefix = vec![Complex64::new(0.0, 0.0); (hi - lo + 1) * width];
+        for s in 0..hi - lo {
+            for e in 0..width {
+                let v = cfr[s * width + e];
+                prefix[(s + 1) * width + e] = prefix[s * width + e] + Complex64::new(v.re.into(), v.im.into());
+            }
+        }
+        for (i, t) in range.clone().enumerate() {
+            let (a, b) = (t.saturating_sub(half).max(lo) - lo, (t + half + 1).min(hi) - lo);
+            let count = (b - a) as f64;
+            let row = t - lo;
+            out[i][m] = (0..width)
+                .map(|e| {
+                    let mean = (prefix[b * width + e] - prefix[a * width + e]) / count;
+                    let v = cfr[row * width + e];
+                    Complex64::new(v.re.into(), v.im.into()) - mean
+                })
+                .collect();
+        }
+    }
+    Ok(out)
+}
