@@ -25,7 +25,10 @@
 //! The bound on p is the position block of `J^-1` (the velocity a nuisance), inverted and checked
 //! as in [`super::position_crb`]: where J (on the unknown axes, [`Axes`]; with the altitude known,
 //! the vertical velocity is known too) is singular, the outcome is [`CrbOutcome::Unbounded`] with
-//! the position part of its weakest direction. Left out, as in [`super::multipath`]: the change
+//! the position part of its weakest direction. The check is relative to J's largest eigenvalue,
+//! which the coherent window's carrier-rate rows make large: where the track's bound is already
+//! kilometres (the ring with the bounce amplitudes unknown), [`Motion::Doppler`] may come out
+//! `Unbounded` rather than a number of the same size. Left out, as in [`super::multipath`]: the change
 //! of the paths' amplitudes and array factors along the window, and the acceleration (a window
 //! of a few tens of milliseconds).
 

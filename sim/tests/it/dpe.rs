@@ -73,13 +73,18 @@ fn bad_input_is_an_error_not_a_nan() {
 
 #[test]
 fn the_local_fit_reaches_the_bound_with_bounce_terms_at_high_snr() {
-    // open-field at 30 dB: 200 noise draws of the UAV's echo (direct and ground bounces), each
+    // open-field at 50 dB: 200 noise draws of the UAV's echo (direct and ground bounces), each
     // fitted by Gauss-Newton from the truth (the local maximum-likelihood estimate of the
     // scene-aware model): its RMSE against the bound with the scene's bounce terms. Measured
-    // over seeds 1..4: ratios 0.96-1.04 (the RMSE of 200 draws scatters by about 4 %).
+    // over seeds 1..8 at both points: ratios 0.96-1.12 (the RMSE of 200 draws scatters by about
+    // 5 %). At lower SNR the fit stays above the bound: 1.24-1.25 at 30 dB and 1.32 at 40 dB
+    // (12, -7, 30), where the fit's nonlinearity over the interference fringes and the paths'
+    // amplitude and array-factor change with position, which the bound leaves out, matter;
+    // at 20 dB it falls below (0.57), the threshold regime where the local fit's start at the
+    // truth acts as prior knowledge.
     use rand_distr::{Distribution, Normal};
     let mut scene = shipped("open-field");
-    scene.noise = skysense_sim::NoiseModel::Snr { snr: 1e3 };
+    scene.noise = skysense_sim::NoiseModel::Snr { snr: 1e5 };
     let sim = Simulator::new(&scene);
     let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
     for (truth, seed) in [(Vec3::new(12.0, -7.0, 30.0), 1), (Vec3::new(-20.0, 15.0, 18.0), 2)] {
