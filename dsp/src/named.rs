@@ -51,6 +51,6 @@ mod tests {
         }
         assert_eq!("sincos".parse::<PhaseForm>(), Ok(PhaseForm::Sincos));
         let err = "median".parse::<ClutterKind>().unwrap_err();
-        assert_eq!(err.to_string(), "unknown clutter filter `median` (expected one of: none, mean, diff)");
+        assert_eq!(err.to_string(), "unknown clutter filter `median` (expected one of: none, mean, diff, centred)");
     }
 }

@@ -24,12 +24,15 @@ pub struct ReceiverFeatures<'a> {
     pub std: &'a [f32],
 }
 
-/// One corpus, ready for learning: features of each receiver normalized as `(h - mean) / std`,
+/// One corpus, ready for learning: features of each receiver normalized as `(h - mean) / std`
+/// (optionally followed by the receiver's identity code, [`Frames::with_receiver_codes`]),
 /// positions (m), each snapshot's flight, index within its flight and split.
 #[derive(Debug)]
 pub struct Frames {
-    /// Normalized features per receiver, each [N, d] float32.
+    /// Normalized features per receiver, each [N, d] float32 (d counts the identity code).
     features: Vec<Tensor>,
+    /// Length of the identity code at the end of each feature row (0: none).
+    codes: usize,
     /// UAV positions, [N, 3] float32, metres.
     positions: Tensor,
     /// Flight index per snapshot.
@@ -82,7 +85,27 @@ impl Frames {
         for (i, flight) in flights.iter().enumerate() {
             frame.push(if i > 0 && flights[i - 1] == *flight { frame[i - 1] + 1 } else { 0 });
         }
-        Ok(Self { features, positions: Tensor::from_slice(&flat).view([n as i64, 3]), flights, frame, train })
+        Ok(Self { features, codes: 0, positions: Tensor::from_slice(&flat).view([n as i64, 3]), flights, frame, train })
+    }
+
+    /// Appends to every row of receiver m the one-hot code e_m of length M (the number of
+    /// receivers): a model that shares its weights over receivers then knows which one it
+    /// sees, since the same tap is a different ellipsoid at each (its first layer learns one
+    /// embedding per receiver). Corpora that a model shares must list their receivers in the
+    /// same order.
+    pub fn with_receiver_codes(mut self) -> Self {
+        let m = self.receivers() as i64;
+        for (r, features) in self.features.iter_mut().enumerate() {
+            let n = features.size()[0];
+            let code = Tensor::zeros([m], (Kind::Float, features.device())).index_fill(
+                0,
+                &Tensor::from_slice(&[r as i64]),
+                1.0,
+            );
+            *features = Tensor::cat(&[&*features, &code.unsqueeze(0).expand([n, m], false)], 1).contiguous();
+        }
+        self.codes += m as usize;
+        self
     }
 
     /// Number of snapshots N.
@@ -95,9 +118,14 @@ impl Frames {
         self.features.len()
     }
 
-    /// Feature length d.
+    /// Feature length d (the model's input, identity code included).
     pub fn feature_len(&self) -> usize {
         self.features[0].size()[1] as usize
+    }
+
+    /// Length of the front end's part of each feature row (d without the identity code).
+    pub fn front_end_len(&self) -> usize {
+        self.feature_len() - self.codes
     }
 
     /// Indices of the snapshots outside the training split.
@@ -330,6 +358,17 @@ mod tests {
             Frames::new(&[short], 2, &[[0.0; 3]; 2], vec![0, 0], vec![true; 2]),
             Err(LearnError::Shape { .. })
         ));
+    }
+
+    #[test]
+    fn receiver_codes_follow_the_features_one_hot() {
+        let f = frames(3, vec![0, 0, 0], vec![true; 3]).with_receiver_codes();
+        assert_eq!((f.feature_len(), f.front_end_len()), (4, 2));
+        for m in 0..2 {
+            let row: Vec<f32> = Vec::try_from(f.features_at(m, &[2]).flatten(0, -1)).unwrap();
+            let code: Vec<f32> = (0..2).map(|r| if r == m { 1.0 } else { 0.0 }).collect();
+            assert_eq!(row, [[(4.0 - 1.0) / 2.0, (5.0 - 2.0) / 4.0].as_slice(), &code].concat(), "receiver {m}");
+        }
     }
 
     #[test]

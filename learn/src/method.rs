@@ -218,11 +218,11 @@ impl Trained {
         }
     }
 
-    /// SkySense's `n` hypotheses per snapshot of `inputs` with `steps` steps, as each snapshot's
-    /// hypothesis mean and covariance; `None` for the other methods.
-    pub fn hypotheses(&mut self, inputs: &Inputs, n: usize, steps: usize) -> Result<Option<Vec<Spread>>> {
+    /// SkySense's `n` hypotheses per snapshot of `inputs` drawn with `sampling` (steps and
+    /// fusion), as each snapshot's hypothesis mean and covariance; `None` for the other methods.
+    pub fn hypotheses(&mut self, inputs: &Inputs, n: usize, sampling: Sampling) -> Result<Option<Vec<Spread>>> {
         let Trained::Skysense(model) = self else { return Ok(None) };
-        let h = model.sample_hypotheses(&inputs.per_bs, n, steps)?;
+        let h = model.sample_hypotheses_with(&Views::new(&inputs.per_bs)?, n, sampling)?;
         let cov: Vec<f64> = Vec::try_from(h.covariance.to_kind(Kind::Double).flatten(0, -1))?;
         Ok(Some(
             to_points(&h.mean)

@@ -12,8 +12,9 @@
 use std::ops::Range;
 use std::path::PathBuf;
 
-use num_complex::{Complex32, Complex64};
+use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
+use skysense_dsp::frontend::{ClutterFilter, ClutterKind};
 use skysense_sim::{DirectLocalizer, DpeConfig, DpeError, Hypothesis, Simulator, TrackPoint, Tracker, TrackerConfig};
 
 use crate::dataset::{ChannelFile, DatasetError};
@@ -146,7 +147,7 @@ pub fn scene_frames(
 
 /// Per snapshot of `range` (flight-local), the echo CFR of every receiver of `channels` taking
 /// part (empty for the others): the CFR minus its centred moving mean over `window` snapshots
-/// of the flight (fewer at the flight's ends).
+/// of the flight ([`ClutterKind::Centred`], fewer at the flight's ends).
 fn slow_time_echoes(
     channels: &[ChannelFile],
     taking_part: &[usize],
@@ -155,6 +156,8 @@ fn slow_time_echoes(
 ) -> Result<Vec<Vec<Vec<Complex64>>>, DatasetError> {
     let snapshots = channels[0].shape().snapshots;
     let half = window.max(1) / 2;
+    // Reading half a window either side of `range` gives its snapshots the windows they have
+    // in the whole flight.
     let (lo, hi) = (range.start.saturating_sub(half), (range.end + half).min(snapshots));
     let mut out = vec![vec![Vec::new(); channels.len()]; range.len()];
     for (m, channel) in channels.iter().enumerate() {
@@ -162,26 +165,12 @@ fn slow_time_echoes(
             continue;
         }
         let width = channel.shape().per_snapshot();
-        let cfr: Vec<Complex32> = channel.read_cfr(lo..hi)?;
-        // Prefix sums over slow time, per entry.
-        let mut prefix = vec![Complex64::new(0.0, 0.0); (hi - lo + 1) * width];
-        for s in 0..hi - lo {
-            for e in 0..width {
-                let v = cfr[s * width + e];
-                prefix[(s + 1) * width + e] = prefix[s * width + e] + Complex64::new(v.re.into(), v.im.into());
-            }
-        }
+        let mut filter = ClutterFilter::new(ClutterKind::Centred, window, width);
+        let mut echoes = filter.push(&channel.read_cfr(lo..hi)?);
+        echoes.extend(filter.finish());
         for (i, t) in range.clone().enumerate() {
-            let (a, b) = (t.saturating_sub(half).max(lo) - lo, (t + half + 1).min(hi) - lo);
-            let count = (b - a) as f64;
-            let row = t - lo;
-            out[i][m] = (0..width)
-                .map(|e| {
-                    let mean = (prefix[b * width + e] - prefix[a * width + e]) / count;
-                    let v = cfr[row * width + e];
-                    Complex64::new(v.re.into(), v.im.into()) - mean
-                })
-                .collect();
+            let row = &echoes[(t - lo) * width..(t - lo + 1) * width];
+            out[i][m] = row.iter().map(|v| Complex64::new(v.re.into(), v.im.into())).collect();
         }
     }
     Ok(out)

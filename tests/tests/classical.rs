@@ -125,7 +125,10 @@ fn a_single_path_at_a_fractional_tap_is_located_to_a_micrometre() {
         })
         .collect();
     let fe = FrontEnd::new(FrontEndConfig { taps: k, ..FrontEndConfig::default() }, 1, k).unwrap();
-    let mut est = DelayEstimator::new(fe, 1, k, spacing, DelayConfig::default());
+    let mut est = DelayEstimator::new(fe, 1, k, spacing, DelayConfig::default()).unwrap();
+    let centred = FrontEndConfig { taps: k, clutter: ClutterKind::Centred, ..FrontEndConfig::default() };
+    let err = DelayEstimator::new(FrontEnd::new(centred, 1, k).unwrap(), 1, k, spacing, DelayConfig::default());
+    assert!(err.unwrap_err().to_string().contains("`centred` clutter filter needs the snapshots after"));
     let d = est.estimate(&cfr).unwrap();
     // Tap of tau: tau K spacing = 9.96 -> coarse peak at tap 10.
     assert_eq!(d.tap, 10);

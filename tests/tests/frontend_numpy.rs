@@ -19,6 +19,11 @@ if clutter == "mean":
     c = np.cumsum(np.vstack([np.zeros((1, k)), y]), axis=0)
     lo = np.maximum(np.arange(n) + 1 - window, 0)
     y = y - (c[np.arange(n) + 1] - c[lo]) / (np.arange(n) + 1 - lo)[:, None]
+elif clutter == "centred":
+    c = np.cumsum(np.vstack([np.zeros((1, k)), y]), axis=0)
+    lo = np.maximum(np.arange(n) - window // 2, 0)
+    hi = np.minimum(np.arange(n) + window // 2 + 1, n)
+    y = y - (c[hi] - c[lo]) / (hi - lo)[:, None]
 elif clutter == "diff":
     y = np.vstack([np.zeros((1, k)), y[1:] - y[:-1]])
 h = np.fft.ifft(y, axis=1, norm="ortho")[:, :taps]
@@ -42,14 +47,15 @@ fn compare_with_numpy(clutter: ClutterKind, phase: PhaseForm) {
         ],
     );
     let raw = read_f32(&dir.path().join("cfr.bin"));
-    let mut cfr: Vec<Complex32> = raw.chunks_exact(2).map(|c| Complex32::new(c[0], c[1])).collect();
+    let cfr: Vec<Complex32> = raw.chunks_exact(2).map(|c| Complex32::new(c[0], c[1])).collect();
     let expected = read_f32(&dir.path().join("features.bin"));
     let fe = FrontEnd::new(FrontEndConfig { taps, clutter, window, phase }, 1, k).unwrap();
     let mut filter = fe.clutter_filter();
-    let (head, tail) = cfr.split_at_mut(77 * k);
-    filter.apply(head);
-    filter.apply(tail);
-    let got = fe.features(&cfr);
+    let (head, tail) = cfr.split_at(77 * k);
+    let mut filtered = filter.push(head);
+    filtered.extend(filter.push(tail));
+    filtered.extend(filter.finish());
+    let got = fe.features(&filtered);
     assert_eq!(got.len(), expected.len());
     let d = fe.feature_len();
     let (mut err, mut norm) = (0f64, 0f64);
@@ -79,6 +85,11 @@ fn sincos_phase_matches_numpy() {
 #[test]
 fn mean_clutter_filter_matches_numpy() {
     compare_with_numpy(ClutterKind::Mean, PhaseForm::Raw);
+}
+
+#[test]
+fn centred_clutter_filter_matches_numpy() {
+    compare_with_numpy(ClutterKind::Centred, PhaseForm::Sincos);
 }
 
 #[test]

@@ -19,7 +19,8 @@
 use num_complex::{Complex32, Complex64};
 use serde::{Deserialize, Serialize};
 
-use crate::frontend::{ClutterFilter, FrontEnd};
+use crate::frontend::{ClutterFilter, FrontEnd, FrontEndError};
+use crate::Named;
 use crate::SPEED_OF_LIGHT;
 
 /// Settings of the delay estimator.
@@ -92,10 +93,22 @@ pub struct DelayEstimator {
 
 impl DelayEstimator {
     /// An estimator for CFRs of `ports` port pairs on `subcarriers` subcarriers `spacing_hz` apart;
-    /// `front_end` must keep all K taps and carries the clutter filter settings.
-    pub fn new(front_end: FrontEnd, ports: usize, subcarriers: usize, spacing_hz: f64, config: DelayConfig) -> Self {
+    /// `front_end` must keep all K taps and carries the clutter filter settings, which must be
+    /// causal ([`FrontEndError::NotCausal`] otherwise: the estimator answers each snapshot as it
+    /// comes).
+    pub fn new(
+        front_end: FrontEnd,
+        ports: usize,
+        subcarriers: usize,
+        spacing_hz: f64,
+        config: DelayConfig,
+    ) -> Result<Self, FrontEndError> {
+        let kind = front_end.config().clutter;
+        if !kind.is_causal() {
+            return Err(FrontEndError::NotCausal(kind.name()));
+        }
         let clutter = front_end.clutter_filter();
-        Self { front_end, clutter, background: None, config, ports, subcarriers, spacing_hz, previous_m: None }
+        Ok(Self { front_end, clutter, background: None, config, ports, subcarriers, spacing_hz, previous_m: None })
     }
 
     /// Subtracts `background` (an empty-scene CFR, `[port][subcarrier]`) from every snapshot
@@ -116,7 +129,7 @@ impl DelayEstimator {
         if let Some(bg) = &self.background {
             h.iter_mut().zip(bg).for_each(|(x, b)| *x -= b);
         }
-        self.clutter.apply(&mut h);
+        let h = self.clutter.push(&h);
         let taps = self.front_end.taps(&h);
         let k = self.subcarriers;
         let tap_m = SPEED_OF_LIGHT * self.tap_s();

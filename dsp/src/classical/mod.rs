@@ -102,7 +102,7 @@ impl ClassicalLocalizer {
                 delay.range_m[0] = delay.range_m[0].max((rx - geometry.tx).norm());
                 DelayEstimator::new(front_end.clone(), ports, subcarriers, spacing_hz, delay)
             })
-            .collect();
+            .collect::<Result<_, _>>()?;
         Ok(Self { config: *config, geometry, estimators })
     }
 

@@ -2,6 +2,8 @@
 //! The real testbed's static echo (buildings, ground) is tens of dB above the UAV's, so without it
 //! the first taps hold mostly the background.
 
+use std::collections::VecDeque;
+
 use num_complex::{Complex32, Complex64};
 use serde::{Deserialize, Serialize};
 
@@ -15,15 +17,27 @@ pub enum ClutterKind {
     #[default]
     None,
     /// Subtract the mean of the W most recent snapshots (the current one included; at a flight's
-    /// start, of those available): a causal moving-average canceller.
+    /// start, of those available): a causal moving-average canceller. Its first snapshots of a
+    /// flight are a warm-up (the first one becomes zero).
     Mean,
     /// First difference x[n] - x[n-1]; the first snapshot of a flight becomes zero.
     Diff,
+    /// Subtract the mean of the 2 floor(W/2) + 1 snapshots centred on this one (at a flight's
+    /// ends, of those available): no warm-up and no lag, but each output waits for the floor(W/2)
+    /// snapshots after it, so it serves recorded flights, not a live stream.
+    Centred,
+}
+
+impl ClutterKind {
+    /// Whether each output depends only on the snapshots up to its own (`centred` does not).
+    pub fn is_causal(self) -> bool {
+        self != ClutterKind::Centred
+    }
 }
 
 impl Named for ClutterKind {
     const WHAT: &'static str = "clutter filter";
-    const ALL: &'static [Self] = &[ClutterKind::None, ClutterKind::Mean, ClutterKind::Diff];
+    const ALL: &'static [Self] = &[ClutterKind::None, ClutterKind::Mean, ClutterKind::Diff, ClutterKind::Centred];
 
     /// The lowercase name used on the command line and in file attributes.
     fn name(self) -> &'static str {
@@ -31,6 +45,7 @@ impl Named for ClutterKind {
             ClutterKind::None => "none",
             ClutterKind::Mean => "mean",
             ClutterKind::Diff => "diff",
+            ClutterKind::Centred => "centred",
         }
     }
 }
@@ -43,54 +58,107 @@ impl std::str::FromStr for ClutterKind {
     }
 }
 
-/// The filter's state for one receiver's flight; feed snapshots in time order, chunk by chunk.
+/// The filter's state for one receiver's flight: push snapshots in time order, chunk by chunk,
+/// and take the filtered snapshots that are ready; [`ClutterFilter::finish`] gives the rest at
+/// the flight's end. The causal kinds return every snapshot at once; `centred` returns each one
+/// floor(W/2) snapshots later.
 #[derive(Debug, Clone)]
 pub struct ClutterFilter {
     kind: ClutterKind,
     window: usize,
     width: usize,
-    /// The last `window` snapshots (ring buffer), for `Mean`; the previous one, for `Diff`.
-    history: Vec<Complex32>,
-    /// Running sum of the snapshots in `history`, for `Mean` (f64 so that long flights do not drift).
+    /// `Mean`: the last `window` snapshots (ring buffer); `Diff`: the previous one; `Centred`:
+    /// the snapshots `ready - half .. seen` (clipped at 0), oldest first.
+    history: VecDeque<Complex32>,
+    /// Running sum of the snapshots in `history` (`Mean`, `Centred`; f64 so that long flights do
+    /// not drift).
     sum: Vec<Complex64>,
+    /// Snapshots pushed so far.
     seen: usize,
+    /// Snapshots returned so far (`Centred`).
+    ready: usize,
 }
 
 impl ClutterFilter {
     /// A filter for snapshots of `width` complex values (N_tx * N_rx * K) and a window of
-    /// `window` snapshots (used by `Mean` only; at least 1).
+    /// `window` snapshots (used by `Mean` and `Centred`; at least 1).
     pub fn new(kind: ClutterKind, window: usize, width: usize) -> Self {
+        let window = window.max(1);
         let rows = match kind {
             ClutterKind::None => 0,
-            ClutterKind::Mean => window.max(1),
+            ClutterKind::Mean => window,
             ClutterKind::Diff => 1,
+            ClutterKind::Centred => 2 * (window / 2) + 1,
         };
-        let sums = if kind == ClutterKind::Mean { width } else { 0 };
-        Self {
-            kind,
-            window: window.max(1),
-            width,
-            history: vec![Complex32::new(0.0, 0.0); rows * width],
-            sum: vec![Complex64::new(0.0, 0.0); sums],
-            seen: 0,
+        let sums = if matches!(kind, ClutterKind::Mean | ClutterKind::Centred) { width } else { 0 };
+        let mut history = VecDeque::with_capacity(rows * width);
+        if matches!(kind, ClutterKind::Mean | ClutterKind::Diff) {
+            history.resize(rows * width, Complex32::new(0.0, 0.0));
         }
+        Self { kind, window, width, history, sum: vec![Complex64::new(0.0, 0.0); sums], seen: 0, ready: 0 }
     }
 
-    /// Filters `snapshots` (a whole number of snapshots of `width` values) in place.
-    pub fn apply(&mut self, snapshots: &mut [Complex32]) {
+    /// Pushes `snapshots` (a whole number of snapshots of `width` values) and returns the
+    /// filtered snapshots that are ready, in time order.
+    pub fn push(&mut self, snapshots: &[Complex32]) -> Vec<Complex32> {
+        let mut out = snapshots.to_vec();
         match self.kind {
             ClutterKind::None => {}
-            ClutterKind::Mean => snapshots.chunks_exact_mut(self.width).for_each(|s| self.mean_step(s)),
-            ClutterKind::Diff => snapshots.chunks_exact_mut(self.width).for_each(|s| self.diff_step(s)),
+            ClutterKind::Mean => out.chunks_exact_mut(self.width).for_each(|s| self.mean_step(s)),
+            ClutterKind::Diff => out.chunks_exact_mut(self.width).for_each(|s| self.diff_step(s)),
+            ClutterKind::Centred => {
+                out.clear();
+                let half = self.window / 2;
+                for snapshot in snapshots.chunks_exact(self.width) {
+                    self.history.extend(snapshot);
+                    add(&mut self.sum, snapshot, 1.0);
+                    self.seen += 1;
+                    if self.seen > self.ready + half {
+                        self.centred_step(&mut out);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The filtered snapshots still held back at the flight's end (`centred`; none for the
+    /// causal kinds).
+    pub fn finish(&mut self) -> Vec<Complex32> {
+        let mut out = Vec::new();
+        if self.kind == ClutterKind::Centred {
+            while self.ready < self.seen {
+                self.centred_step(&mut out);
+            }
+        }
+        out
+    }
+
+    /// Emits snapshot `ready` against the mean of `history` and drops the snapshot that leaves
+    /// the next one's window.
+    fn centred_step(&mut self, out: &mut Vec<Complex32>) {
+        let half = self.window / 2;
+        let first = self.ready.saturating_sub(half);
+        let count = (self.history.len() / self.width) as f64;
+        let row = (self.ready - first) * self.width;
+        for e in 0..self.width {
+            let x = self.history[row + e];
+            let mean = self.sum[e] / count;
+            out.push(Complex32::new((x.re as f64 - mean.re) as f32, (x.im as f64 - mean.im) as f32));
+        }
+        self.ready += 1;
+        if self.ready > half {
+            let old: Vec<Complex32> = self.history.drain(..self.width).collect();
+            add(&mut self.sum, &old, -1.0);
         }
     }
 
     fn mean_step(&mut self, snapshot: &mut [Complex32]) {
         let slot = self.seen % self.window;
-        let row = &mut self.history[slot * self.width..(slot + 1) * self.width];
         let full = self.seen >= self.window;
         let count = (self.seen + 1).min(self.window) as f64;
-        for ((x, old), sum) in snapshot.iter_mut().zip(row.iter_mut()).zip(self.sum.iter_mut()) {
+        let row = self.history.range_mut(slot * self.width..(slot + 1) * self.width);
+        for ((x, old), sum) in snapshot.iter_mut().zip(row).zip(self.sum.iter_mut()) {
             if full {
                 *sum -= Complex64::new(old.re as f64, old.im as f64);
             }
@@ -113,6 +181,13 @@ impl ClutterFilter {
     }
 }
 
+/// `sum += sign * snapshot`, entry by entry.
+fn add(sum: &mut [Complex64], snapshot: &[Complex32], sign: f64) {
+    for (s, x) in sum.iter_mut().zip(snapshot) {
+        *s += sign * Complex64::new(x.re as f64, x.im as f64);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -121,14 +196,18 @@ mod tests {
         Complex32::new(re, -re)
     }
 
+    /// Pushes `xs` in chunks of `chunk` and collects every output, the held-back ones included.
+    fn filtered(kind: ClutterKind, window: usize, xs: &[Complex32], chunk: usize) -> Vec<Complex32> {
+        let mut filter = ClutterFilter::new(kind, window, 1);
+        let mut out: Vec<Complex32> = xs.chunks(chunk).flat_map(|part| filter.push(part)).collect();
+        out.extend(filter.finish());
+        out
+    }
+
     #[test]
     fn mean_filter_equals_direct_trailing_mean_across_chunk_boundaries() {
         let xs: Vec<Complex32> = (0..10).map(|i| c((i * i) as f32 * 0.5 + 3.0)).collect();
-        let mut filter = ClutterFilter::new(ClutterKind::Mean, 3, 1);
-        let mut out = xs.clone();
-        let (a, b) = out.split_at_mut(4);
-        filter.apply(a);
-        filter.apply(b);
+        let out = filtered(ClutterKind::Mean, 3, &xs, 4);
         for n in 0..xs.len() {
             let lo = n.saturating_sub(2);
             let mean: Complex32 = xs[lo..=n].iter().sum::<Complex32>() / (n - lo + 1) as f32;
@@ -137,16 +216,37 @@ mod tests {
     }
 
     #[test]
+    fn centred_filter_equals_direct_centred_mean_for_any_chunking() {
+        let xs: Vec<Complex32> = (0..13).map(|i| c((i * i) as f32 * 0.25 - i as f32)).collect();
+        for window in [1, 4, 5, 30] {
+            let half = window / 2;
+            for chunk in [1, 3, 13] {
+                let out = filtered(ClutterKind::Centred, window, &xs, chunk);
+                assert_eq!(out.len(), xs.len(), "window {window}, chunk {chunk}");
+                for n in 0..xs.len() {
+                    let (lo, hi) = (n.saturating_sub(half), (n + half + 1).min(xs.len()));
+                    let mean: Complex32 = xs[lo..hi].iter().sum::<Complex32>() / (hi - lo) as f32;
+                    assert!((out[n] - (xs[n] - mean)).norm() < 1e-4, "window {window}, chunk {chunk}, snapshot {n}");
+                }
+            }
+        }
+        let mut filter = ClutterFilter::new(ClutterKind::Centred, 4, 1);
+        assert!(filter.push(&xs[..2]).is_empty(), "the first output waits for 2 snapshots after it");
+        assert_eq!(filter.push(&xs[2..3]).len(), 1);
+        assert!(!ClutterKind::Centred.is_causal() && ClutterKind::Mean.is_causal());
+    }
+
+    #[test]
     fn constant_background_is_removed_and_diff_is_first_difference() {
         let xs: Vec<Complex32> = (0..6).map(|i| c(7.0) + c(i as f32)).collect();
-        let mut out = xs.clone();
-        ClutterFilter::new(ClutterKind::Diff, 1, 1).apply(&mut out);
+        let out = filtered(ClutterKind::Diff, 1, &xs, 6);
         assert_eq!(out[0], Complex32::new(0.0, 0.0));
         for n in 1..6 {
             assert_eq!(out[n], xs[n] - xs[n - 1]);
         }
-        let mut still = vec![c(5.0); 8];
-        ClutterFilter::new(ClutterKind::Mean, 4, 1).apply(&mut still);
-        assert!(still.iter().all(|x| x.norm() < 1e-6));
+        for kind in [ClutterKind::Mean, ClutterKind::Centred] {
+            let still = filtered(kind, 4, &[c(5.0); 8], 3);
+            assert!(still.len() == 8 && still.iter().all(|x| x.norm() < 1e-6), "{kind:?}");
+        }
     }
 }

@@ -61,7 +61,7 @@ pub struct FrontEndConfig {
     pub taps: usize,
     /// Static-clutter suppression before the IFFT.
     pub clutter: ClutterKind,
-    /// Window of the `mean` clutter filter, in snapshots.
+    /// Window of the `mean` and `centred` clutter filters, in snapshots.
     pub window: usize,
     /// Phase representation.
     pub phase: PhaseForm,
@@ -98,6 +98,9 @@ pub enum FrontEndError {
     /// The clutter window must be at least one snapshot.
     #[error("the clutter window must be at least 1 snapshot")]
     Window,
+    /// A snapshot-by-snapshot consumer was given a filter that needs later snapshots.
+    #[error("the `{0}` clutter filter needs the snapshots after each one; this path filters snapshot by snapshot (use mean or diff)")]
+    NotCausal(&'static str),
 }
 
 /// A planned front end for CFRs of `ports` port pairs and `subcarriers` subcarriers. The FFT is

@@ -6,6 +6,7 @@ mod checkpoint;
 #[path = "../../../tests/src/experiment.rs"]
 mod experiment;
 mod mean_collapse;
+mod receivers;
 mod ssl;
 mod toy;
 mod util;

@@ -26,10 +26,11 @@ pub struct FeaturesArgs {
     pub taps: usize,
     /// Static-clutter suppression along slow time: none; mean (subtract the mean of the W most
     /// recent snapshots, the current one included: a causal moving-average canceller); diff (first
-    /// difference x[n] - x[n-1]; a flight's first snapshot becomes zero).
+    /// difference x[n] - x[n-1]; a flight's first snapshot becomes zero); centred (subtract the
+    /// mean of the 2 floor(W/2) + 1 snapshots centred on each one: no warm-up at a flight's start).
     #[arg(long, value_parser = named::<ClutterKind>(), default_value = "none")]
     pub clutter: ClutterKind,
-    /// Window of the `mean` clutter filter, snapshots.
+    /// Window of the `mean` and `centred` clutter filters, snapshots.
     #[arg(long, default_value_t = FrontEndConfig::default().window)]
     pub window: usize,
     /// Phase as raw angle or as cos/sin.

@@ -251,17 +251,24 @@ pub fn write_features(
         let train = split::train_range(n);
         for (r, channel) in files.iter().enumerate() {
             let mut clutter = front_end.clutter_filter();
-            for start in (0..n).step_by(CHUNK_SNAPSHOTS) {
-                let end = (start + CHUNK_SNAPSHOTS).min(n);
-                let mut cfr = channel.read_cfr(start..end)?;
-                clutter.apply(&mut cfr);
+            // Filtered snapshots come out in order, all at once or (centred) half a window late.
+            let mut written = 0;
+            let mut write = |cfr: Vec<num_complex::Complex32>| -> Result<(), FeaturesError> {
                 let features = front_end.features(&cfr);
+                let (start, end) = (written, written + features.len() / d);
                 let (lo, hi) = (train.start.clamp(start, end), train.end.clamp(start, end));
                 moments.add(r, &features[(lo - start) * d..(hi - start) * d]);
                 let view = ArrayView2::from_shape((end - start, d), &features).expect("front end output is (n, d)");
                 data.write_slice(&view, s![r, offset + start..offset + end, ..]).in_file(at)?;
                 bar.inc((end - start) as u64);
+                written = end;
+                Ok(())
+            };
+            for start in (0..n).step_by(CHUNK_SNAPSHOTS) {
+                let end = (start + CHUNK_SNAPSHOTS).min(n);
+                write(clutter.push(&channel.read_cfr(start..end)?))?;
             }
+            write(clutter.finish())?;
         }
         offset += n;
     }

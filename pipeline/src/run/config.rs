@@ -8,10 +8,11 @@
 //! receivers = ["VGH0", "VGH1", "VGH2"]  # optional; default: the target's receivers
 //! label_fraction = 0.01             # share of the target's training snapshots with labels
 //! seed = 7
+//! receiver_identity = true          # features end with the receiver's one-hot code
 //!
 //! [frontend]                        # skysense features flags
 //! taps = 64
-//! clutter = "mean"
+//! clutter = "centred"
 //! window = 64
 //! phase = "raw"
 //!
@@ -29,6 +30,7 @@
 //! [eval]
 //! steps = [1, 2]                    # inference steps; the first is the headline
 //! hypotheses = 32                   # noise draws per test point for the uncertainty
+//! fusion = { product = { probes = 32 } }  # SkySense's fusion: mean, median, inverse_spread, product
 //!
 //! methods = ["skysense", "discriminative", "ddpm", "fc-ae-gpr", "sslul", "classical", "physics", "physics-track"]
 //!
@@ -49,7 +51,7 @@ use serde::{Deserialize, Serialize};
 use skysense_learn::SkySenseConfig;
 
 use skysense_dsp::frontend::FrontEndConfig;
-use skysense_learn::{BaselineConfig, Method};
+use skysense_learn::{BaselineConfig, Fusion, Method};
 
 /// What is wrong with a run file.
 #[derive(Debug, thiserror::Error)]
@@ -145,11 +147,20 @@ pub struct EvalConfig {
     pub ddpm_steps: Vec<usize>,
     /// Noise draws per test point for the uncertainty (0: no calibration).
     pub hypotheses: usize,
+    /// How SkySense combines the receivers in every view it reports (estimates and
+    /// hypotheses). The product of the stations' posteriors by default: the mean of proposals
+    /// that lie on different range ellipsoids lies on none of them.
+    pub fusion: Fusion,
 }
 
 impl Default for EvalConfig {
     fn default() -> Self {
-        Self { steps: vec![1, 2], ddpm_steps: vec![1000, 100, 10, 2, 1], hypotheses: 32 }
+        Self {
+            steps: vec![1, 2],
+            ddpm_steps: vec![1000, 100, 10, 2, 1],
+            hypotheses: 32,
+            fusion: Fusion::Product { probes: 32 },
+        }
     }
 }
 
@@ -176,6 +187,11 @@ pub struct RunConfig {
     /// 1 thread and 146 s with libtorch's default while other work shared the cores).
     #[serde(default = "default_torch_threads")]
     pub torch_threads: usize,
+    /// Whether each receiver's features end with its one-hot identity code (its place in
+    /// `receivers`), so that the learned methods, which share their weights over receivers,
+    /// know which receiver's ellipsoid a tap means ([`skysense_learn::Frames::with_receiver_codes`]).
+    #[serde(default = "default_receiver_identity")]
+    pub receiver_identity: bool,
     /// Front-end settings.
     #[serde(default)]
     pub frontend: FrontEndConfig,
@@ -211,6 +227,10 @@ fn default_methods() -> Vec<Method> {
 
 fn default_torch_threads() -> usize {
     1
+}
+
+fn default_receiver_identity() -> bool {
+    true
 }
 
 fn default_label_fraction() -> f64 {

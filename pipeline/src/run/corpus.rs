@@ -68,12 +68,14 @@ pub enum CorpusError {
 
 impl Corpus {
     /// Computes the features of `dir` into `features_file` (replaced if present), keeps the
-    /// `receivers` (all, in the corpus' order, if empty) and normalizes them.
+    /// `receivers` (all, in the corpus' order, if empty) and normalizes them; with `identity`
+    /// each receiver's features end with its one-hot code ([`Frames::with_receiver_codes`]).
     pub fn load(
         dir: &Path,
         features_file: &Path,
         frontend: &FrontEndConfig,
         receivers: &[String],
+        identity: bool,
     ) -> Result<Self, CorpusError> {
         write_features(dir, features_file, frontend, None, true)?;
         let f = Features::read(features_file)?;
@@ -92,6 +94,7 @@ impl Corpus {
         }
         let frames = Frames::new(&per_receiver, d, &f.positions, f.flights.clone(), f.train.clone())
             .map_err(|source| CorpusError::Frames { corpus: dir.into(), source })?;
+        let frames = if identity { frames.with_receiver_codes() } else { frames };
         let scenario = &crate::dataset::scan_scenarios(dir).map_err(FeaturesError::from)?[0];
         let mut rx_positions = Vec::with_capacity(wanted.len());
         let mut tx_position = [0.0; 3];
@@ -109,7 +112,7 @@ impl Corpus {
         self.frames.snapshots()
     }
 
-    /// Feature length d.
+    /// Feature length d of the model's input (the identity code included).
     pub fn feature_len(&self) -> usize {
         self.frames.feature_len()
     }

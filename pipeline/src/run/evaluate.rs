@@ -72,9 +72,11 @@ pub fn evaluate_method(config: &RunConfig, data: &RunData, trained: &mut Trained
     let (test, truth) = data.test_truth();
     let steps = steps_of(method, config);
     eprintln!("[run] evaluating {} on {} test snapshots, steps {:?}", method.name(), test.len(), steps);
-    let mut predictions = predict_views(trained, &data.target, &test, &steps)?;
+    let fusion = config.eval.fusion;
+    let mut predictions = predict_views(trained, &data.target, &test, &steps, fusion)?;
     if let (Some(headline), true) = (steps[0], config.eval.hypotheses > 0) {
-        add_uncertainty(trained, &data.target, &test, headline, config.eval.hypotheses, &mut predictions)?;
+        let sampling = Sampling { steps: headline, fusion };
+        add_uncertainty(trained, &data.target, &test, sampling, config.eval.hypotheses, &mut predictions)?;
     }
     predictions.into_iter().map(|prediction| record(config, method, prediction, &truth)).collect()
 }

@@ -73,12 +73,14 @@ impl RunData {
             return Err(RunError::TargetCount { run: out.into(), count: config.target.len() });
         }
         eprintln!("[run] front end over the target corpus {}", config.target[0].display());
-        let target = Corpus::load(&config.target[0], &file("target", 0), &config.frontend, &config.receivers)?;
+        let identity = config.receiver_identity;
+        let target =
+            Corpus::load(&config.target[0], &file("target", 0), &config.frontend, &config.receivers, identity)?;
         let mut sources = Vec::new();
         if use_sources {
             for (i, dir) in config.source.iter().enumerate() {
                 eprintln!("[run] front end over the source corpus {}", dir.display());
-                let mut source = Corpus::load(dir, &file("source", i), &config.frontend, &target.receivers)?;
+                let mut source = Corpus::load(dir, &file("source", i), &config.frontend, &target.receivers, identity)?;
                 // A source corpus is never evaluated, so it has no test split: every snapshot
                 // serves stage I and stage II (its labels are all kept).
                 source.frames.train.fill(true);
@@ -241,7 +243,7 @@ impl Run {
     /// neighbours ([`skysense_learn::neighbours`]); one list per receiver.
     pub fn ambiguity(&self, snapshots: &[usize], k: usize) -> Vec<Vec<f64>> {
         let (target, source) = (&self.data.target, &self.data.sources[0]);
-        let amplitudes = self.config.frontend.amplitude_len(target.feature_len());
+        let amplitudes = self.config.frontend.amplitude_len(target.frames.front_end_len());
         (0..target.receivers.len())
             .map(|m| {
                 skysense_learn::neighbours::ambiguity_scores(

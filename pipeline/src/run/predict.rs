@@ -1,7 +1,7 @@
 //! Predictions of a trained method on the target's test snapshots: each receiver alone and all
 //! receivers fused, for every step count; for SkySense also hypotheses for the uncertainty.
 
-use skysense_learn::{Inputs, Spread, Trained};
+use skysense_learn::{Fusion, Inputs, Sampling, Spread, Trained};
 
 use super::corpus::Corpus;
 use super::RunError;
@@ -33,36 +33,38 @@ fn views(target: &Corpus, test: &[usize]) -> Vec<(String, Inputs)> {
     views
 }
 
-/// Every view at every step count of `steps` (`[None]` for methods without steps).
+/// Every view at every step count of `steps` (`[None]` for methods without steps); SkySense
+/// fuses with `fusion`, the other methods with their own.
 pub fn predict_views(
     model: &mut Trained,
     target: &Corpus,
     test: &[usize],
     steps: &[Option<usize>],
+    fusion: Fusion,
 ) -> Result<Vec<ViewPrediction>, RunError> {
     let mut out = Vec::new();
     for (view, inputs) in views(target, test) {
         for &s in steps {
-            let positions = model.predict(&inputs, s.unwrap_or(1))?;
+            let positions = model.predict_with(&inputs, Sampling { steps: s.unwrap_or(1), fusion })?;
             out.push(ViewPrediction { view: view.clone(), steps: s, positions, uncertainty: None });
         }
     }
     Ok(out)
 }
 
-/// Adds SkySense's uncertainty (`hypotheses` noise draws per test snapshot) to the predictions
-/// at the headline step count `steps`; other methods draw none.
+/// Adds SkySense's uncertainty (`hypotheses` draws per test snapshot with `sampling`) to the
+/// predictions at its step count; other methods draw none.
 pub fn add_uncertainty(
     model: &mut Trained,
     target: &Corpus,
     test: &[usize],
-    steps: usize,
+    sampling: Sampling,
     hypotheses: usize,
     predictions: &mut [ViewPrediction],
 ) -> Result<(), RunError> {
     for (view, inputs) in views(target, test) {
-        let Some(uncertainty) = model.hypotheses(&inputs, hypotheses, steps)? else { return Ok(()) };
-        if let Some(p) = predictions.iter_mut().find(|p| p.view == view && p.steps == Some(steps)) {
+        let Some(uncertainty) = model.hypotheses(&inputs, hypotheses, sampling)? else { return Ok(()) };
+        if let Some(p) = predictions.iter_mut().find(|p| p.view == view && p.steps == Some(sampling.steps)) {
             p.uncertainty = Some(uncertainty);
         }
     }

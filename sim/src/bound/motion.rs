@@ -163,6 +163,10 @@ impl PathKey {
     }
 }
 
+/// One kept path of one snapshot: the index of its amplitude, its whitened CFR column [K] and
+/// that column's derivative by theta = (p, w) [K, 6].
+type WindowColumn = (usize, Vec<Complex64>, DMatrix<Complex64>);
+
 /// The `Doppler` model's Fisher information of receiver `rx` (see the module docs) over the
 /// snapshots `states` at the window fractions `fractions`.
 fn coherent_fisher(
@@ -177,7 +181,7 @@ fn coherent_fisher(
     // Per snapshot: (column index, whitened column, whitened derivative by theta) of each kept
     // path (for Scene, of their sum).
     let mut keys: Vec<PathKey> = Vec::new();
-    let mut blocks: Vec<Vec<(usize, Vec<Complex64>, DMatrix<Complex64>)>> = Vec::with_capacity(states.len());
+    let mut blocks: Vec<Vec<WindowColumn>> = Vec::with_capacity(states.len());
     let mut entries = 0;
     for ((state, all), s) in states.iter().zip(&traced).zip(fractions) {
         let clean = sim.cfr_with_target_paths(rx, all);
