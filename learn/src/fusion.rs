@@ -106,6 +106,14 @@ impl Views {
         }
     }
 
+    /// The snapshots `start..start + len`.
+    pub(crate) fn narrow(&self, start: i64, len: i64) -> Views {
+        Views {
+            features: self.features.iter().map(|f| f.narrow(0, start, len)).collect(),
+            present: self.present.narrow(1, start, len),
+        }
+    }
+
     /// Every snapshot repeated `n` times in a row (N -> N n), for hypotheses.
     pub(crate) fn repeat(&self, n: i64) -> Views {
         Views {

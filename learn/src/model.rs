@@ -199,19 +199,42 @@ impl ConsistencyModel {
             let u = self.rng.uniform(&[snapshots, n as i64], 0.0, 1.0, pool.device());
             return Ok(Hypotheses::from_samples(product::resample(&pool, &weights, &u)));
         }
-        let x = self.predict_with(&views.repeat(n as i64), sampling)?;
-        Ok(Hypotheses::from_samples(x.view([snapshots, n as i64, 3])))
+        let parts = snapshot_chunks(snapshots, n)
+            .map(|(start, len)| {
+                let x = self.predict_with(&views.narrow(start, len).repeat(n as i64), sampling)?;
+                Ok(x.view([len, n as i64, 3]))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Hypotheses::from_samples(Tensor::cat(&parts, 0)))
     }
 
     /// The pooled single-station hypotheses [N, M' probes, 3] (metres) of `views` and their
     /// product-of-experts weights [N, M' probes] ([`Fusion::Product`]).
     fn product_pool(&mut self, views: &Views, probes: usize, steps: usize) -> Result<(Tensor, Tensor)> {
-        let per_station = (0..views.stations())
-            .map(|m| Ok(self.sample_hypotheses_with(&views.station(m), probes.max(2), Sampling::steps(steps))?.samples))
-            .collect::<Result<Vec<_>>>()?;
-        let weights = product::product_weights(&per_station, &views.present.to_device(per_station[0].device()));
-        Ok((Tensor::cat(&per_station, 1), weights))
+        let probes = probes.max(2);
+        let (mut pools, mut weights) = (Vec::new(), Vec::new());
+        for (start, len) in snapshot_chunks(views.snapshots(), probes * views.stations()) {
+            let part = views.narrow(start, len);
+            let per_station = (0..part.stations())
+                .map(|m| Ok(self.sample_hypotheses_with(&part.station(m), probes, Sampling::steps(steps))?.samples))
+                .collect::<Result<Vec<_>>>()?;
+            weights.push(product::product_weights(&per_station, &part.present.to_device(per_station[0].device())));
+            pools.push(Tensor::cat(&per_station, 1));
+        }
+        Ok((Tensor::cat(&pools, 0), Tensor::cat(&weights, 0)))
     }
+}
+
+/// Rows (snapshots x draws) one sampler call takes at most: the repeated features and the
+/// backbone's activations of a call grow with them (8,192 rows of the default MLP's 552-wide
+/// layers: 18 MB each).
+const MAX_ROWS: usize = 8192;
+
+/// `(start, len)` of consecutive chunks of `snapshots` snapshots, each with at most
+/// [`MAX_ROWS`] / `draws` snapshots (at least one).
+fn snapshot_chunks(snapshots: i64, draws: usize) -> impl Iterator<Item = (i64, i64)> {
+    let chunk = (MAX_ROWS / draws.max(1)).max(1) as i64;
+    (0..snapshots).step_by(chunk as usize).map(move |start| (start, chunk.min(snapshots - start)))
 }
 
 /// Checkpoints: see [`crate::checkpoint`].

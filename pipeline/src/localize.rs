@@ -166,7 +166,7 @@ fn slow_time_echoes(
         }
         let width = channel.shape().per_snapshot();
         let mut filter = ClutterFilter::new(ClutterKind::Centred, window, width);
-        let mut echoes = filter.push(&channel.read_cfr(lo..hi)?);
+        let mut echoes = filter.push(channel.read_cfr(lo..hi)?);
         echoes.extend(filter.finish());
         for (i, t) in range.clone().enumerate() {
             let row = &echoes[(t - lo) * width..(t - lo + 1) * width];

@@ -52,8 +52,8 @@ fn compare_with_numpy(clutter: ClutterKind, phase: PhaseForm) {
     let fe = FrontEnd::new(FrontEndConfig { taps, clutter, window, phase }, 1, k).unwrap();
     let mut filter = fe.clutter_filter();
     let (head, tail) = cfr.split_at(77 * k);
-    let mut filtered = filter.push(head);
-    filtered.extend(filter.push(tail));
+    let mut filtered = filter.push(head.to_vec());
+    filtered.extend(filter.push(tail.to_vec()));
     filtered.extend(filter.finish());
     let got = fe.features(&filtered);
     assert_eq!(got.len(), expected.len());

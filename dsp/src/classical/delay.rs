@@ -129,7 +129,7 @@ impl DelayEstimator {
         if let Some(bg) = &self.background {
             h.iter_mut().zip(bg).for_each(|(x, b)| *x -= b);
         }
-        let h = self.clutter.push(&h);
+        let h = self.clutter.push(h);
         let taps = self.front_end.taps(&h);
         let k = self.subcarriers;
         let tap_m = SPEED_OF_LIGHT * self.tap_s();

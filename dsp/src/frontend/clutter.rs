@@ -99,52 +99,59 @@ impl ClutterFilter {
     }
 
     /// Pushes `snapshots` (a whole number of snapshots of `width` values) and returns the
-    /// filtered snapshots that are ready, in time order.
-    pub fn push(&mut self, snapshots: &[Complex32]) -> Vec<Complex32> {
-        let mut out = snapshots.to_vec();
+    /// filtered snapshots that are ready, in time order, in the same buffer (no copy of a
+    /// chunk is made).
+    pub fn push(&mut self, mut snapshots: Vec<Complex32>) -> Vec<Complex32> {
+        let width = self.width;
         match self.kind {
             ClutterKind::None => {}
-            ClutterKind::Mean => out.chunks_exact_mut(self.width).for_each(|s| self.mean_step(s)),
-            ClutterKind::Diff => out.chunks_exact_mut(self.width).for_each(|s| self.diff_step(s)),
+            ClutterKind::Mean => snapshots.chunks_exact_mut(width).for_each(|s| self.mean_step(s)),
+            ClutterKind::Diff => snapshots.chunks_exact_mut(width).for_each(|s| self.diff_step(s)),
             ClutterKind::Centred => {
-                out.clear();
+                // Output j goes to row j, never ahead of the input row being read: each input
+                // row is copied into the history before any output is written.
                 let half = self.window / 2;
-                for snapshot in snapshots.chunks_exact(self.width) {
+                let mut written = 0;
+                for row in 0..snapshots.len() / width {
+                    let snapshot = &snapshots[row * width..(row + 1) * width];
                     self.history.extend(snapshot);
                     add(&mut self.sum, snapshot, 1.0);
                     self.seen += 1;
                     if self.seen > self.ready + half {
-                        self.centred_step(&mut out);
+                        self.centred_step(&mut snapshots[written * width..(written + 1) * width]);
+                        written += 1;
                     }
                 }
+                snapshots.truncate(written * width);
             }
         }
-        out
+        snapshots
     }
 
     /// The filtered snapshots still held back at the flight's end (`centred`; none for the
     /// causal kinds).
     pub fn finish(&mut self) -> Vec<Complex32> {
-        let mut out = Vec::new();
-        if self.kind == ClutterKind::Centred {
-            while self.ready < self.seen {
-                self.centred_step(&mut out);
-            }
+        if self.kind != ClutterKind::Centred {
+            return Vec::new();
+        }
+        let mut out = vec![Complex32::new(0.0, 0.0); (self.seen - self.ready) * self.width];
+        for row in out.chunks_exact_mut(self.width) {
+            self.centred_step(row);
         }
         out
     }
 
-    /// Emits snapshot `ready` against the mean of `history` and drops the snapshot that leaves
-    /// the next one's window.
-    fn centred_step(&mut self, out: &mut Vec<Complex32>) {
+    /// Writes snapshot `ready` against the mean of `history` into `out` (`width` values) and
+    /// drops the snapshot that leaves the next one's window.
+    fn centred_step(&mut self, out: &mut [Complex32]) {
         let half = self.window / 2;
         let first = self.ready.saturating_sub(half);
         let count = (self.history.len() / self.width) as f64;
         let row = (self.ready - first) * self.width;
-        for e in 0..self.width {
+        for (e, out) in out.iter_mut().enumerate() {
             let x = self.history[row + e];
             let mean = self.sum[e] / count;
-            out.push(Complex32::new((x.re as f64 - mean.re) as f32, (x.im as f64 - mean.im) as f32));
+            *out = Complex32::new((x.re as f64 - mean.re) as f32, (x.im as f64 - mean.im) as f32);
         }
         self.ready += 1;
         if self.ready > half {
@@ -199,7 +206,7 @@ mod tests {
     /// Pushes `xs` in chunks of `chunk` and collects every output, the held-back ones included.
     fn filtered(kind: ClutterKind, window: usize, xs: &[Complex32], chunk: usize) -> Vec<Complex32> {
         let mut filter = ClutterFilter::new(kind, window, 1);
-        let mut out: Vec<Complex32> = xs.chunks(chunk).flat_map(|part| filter.push(part)).collect();
+        let mut out: Vec<Complex32> = xs.chunks(chunk).flat_map(|part| filter.push(part.to_vec())).collect();
         out.extend(filter.finish());
         out
     }
@@ -231,8 +238,8 @@ mod tests {
             }
         }
         let mut filter = ClutterFilter::new(ClutterKind::Centred, 4, 1);
-        assert!(filter.push(&xs[..2]).is_empty(), "the first output waits for 2 snapshots after it");
-        assert_eq!(filter.push(&xs[2..3]).len(), 1);
+        assert!(filter.push(xs[..2].to_vec()).is_empty(), "the first output waits for 2 snapshots after it");
+        assert_eq!(filter.push(xs[2..3].to_vec()).len(), 1);
         assert!(!ClutterKind::Centred.is_causal() && ClutterKind::Mean.is_causal());
     }
 

@@ -266,7 +266,7 @@ pub fn write_features(
             };
             for start in (0..n).step_by(CHUNK_SNAPSHOTS) {
                 let end = (start + CHUNK_SNAPSHOTS).min(n);
-                write(clutter.push(&channel.read_cfr(start..end)?))?;
+                write(clutter.push(channel.read_cfr(start..end)?))?;
             }
             write(clutter.finish())?;
         }
