@@ -25,10 +25,10 @@
 //! The bound on p is the position block of `J^-1` (the velocity a nuisance), inverted and checked
 //! as in [`super::position_crb`]: where J (on the unknown axes, [`Axes`]; with the altitude known,
 //! the vertical velocity is known too) is singular, the outcome is [`CrbOutcome::Unbounded`] with
-//! the position part of its weakest direction. The check is relative to J's largest eigenvalue,
-//! which the coherent window's carrier-rate rows make large: where the track's bound is already
-//! kilometres (the ring with the bounce amplitudes unknown), [`Motion::Doppler`] may come out
-//! `Unbounded` rather than a number of the same size. Left out, as in [`super::multipath`]: the change
+//! the position part of its weakest direction. The check runs on J scaled to a unit diagonal
+//! (its correlations): the coherent window's carrier phase pins the displacement thousands of
+//! times better than the delays pin the position, and that difference of scale alone is not a
+//! singularity. Left out, as in [`super::multipath`]: the change
 //! of the paths' amplitudes and array factors along the window, and the acceleration (a window
 //! of a few tens of milliseconds).
 
@@ -285,8 +285,22 @@ pub fn window_crb(
         Axes::KnownAltitude => &[0, 1, 3, 4],
     };
     let n = unknown.len();
-    let restricted = DMatrix::from_fn(n, n, |i, j| fisher[(unknown[i], unknown[j])]);
-    let eigen = SymmetricEigen::new(restricted);
+    // Jacobi scaling: the carrier phase pins the displacement far better than the delays pin
+    // the position, and that difference of scale alone must not read as singular; the check
+    // is on the correlations, S = D^-1/2 J D^-1/2 with D = diag(J).
+    let scale: Vec<f64> = unknown.iter().map(|&i| fisher[(i, i)].max(0.0).sqrt()).collect();
+    let unbounded = |rcond: f64, weakest: [f64; 3]| {
+        Ok(CrbOutcome::Unbounded(Unbounded {
+            reciprocal_condition: rcond.min(MIN_RECIPROCAL_CONDITION),
+            weakest_direction: weakest,
+            informative_receivers: informative.len(),
+        }))
+    };
+    if scale.iter().any(|d| !(*d > 0.0) || !d.is_finite()) {
+        return unbounded(0.0, [0.0; 3]);
+    }
+    let scaled = DMatrix::from_fn(n, n, |i, j| fisher[(unknown[i], unknown[j])] / (scale[i] * scale[j]));
+    let eigen = SymmetricEigen::new(scaled);
     let (imin, lmin) =
         eigen.eigenvalues.iter().copied().enumerate().fold(
             (0, f64::INFINITY),
@@ -301,29 +315,22 @@ pub fn window_crb(
     let lmax = eigen.eigenvalues.iter().copied().fold(0.0_f64, f64::max);
     let rcond = if lmax > 0.0 { (lmin / lmax).max(0.0) } else { 0.0 };
     if rcond.is_nan() || rcond < MIN_RECIPROCAL_CONDITION || lmin.is_nan() || lmin <= 0.0 {
+        // The weakest direction back in metres: D^-1/2 v.
         let v = eigen.eigenvectors.column(imin);
-        let position = Vec3::new(v[0], v[1], if n == 6 { v[2] } else { 0.0 });
+        let position = Vec3::new(v[0] / scale[0], v[1] / scale[1], if n == 6 { v[2] / scale[2] } else { 0.0 });
         let length = position.length();
-        let weakest = if length > 0.0 { (position / length).to_array() } else { [0.0; 3] };
-        return Ok(CrbOutcome::Unbounded(Unbounded {
-            reciprocal_condition: rcond.min(MIN_RECIPROCAL_CONDITION),
-            weakest_direction: weakest,
-            informative_receivers: informative.len(),
-        }));
+        return unbounded(rcond, if length > 0.0 { (position / length).to_array() } else { [0.0; 3] });
     }
     let covariance = DMatrix::from_fn(n, n, |i, j| {
         (0..n).map(|l| eigen.eigenvectors[(i, l)] * eigen.eigenvectors[(j, l)] / eigen.eigenvalues[l]).sum::<f64>()
+            / (scale[i] * scale[j])
     });
     // The position's Fisher information with the velocity a nuisance: the inverse of the
     // covariance's position block (its Schur complement).
     let position = n / 2;
     let block = covariance.view((0, 0), (position, position)).clone_owned();
     let Some(information) = block.try_inverse() else {
-        return Ok(CrbOutcome::Unbounded(Unbounded {
-            reciprocal_condition: 0.0,
-            weakest_direction: [0.0; 3],
-            informative_receivers: informative.len(),
-        }));
+        return unbounded(0.0, [0.0; 3]);
     };
     let marginal = Matrix3::from_fn(|i, j| if i < position && j < position { information[(i, j)] } else { 0.0 });
     invert(marginal, axes, informative.len(), range_std)

@@ -119,8 +119,8 @@ fn coherence_adds_information_and_hovering_stays_finite() {
             let (track, doppler) = (rmse(Motion::Track), rmse(Motion::Doppler));
             // Where the track's bound is well conditioned the coherent window only adds
             // information. Where it is kilometres (the ring with bounce amplitudes unknown),
-            // the carrier-rate rows raise J's largest eigenvalue so far that the relative
-            // conditioning check may call it `Unbounded`: both are "not localized".
+            // J is near singular and the conditioning check (a numerical judgement) may call
+            // one of the two `Unbounded` and not the other: both are "not localized".
             if track < 1e3 {
                 assert!(doppler <= track * (1.0 + 1e-6), "v {v} {terms:?}: doppler {doppler} vs track {track}");
             }
