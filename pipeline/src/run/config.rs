@@ -30,7 +30,7 @@
 //! [eval]
 //! steps = [1, 2]                    # inference steps; the first is the headline
 //! hypotheses = 32                   # noise draws per test point for the uncertainty
-//! fusion = { product = { probes = 32 } }  # SkySense's fusion: mean, median, inverse_spread, product
+//! fusion = "mean"                   # SkySense's: "mean", "median", { inverse_spread = .. }, { product = .. }
 //!
 //! methods = ["skysense", "discriminative", "ddpm", "fc-ae-gpr", "sslul", "classical", "physics", "physics-track"]
 //!
@@ -148,19 +148,16 @@ pub struct EvalConfig {
     /// Noise draws per test point for the uncertainty (0: no calibration).
     pub hypotheses: usize,
     /// How SkySense combines the receivers in every view it reports (estimates and
-    /// hypotheses). The product of the stations' posteriors by default: the mean of proposals
-    /// that lie on different range ellipsoids lies on none of them.
+    /// hypotheses). The paper's per-step mean by default: the product of the stations'
+    /// posteriors (`{ product = { probes = 32 } }`) needs posteriors that are wide where the
+    /// station is unsure, and those of the paper's objective are collapsed, so the product
+    /// picks one station's point (measured in BENCHMARKS.md, "Receivers with identity").
     pub fusion: Fusion,
 }
 
 impl Default for EvalConfig {
     fn default() -> Self {
-        Self {
-            steps: vec![1, 2],
-            ddpm_steps: vec![1000, 100, 10, 2, 1],
-            hypotheses: 32,
-            fusion: Fusion::Product { probes: 32 },
-        }
+        Self { steps: vec![1, 2], ddpm_steps: vec![1000, 100, 10, 2, 1], hypotheses: 32, fusion: Fusion::Mean }
     }
 }
 
