@@ -97,12 +97,8 @@ impl Frames {
         let m = self.receivers() as i64;
         for (r, features) in self.features.iter_mut().enumerate() {
             let n = features.size()[0];
-            let code = Tensor::zeros([m], (Kind::Float, features.device())).index_fill(
-                0,
-                &Tensor::from_slice(&[r as i64]),
-                1.0,
-            );
-            *features = Tensor::cat(&[&*features, &code.unsqueeze(0).expand([n, m], false)], 1).contiguous();
+            let code = Tensor::eye(m, (Kind::Float, features.device())).narrow(0, r as i64, 1);
+            *features = Tensor::cat(&[&*features, &code.expand([n, m], false)], 1).contiguous();
         }
         self.codes += m as usize;
         self

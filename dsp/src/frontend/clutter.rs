@@ -115,7 +115,9 @@ impl ClutterFilter {
                 for row in 0..snapshots.len() / width {
                     let snapshot = &snapshots[row * width..(row + 1) * width];
                     self.history.extend(snapshot);
-                    add(&mut self.sum, snapshot, 1.0);
+                    for (s, x) in self.sum.iter_mut().zip(snapshot) {
+                        *s += Complex64::new(x.re as f64, x.im as f64);
+                    }
                     self.seen += 1;
                     if self.seen > self.ready + half {
                         self.centred_step(&mut snapshots[written * width..(written + 1) * width]);
@@ -155,8 +157,9 @@ impl ClutterFilter {
         }
         self.ready += 1;
         if self.ready > half {
-            let old: Vec<Complex32> = self.history.drain(..self.width).collect();
-            add(&mut self.sum, &old, -1.0);
+            for (s, x) in self.sum.iter_mut().zip(self.history.drain(..self.width)) {
+                *s -= Complex64::new(x.re as f64, x.im as f64);
+            }
         }
     }
 
@@ -185,13 +188,6 @@ impl ClutterFilter {
             *prev = current;
         }
         self.seen += 1;
-    }
-}
-
-/// `sum += sign * snapshot`, entry by entry.
-fn add(sum: &mut [Complex64], snapshot: &[Complex32], sign: f64) {
-    for (s, x) in sum.iter_mut().zip(snapshot) {
-        *s += sign * Complex64::new(x.re as f64, x.im as f64);
     }
 }
 

@@ -299,6 +299,32 @@ pub fn position_crb(
     invert(fisher, axes, informative, range_std_m)
 }
 
+/// The conditioning of a symmetric Fisher matrix from its eigenvalues.
+pub(super) struct Conditioning {
+    /// Index of the smallest eigenvalue (the weakest direction).
+    pub(super) weakest: usize,
+    /// lambda_min / lambda_max (0 where lambda_max <= 0).
+    pub(super) reciprocal: f64,
+    /// Whether the matrix counts as singular: the reciprocal condition below
+    /// [`MIN_RECIPROCAL_CONDITION`], lambda_min <= 0, or NaN.
+    pub(super) singular: bool,
+}
+
+impl Conditioning {
+    pub(super) fn of(eigenvalues: &[f64]) -> Self {
+        let (weakest, lmin) =
+            eigenvalues
+                .iter()
+                .copied()
+                .enumerate()
+                .fold((0, f64::INFINITY), |acc, (i, l)| if l < acc.1 { (i, l) } else { acc });
+        let lmax = eigenvalues.iter().copied().fold(0.0_f64, f64::max);
+        let reciprocal = if lmax > 0.0 { (lmin / lmax).max(0.0) } else { 0.0 };
+        let singular = reciprocal.is_nan() || reciprocal < MIN_RECIPROCAL_CONDITION || lmin.is_nan() || lmin <= 0.0;
+        Self { weakest, reciprocal, singular }
+    }
+}
+
 /// The outcome of the position Fisher information `fisher` (1/m^2) of `informative` receivers:
 /// [`CrbOutcome::Unbounded`] where it is singular or ill-conditioned (on the axes `axes`), else
 /// the bound with its GDOP against `range_std_m` (m). Errors where `fisher` is not finite.
@@ -326,22 +352,15 @@ fn invert(
             (e.eigenvalues.iter().copied().collect(), vs.collect())
         }
     };
-    let (imin, lmin) =
-        eigenvalues
-            .iter()
-            .copied()
-            .enumerate()
-            .fold((0, f64::INFINITY), |acc, (i, l)| if l < acc.1 { (i, l) } else { acc });
-    let lmax = eigenvalues.iter().copied().fold(0.0_f64, f64::max);
-    let rcond = if lmax > 0.0 { (lmin / lmax).max(0.0) } else { 0.0 };
+    let check = Conditioning::of(&eigenvalues);
     let unbounded = || {
         CrbOutcome::Unbounded(Unbounded {
-            reciprocal_condition: rcond.min(MIN_RECIPROCAL_CONDITION),
-            weakest_direction: vectors[imin],
+            reciprocal_condition: check.reciprocal.min(MIN_RECIPROCAL_CONDITION),
+            weakest_direction: vectors[check.weakest],
             informative_receivers: informative,
         })
     };
-    if rcond.is_nan() || rcond < MIN_RECIPROCAL_CONDITION || lmin.is_nan() || lmin <= 0.0 {
+    if check.singular {
         return Ok(unbounded());
     }
 

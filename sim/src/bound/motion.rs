@@ -36,7 +36,7 @@ use nalgebra::{DMatrix, Matrix3, Matrix6, SymmetricEigen};
 use num_complex::Complex64;
 
 use super::multipath::{echo_fisher, kept_paths, path_terms, project_coefficients, range_std_m, EchoTerms};
-use super::{invert, Axes, BoundError, CrbOutcome, Unbounded, MIN_RECIPROCAL_CONDITION};
+use super::{invert, Axes, BoundError, Conditioning, CrbOutcome, Unbounded, MIN_RECIPROCAL_CONDITION};
 use crate::math::Vec3;
 use crate::paths::target::TargetState;
 use crate::paths::{InteractionKind, Path, PathKind};
@@ -301,25 +301,13 @@ pub fn window_crb(
     }
     let scaled = DMatrix::from_fn(n, n, |i, j| fisher[(unknown[i], unknown[j])] / (scale[i] * scale[j]));
     let eigen = SymmetricEigen::new(scaled);
-    let (imin, lmin) =
-        eigen.eigenvalues.iter().copied().enumerate().fold(
-            (0, f64::INFINITY),
-            |acc, (i, l)| {
-                if l < acc.1 {
-                    (i, l)
-                } else {
-                    acc
-                }
-            },
-        );
-    let lmax = eigen.eigenvalues.iter().copied().fold(0.0_f64, f64::max);
-    let rcond = if lmax > 0.0 { (lmin / lmax).max(0.0) } else { 0.0 };
-    if rcond.is_nan() || rcond < MIN_RECIPROCAL_CONDITION || lmin.is_nan() || lmin <= 0.0 {
+    let check = Conditioning::of(eigen.eigenvalues.as_slice());
+    if check.singular {
         // The weakest direction back in metres: D^-1/2 v.
-        let v = eigen.eigenvectors.column(imin);
+        let v = eigen.eigenvectors.column(check.weakest);
         let position = Vec3::new(v[0] / scale[0], v[1] / scale[1], if n == 6 { v[2] / scale[2] } else { 0.0 });
         let length = position.length();
-        return unbounded(rcond, if length > 0.0 { (position / length).to_array() } else { [0.0; 3] });
+        return unbounded(check.reciprocal, if length > 0.0 { (position / length).to_array() } else { [0.0; 3] });
     }
     let covariance = DMatrix::from_fn(n, n, |i, j| {
         (0..n).map(|l| eigen.eigenvectors[(i, l)] * eigen.eigenvectors[(j, l)] / eigen.eigenvalues[l]).sum::<f64>()

@@ -106,6 +106,7 @@ fn a_hovering_track_is_the_static_integration_of_its_snapshots() {
 fn coherence_adds_information_and_hovering_stays_finite() {
     let sim = with_snr("ilmenau-twin", 20.0);
     let receivers = [0, 1, 2];
+    let mut compared = Vec::new();
     for v in [Vec3::new(5.0, 0.0, 0.0), Vec3::new(0.0, 4.0, -2.0), Vec3::ZERO] {
         let state = flying(Vec3::new(20.0, 50.0, 25.0), v);
         for terms in [EchoTerms::Direct, EchoTerms::Bounces, EchoTerms::Scene] {
@@ -123,9 +124,12 @@ fn coherence_adds_information_and_hovering_stays_finite() {
             // one of the two `Unbounded` and not the other: both are "not localized".
             if track < 1e3 {
                 assert!(doppler <= track * (1.0 + 1e-6), "v {v} {terms:?}: doppler {doppler} vs track {track}");
+                compared.push(format!("{v} {terms:?}"));
             }
         }
     }
+    // The comparison is made at least with the scene's gains known, at every velocity.
+    assert!(compared.len() >= 3, "compared only {compared:?}");
 }
 
 #[test]
