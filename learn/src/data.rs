@@ -1,12 +1,21 @@
 //! A corpus as the learner sees it ([`Frames`]: normalized features per receiver, positions,
-//! flights and split, built from plain arrays) and its mini-batches: SSL batches of temporally
-//! contiguous segments ([`SslSampler`], stage I) and labelled (features, position) batches pooled
-//! over corpora and receivers ([`LabelledPool`], stage II). Seeded: batch k of a sampler is drawn
-//! from its own random stream (seed, k) ([`step_rng`]), so a resumed run needs only the step to
-//! continue with the same batches.
+//! flights and split, built from plain arrays, and the views a model takes of each snapshot) and
+//! its mini-batches: SSL batches of temporally contiguous segments ([`SslSampler`], stage I) and
+//! labelled (features, position) batches pooled over corpora and views ([`LabelledPool`], stage
+//! II), optionally augmented ([`Augmentation`]). Seeded: batch k of a sampler is drawn from its
+//! own random stream (seed, k) ([`step_rng`]), so a resumed run needs only the step to continue
+//! with the same batches.
+//!
+//! A model sees a snapshot either distributed, one view per receiver (the paper's per-station
+//! posteriors, fused afterwards), or centralized ([`Frames::centralized`]): one view holding
+//! every receiver's features side by side, [h_0 | h_1 | .. | h_{M-1} | p], where p [M] flags the
+//! receivers present and an absent receiver's block is zero. The block's place tells the model
+//! which receiver it is, so it can intersect the receivers' range ellipsoids itself.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
 use tch::{Kind, Tensor};
 
 use crate::error::{LearnError, Result};
@@ -33,6 +42,8 @@ pub struct Frames {
     features: Vec<Tensor>,
     /// Length of the identity code at the end of each feature row (0: none).
     codes: usize,
+    /// Whether a model sees all receivers at once ([`Frames::centralized`]).
+    centralized: bool,
     /// UAV positions, [N, 3] float32, metres.
     positions: Tensor,
     /// Flight index per snapshot.
@@ -85,7 +96,15 @@ impl Frames {
         for (i, flight) in flights.iter().enumerate() {
             frame.push(if i > 0 && flights[i - 1] == *flight { frame[i - 1] + 1 } else { 0 });
         }
-        Ok(Self { features, codes: 0, positions: Tensor::from_slice(&flat).view([n as i64, 3]), flights, frame, train })
+        Ok(Self {
+            features,
+            codes: 0,
+            centralized: false,
+            positions: Tensor::from_slice(&flat).view([n as i64, 3]),
+            flights,
+            frame,
+            train,
+        })
     }
 
     /// Appends to every row of receiver m the one-hot code e_m of length M (the number of
@@ -104,6 +123,28 @@ impl Frames {
         self
     }
 
+    /// The centralized layout: one view per snapshot with every receiver's features side by
+    /// side and the receivers' presence flags (see the module docs). The place of a block is the
+    /// receiver's identity, so identity codes ([`Frames::with_receiver_codes`]) are not needed.
+    pub fn centralized(mut self) -> Self {
+        self.centralized = true;
+        self
+    }
+
+    /// Whether the layout is centralized.
+    pub fn is_centralized(&self) -> bool {
+        self.centralized
+    }
+
+    /// Number of views a model takes of one snapshot: M distributed, 1 centralized.
+    pub fn views(&self) -> usize {
+        if self.centralized {
+            1
+        } else {
+            self.receivers()
+        }
+    }
+
     /// Number of snapshots N.
     pub fn snapshots(&self) -> usize {
         self.flights.len()
@@ -114,14 +155,34 @@ impl Frames {
         self.features.len()
     }
 
-    /// Feature length d (the model's input, identity code included).
+    /// Length of one view, the model's input: a receiver's row d (identity code included)
+    /// distributed, M d + M centralized.
     pub fn feature_len(&self) -> usize {
+        if self.centralized {
+            self.receivers() * (self.receiver_len() + 1)
+        } else {
+            self.receiver_len()
+        }
+    }
+
+    /// Length d of one receiver's row (identity code included).
+    fn receiver_len(&self) -> usize {
         self.features[0].size()[1] as usize
     }
 
-    /// Length of the front end's part of each feature row (d without the identity code).
+    /// Length of the front end's part of each receiver's row (d without the identity code).
     pub fn front_end_len(&self) -> usize {
-        self.feature_len() - self.codes
+        self.receiver_len() - self.codes
+    }
+
+    /// Where the noise of an [`Augmentation`] goes and what its receiver dropout removes.
+    fn row_layout(&self) -> RowLayout {
+        RowLayout {
+            centralized: self.centralized,
+            receivers: self.receivers(),
+            receiver_len: self.receiver_len(),
+            front_end_len: self.front_end_len(),
+        }
     }
 
     /// Indices of the snapshots outside the training split.
@@ -145,10 +206,42 @@ impl Frames {
         rows(&self.positions, indices)
     }
 
-    /// Per-receiver inputs of a prediction at `indices`: receiver m's features where
-    /// `taking_part(m)`, `None` for the others.
+    /// The views of a prediction at `indices` with the receivers `taking_part`: distributed,
+    /// receiver m's features where `taking_part(m)` and `None` for the others; centralized, the
+    /// one view [len, M d + M] with the absent receivers' blocks and flags zero (`None` when
+    /// no receiver takes part).
     pub(crate) fn views_at(&self, indices: &[usize], taking_part: impl Fn(usize) -> bool) -> Vec<Option<Tensor>> {
-        (0..self.receivers()).map(|m| taking_part(m).then(|| self.features_at(m, indices))).collect()
+        if !self.centralized {
+            return (0..self.receivers()).map(|m| taking_part(m).then(|| self.features_at(m, indices))).collect();
+        }
+        let present: Vec<bool> = (0..self.receivers()).map(taking_part).collect();
+        if !present.contains(&true) {
+            return vec![None];
+        }
+        let len = indices.len() as i64;
+        let mut blocks: Vec<Tensor> = present
+            .iter()
+            .enumerate()
+            .map(|(m, &p)| {
+                if p {
+                    self.features_at(m, indices)
+                } else {
+                    Tensor::zeros([len, self.receiver_len() as i64], (Kind::Float, self.positions.device()))
+                }
+            })
+            .collect();
+        let flags: Vec<f32> = present.iter().map(|&p| if p { 1.0 } else { 0.0 }).collect();
+        blocks.push(Tensor::from_slice(&flags).view([1, -1]).expand([len, flags.len() as i64], false));
+        vec![Some(Tensor::cat(&blocks, 1))]
+    }
+
+    /// View `v` of every snapshot `indices` with all receivers present, [len, feature_len].
+    fn view_at(&self, v: usize, indices: &[usize]) -> Tensor {
+        if self.centralized {
+            self.views_at(indices, |_| true).remove(0).expect("every receiver takes part")
+        } else {
+            self.features_at(v, indices)
+        }
     }
 }
 
@@ -174,13 +267,13 @@ struct Stretch {
     len: usize,
 }
 
-/// One SSL segment: which corpus and receiver, and the snapshots `start..start + len`.
+/// One SSL segment: which corpus and view, and the snapshots `start..start + len`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Segment {
     /// Index into the sampler's corpora.
     pub corpus: usize,
-    /// Receiver index.
-    pub receiver: usize,
+    /// View index (the receiver, distributed; 0, centralized).
+    pub view: usize,
     /// First snapshot (index into the corpus).
     pub start: usize,
     /// Number of snapshots.
@@ -188,7 +281,7 @@ pub struct Segment {
 }
 
 /// Draws SSL batches: `segments` segments of `segment_len` consecutive training frames, each
-/// from a random flight, receiver and offset; segment ids tell the loss which pairs may match.
+/// from a random flight, view and offset; segment ids tell the loss which pairs may match.
 #[derive(Debug)]
 pub struct SslSampler<'a> {
     corpora: Vec<&'a Frames>,
@@ -227,9 +320,9 @@ impl<'a> SslSampler<'a> {
         (0..self.segments)
             .map(|_| {
                 let stretch = self.stretches[rng.random_range(0..self.stretches.len())];
-                let receiver = rng.random_range(0..self.corpora[stretch.corpus].receivers());
+                let view = rng.random_range(0..self.corpora[stretch.corpus].views());
                 let start = stretch.start + rng.random_range(0..=stretch.len - self.segment_len);
-                Segment { corpus: stretch.corpus, receiver, start, len: self.segment_len }
+                Segment { corpus: stretch.corpus, view, start, len: self.segment_len }
             })
             .collect()
     }
@@ -242,7 +335,8 @@ impl<'a> SslSampler<'a> {
         let mut time = Vec::with_capacity(segments.len() * self.segment_len);
         for (s, seg) in segments.iter().enumerate() {
             let corpus = self.corpora[seg.corpus];
-            features.push(corpus.features[seg.receiver].narrow(0, seg.start as i64, seg.len as i64));
+            let indices: Vec<usize> = (seg.start..seg.start + seg.len).collect();
+            features.push(corpus.view_at(seg.view, &indices));
             segment.extend(std::iter::repeat_n(s as i64, seg.len));
             time.extend(corpus.frame[seg.start..seg.start + seg.len].iter().copied());
         }
@@ -272,29 +366,113 @@ pub struct LabelledBatch {
     pub(crate) positions: Tensor,
 }
 
-/// Labelled pairs pooled over corpora and receivers, drawn in random batches with replacement.
+/// What stage II's labelled batches do to their features, on the normalized scale (features
+/// have standard deviation 1): the regularization that keeps a model from learning each
+/// training flight's features by heart.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Augmentation {
+    /// Standard deviation of the Gaussian noise added to every front-end feature (normalized
+    /// units; identity codes and presence flags are left alone).
+    pub feature_noise: f64,
+    /// Centralized layout: the chance that each receiver of a row is removed (its block and flag
+    /// zeroed; at least one receiver stays), so that the model survives a missing receiver.
+    pub receiver_dropout: f64,
+}
+
+impl Default for Augmentation {
+    fn default() -> Self {
+        Self { feature_noise: 0.0, receiver_dropout: 0.0 }
+    }
+}
+
+impl Augmentation {
+    /// Checks noise >= 0 and dropout in [0, 1).
+    pub fn validate(&self) -> Result<()> {
+        if !(self.feature_noise >= 0.0) {
+            let value = self.feature_noise.to_string();
+            return Err(LearnError::Config { field: "train.feature_noise", value, expected: ">= 0" });
+        }
+        if !(0.0..1.0).contains(&self.receiver_dropout) {
+            let value = self.receiver_dropout.to_string();
+            return Err(LearnError::Config { field: "train.receiver_dropout", value, expected: "in [0, 1)" });
+        }
+        Ok(())
+    }
+
+    fn is_none(&self) -> bool {
+        self.feature_noise == 0.0 && self.receiver_dropout == 0.0
+    }
+}
+
+/// The columns of a view's row, for [`Augmentation`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct RowLayout {
+    centralized: bool,
+    receivers: usize,
+    /// Length of one receiver's block (identity code included).
+    receiver_len: usize,
+    /// Its front-end part (the first columns of the block).
+    front_end_len: usize,
+}
+
+impl RowLayout {
+    /// Per row and column, 1 where the front end's features are (noise goes there), [cols].
+    fn front_end_mask(&self) -> Vec<f32> {
+        let block: Vec<f32> = (0..self.receiver_len).map(|c| if c < self.front_end_len { 1.0 } else { 0.0 }).collect();
+        if !self.centralized {
+            return block;
+        }
+        let mut mask: Vec<f32> = block.iter().copied().cycle().take(self.receivers * self.receiver_len).collect();
+        mask.extend(std::iter::repeat_n(0.0, self.receivers));
+        mask
+    }
+
+    /// The multiplier [cols] that removes the receivers `dropped` from a centralized row.
+    fn keep_mask(&self, dropped: &[bool]) -> Vec<f32> {
+        let keep = |m: usize| if dropped[m] { 0.0 } else { 1.0 };
+        let mut mask: Vec<f32> =
+            (0..self.receivers).flat_map(|m| std::iter::repeat_n(keep(m), self.receiver_len)).collect();
+        mask.extend((0..self.receivers).map(keep));
+        mask
+    }
+}
+
+/// Labelled pairs pooled over corpora and views, drawn in random batches with replacement and
+/// augmented ([`Augmentation`]).
 #[derive(Debug)]
 pub struct LabelledPool {
     all: LabelledBatch,
     batch_size: usize,
     seed: u64,
+    augmentation: Augmentation,
+    layout: Option<RowLayout>,
     /// Batches drawn so far by the iterator.
     drawn: u64,
 }
 
 impl LabelledPool {
-    /// The pairs (h_m[i], x[i]) for every receiver m of each corpus and its `labelled` indices.
+    /// The pairs (v[i], x[i]) for every view v of each corpus and its `labelled` indices (every
+    /// receiver alone, distributed; all receivers together, centralized). The corpora share
+    /// their layout.
     pub fn new(parts: &[(&Frames, &[usize])], batch_size: usize, seed: u64) -> Self {
         let mut features = Vec::new();
         let mut positions = Vec::new();
         for (corpus, labelled) in parts {
-            for m in 0..corpus.receivers() {
-                features.push(corpus.features_at(m, labelled));
+            for v in 0..corpus.views() {
+                features.push(corpus.view_at(v, labelled));
                 positions.push(corpus.positions_at(labelled));
             }
         }
         let all = LabelledBatch { features: Tensor::cat(&features, 0), positions: Tensor::cat(&positions, 0) };
-        Self { all, batch_size, seed, drawn: 0 }
+        let layout = parts.first().map(|(c, _)| c.row_layout());
+        Self { all, batch_size, seed, augmentation: Augmentation::default(), layout, drawn: 0 }
+    }
+
+    /// The same pool with its batches augmented by `augmentation` (assumed validated).
+    pub fn augmented(mut self, augmentation: Augmentation) -> Self {
+        self.augmentation = augmentation;
+        self
     }
 
     /// The coordinate normalizer fitted on every labelled position of the pool.
@@ -302,21 +480,49 @@ impl LabelledPool {
         CoordNormalizer::fit(&self.all.positions)
     }
 
-    /// Every pair of the pool as one batch (for fits over the whole labelled set).
+    /// Every pair of the pool as one batch, never augmented (for fits over the whole labelled
+    /// set).
     pub fn everything(&self) -> &LabelledBatch {
         &self.all
     }
 
-    /// Batch `step` (1-based): `batch_size` pairs drawn with replacement.
+    /// Batch `step` (1-based): `batch_size` pairs drawn with replacement, augmented.
     pub fn batch(&self, step: u64) -> LabelledBatch {
         let pool = self.all.features.size()[0];
         let mut rng = step_rng(self.seed, step);
         let idx: Vec<i64> = (0..self.batch_size).map(|_| rng.random_range(0..pool)).collect();
         let idx = Tensor::from_slice(&idx).to_kind(Kind::Int64);
-        LabelledBatch {
-            features: self.all.features.index_select(0, &idx),
-            positions: self.all.positions.index_select(0, &idx),
+        let features = self.all.features.index_select(0, &idx);
+        let features = match self.layout {
+            Some(layout) if !self.augmentation.is_none() => self.augment(features, layout, &mut rng),
+            _ => features,
+        };
+        LabelledBatch { features, positions: self.all.positions.index_select(0, &idx) }
+    }
+
+    /// `features` [B, cols] with the augmentation's noise and receiver dropout, from `rng`.
+    fn augment(&self, features: Tensor, layout: RowLayout, rng: &mut ChaCha8Rng) -> Tensor {
+        let (rows, cols) = (features.size()[0], features.size()[1]);
+        let Augmentation { feature_noise, receiver_dropout } = self.augmentation;
+        let mut out = features;
+        if feature_noise > 0.0 {
+            let noise: Vec<f32> =
+                (0..rows * cols).map(|_| rng.sample::<f32, _>(StandardNormal) * feature_noise as f32).collect();
+            let mask = Tensor::from_slice(&layout.front_end_mask()).view([1, cols]);
+            out += Tensor::from_slice(&noise).view([rows, cols]) * mask;
         }
+        if layout.centralized && receiver_dropout > 0.0 {
+            let mut keep = Vec::with_capacity((rows * cols) as usize);
+            for _ in 0..rows {
+                let mut dropped: Vec<bool> = (0..layout.receivers).map(|_| rng.random_bool(receiver_dropout)).collect();
+                if dropped.iter().all(|&d| d) {
+                    dropped[rng.random_range(0..layout.receivers)] = false;
+                }
+                keep.extend(layout.keep_mask(&dropped));
+            }
+            out *= Tensor::from_slice(&keep).view([rows, cols]);
+        }
+        out
     }
 }
 
@@ -365,6 +571,50 @@ mod tests {
             let code: Vec<f32> = (0..2).map(|r| if r == m { 1.0 } else { 0.0 }).collect();
             assert_eq!(row, [[(4.0 - 1.0) / 2.0, (5.0 - 2.0) / 4.0].as_slice(), &code].concat(), "receiver {m}");
         }
+    }
+
+    #[test]
+    fn the_centralized_view_puts_receivers_side_by_side_with_their_flags() {
+        let f = frames(3, vec![0, 0, 0], vec![true; 3]).centralized();
+        assert_eq!((f.views(), f.feature_len(), f.front_end_len()), (1, 6, 2));
+        let views = f.views_at(&[2], |m| m == 1);
+        assert_eq!(views.len(), 1);
+        let row: Vec<f32> = Vec::try_from(views[0].as_ref().unwrap().flatten(0, -1)).unwrap();
+        assert_eq!(row, [0.0, 0.0, (4.0 - 1.0) / 2.0, (5.0 - 2.0) / 4.0, 0.0, 1.0], "receiver 0 absent");
+        assert!(f.views_at(&[0], |_| false)[0].is_none());
+        let pool = LabelledPool::new(&[(&f, &[0, 1][..])], 4, 1);
+        assert_eq!(pool.everything().features.size(), [2, 6], "one row per labelled snapshot");
+    }
+
+    #[test]
+    fn augmentation_noises_the_front_end_and_drops_receivers_but_never_all() {
+        let n = 400;
+        let f = frames(n, vec![0; n], vec![true; n]).centralized();
+        let all: Vec<usize> = (0..n).collect();
+        let pool = LabelledPool::new(&[(&f, &all)], 4000, 3);
+        let plain = pool.batch(1).features;
+        let noise = Augmentation { feature_noise: 0.5, receiver_dropout: 0.0 };
+        let noisy = LabelledPool::new(&[(&f, &all)], 4000, 3).augmented(noise).batch(1).features;
+        let diff = &noisy - &plain;
+        let std = diff.narrow(1, 0, 4).std(true).double_value(&[]);
+        assert!((std - 0.5).abs() < 0.02, "noise std {std}");
+        assert_eq!(diff.narrow(1, 4, 2).abs().max().double_value(&[]), 0.0, "flags untouched");
+        let drop = Augmentation { feature_noise: 0.0, receiver_dropout: 0.4 };
+        let dropped = LabelledPool::new(&[(&f, &all)], 4000, 3).augmented(drop);
+        let a = dropped.batch(2).features;
+        assert!(a.equal(&dropped.batch(2).features), "seeded by the step");
+        let flags = a.narrow(1, 4, 2);
+        let present = flags.sum_dim_intlist(1, false, None);
+        assert!(present.min().double_value(&[]) >= 1.0, "a row kept no receiver");
+        // P(dropped) = 0.4, with the all-dropped rows (0.16) giving one receiver back: 0.32.
+        let gone = 1.0 - flags.mean(Kind::Float).double_value(&[]);
+        assert!((gone - 0.32).abs() < 0.03, "dropped share {gone}");
+        // A dropped receiver's block is zero, a kept one's unchanged.
+        let block0 = a.narrow(1, 0, 2).abs().sum_dim_intlist(1, false, None);
+        let gone0 = flags.select(1, 0).eq(0.0);
+        assert_eq!(block0.masked_select(&gone0).sum(Kind::Float).double_value(&[]), 0.0);
+        assert!(Augmentation { feature_noise: -1.0, receiver_dropout: 0.0 }.validate().is_err());
+        assert!(Augmentation { feature_noise: 0.0, receiver_dropout: 1.0 }.validate().is_err());
     }
 
     #[test]

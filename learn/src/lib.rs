@@ -96,15 +96,16 @@
 //! ```
 //!
 //! # Mean collapse
-//! Algorithm 1's loss is minimized at every sigma by the posterior mean E[x0 | x_sigma, z]: F is
-//! an MMSE denoiser, not a consistency function. On the two-mode toy (one condition, positions
-//! 20 m apart, `examples/mean_collapse_study.rs`, 2,000-5,000 CPU steps) one step from
-//! sigma_max returns the midpoint, and re-perturbation with S <= 4 Karras steps did not separate
-//! the modes for sigma_max = 80, 2 or 1 (normalized units, modes at +-1): at most about half of
-//! the hypotheses came within 2 m of a mode, most sat between them. Improved consistency training
-//! along the probability-flow ODE ([`consistency::Objective::ImprovedCt`], Song & Dhariwal 2023,
-//! 40 Karras levels, pseudo-Huber c = 0.03) puts about half of the hypotheses on each mode and
-//! more than 90% within 2 m of one (asserted in `tests/learn/mean_collapse.rs`).
+//! Algorithm 1's loss ([`consistency::Objective::Paper`]) is minimized at every sigma by the
+//! mean of the MMSE denoiser E[x0 | x_sigma, z] and of F at the other, independently noised copy,
+//! which knows x_sigma only through x0: F is shrunk past the posterior mean towards a regression
+//! on z, not a consistency function. On the two-mode toy (one condition, positions 20 m apart,
+//! `examples/mean_collapse_study.rs`) one step from sigma_max returns the midpoint, and
+//! re-perturbation with S <= 4 Karras steps did not separate the modes for sigma_max = 80, 2 or 1
+//! (normalized units, modes at +-1). Improved consistency training along the probability-flow
+//! ODE ([`consistency::Objective::ImprovedCt`], Song & Dhariwal 2023, 40 Karras levels from a
+//! log-normal proposal, pseudo-Huber c = 0.03), the default, with sigma_max = 20 puts about half
+//! of the hypotheses on each mode at S = 1 and 2 (asserted in `tests/learn/mean_collapse.rs`).
 
 //! # Reproducibility
 //! On the CPU, the same config and seed give the same weights and predictions: initialization
@@ -137,7 +138,7 @@ pub mod threads;
 
 pub use config::{DeviceChoice, SkySenseConfig, SslConfig, TrainConfig};
 pub use consistency::{BackboneConfig, BackboneKind, ConsistencyConfig, ConsistencyNet};
-pub use data::{Frames, LabelledBatch, LabelledPool, ReceiverFeatures, SslSampler};
+pub use data::{Augmentation, Frames, LabelledBatch, LabelledPool, ReceiverFeatures, SslSampler};
 pub use encoder::{Encoder, EncoderConfig, EncoderTraining, Projector};
 pub use error::{LearnError, Result};
 pub use fusion::{Fusion, Views};

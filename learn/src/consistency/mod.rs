@@ -131,10 +131,12 @@ impl BackboneConfig {
 pub struct ConsistencyConfig {
     /// Smallest noise level, in normalized coordinate units (std 1 per axis).
     pub sigma_min: f64,
-    /// Largest noise level, in normalized units. Against the data's scale this decides whether
-    /// the paper's objective can resolve several modes (see the crate docs).
+    /// Largest noise level, in normalized units. Sampling starts from N(0, sigma_max^2 I), so
+    /// it must dwarf the labels' spread (1 per axis after normalization): at 20 the start is
+    /// the data seen from far away, where every mode is equally reachable.
     pub sigma_max: f64,
-    /// Data scale s_d of the skip/out parameterization, normalized units.
+    /// Data scale s_d of the skip/out parameterization, normalized units: the labels' standard
+    /// deviation per axis, which the coordinate normalizer makes 1.
     pub sigma_data: f64,
     /// Curvature rho of the Karras schedule.
     pub rho: f64,
@@ -144,7 +146,13 @@ pub struct ConsistencyConfig {
 
 impl Default for ConsistencyConfig {
     fn default() -> Self {
-        Self { sigma_min: 0.002, sigma_max: 2.0, sigma_data: 1.0, rho: 7.0, objective: Objective::Paper }
+        Self {
+            sigma_min: 0.002,
+            sigma_max: 20.0,
+            sigma_data: 1.0,
+            rho: 7.0,
+            objective: Objective::ImprovedCt(IctConfig::default()),
+        }
     }
 }
 

@@ -51,8 +51,12 @@ impl IctConfig {
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Objective {
     /// Algorithm 1 of the paper: sigma1, sigma2 ~ U[sigma_min, sigma_max], the same x0 noised
-    /// twice, loss |F1 - F2|^2 + |F1 - x0|^2 + |F2 - x0|^2. Its optimum at each sigma is the
-    /// posterior mean E[x0 | x_sigma, z] (an MMSE denoiser).
+    /// twice with independent draws, loss |F1 - F2|^2 + |F1 - x0|^2 + |F2 - x0|^2. Setting the
+    /// loss' variation in F(x, sigma) to zero gives F(x, sigma) = (E[x0 | x] + E[F2 | x]) / 2:
+    /// the mean of the MMSE denoiser and of F at the other copy, which depends on x only
+    /// through x0. The optimum is therefore shrunk past the posterior mean towards a function
+    /// that ignores x_sigma, and one step returns about what a regression on z returns; the
+    /// hypotheses' spread comes out far narrower than the posterior's.
     Paper,
     /// Improved consistency training: adjacent Karras levels sigma_i < sigma_{i+1} drawn from a
     /// log-normal proposal, one noise draw, loss (sigma_{i+1} - sigma_i)^-1

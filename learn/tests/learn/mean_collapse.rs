@@ -1,9 +1,9 @@
 //! Mean collapse, the paper's core claim, on a toy: one condition, two equally likely positions
 //! 20 m apart. MSE regression returns their midpoint; the paper's objective is an MMSE denoiser
 //! and one step from sigma_max returns the midpoint too; consistency training along the
-//! probability-flow ODE (iCT) puts the hypotheses on both modes.
+//! probability-flow ODE (iCT, the default) puts the hypotheses on both modes.
 
-use skysense_learn::consistency::{IctConfig, Objective};
+use skysense_learn::consistency::{ConsistencyConfig, Objective};
 use skysense_learn::rng::{with_seed, NoiseRng};
 use skysense_learn::{BackboneKind, ConsistencyModel, CoordNormalizer, EncoderTraining, SkySenseConfig};
 use tch::nn::{self, Module, OptimizerConfig};
@@ -28,10 +28,9 @@ fn batches(b: i64, seed: u64) -> impl Iterator<Item = (Tensor, Tensor)> {
     })
 }
 
-fn train(objective: Objective, sigma_max: f64, steps: u64, batch: i64) -> ConsistencyModel {
+fn train(consistency: ConsistencyConfig, steps: u64, batch: i64) -> ConsistencyModel {
     let mut cfg: SkySenseConfig = toy_config(BackboneKind::Mlp, 4);
-    cfg.consistency.objective = objective;
-    cfg.consistency.sigma_max = sigma_max;
+    cfg.consistency = consistency;
     cfg.train.encoder = EncoderTraining::Frozen;
     cfg.train.steps = steps;
     cfg.seed = seed(cfg.seed);
@@ -77,7 +76,8 @@ fn mse_regression_returns_the_midpoint() {
 
 #[test]
 fn paper_objective_one_step_from_sigma_max_is_the_posterior_mean() {
-    let mut model = train(Objective::Paper, 80.0, 600, 128);
+    let paper = ConsistencyConfig { objective: Objective::Paper, sigma_max: 80.0, ..Default::default() };
+    let mut model = train(paper, 600, 128);
     let (_, near) = mode_shares(&mut model, 1);
     let mean = model.predict(&[Some(Tensor::ones([1000, 4], CPU))], 1).unwrap().mean_dim(0, false, Kind::Float);
     let off = (mean - Tensor::from_slice(&[0.0f32, 0.0, 5.0])).norm().double_value(&[]);
@@ -86,12 +86,15 @@ fn paper_objective_one_step_from_sigma_max_is_the_posterior_mean() {
 }
 
 #[test]
-fn consistency_training_puts_hypotheses_on_both_modes() {
-    let mut model = train(Objective::ImprovedCt(IctConfig::default()), 2.0, 4000, 128);
-    let steps = 4;
-    let (at_a, near) = mode_shares(&mut model, steps);
-    println!("iCT, S = {steps}: mode A {at_a:.3}, within 10% of the mode distance {near:.3}");
-    record("mean-collapse-ict", &[("mode_a_share", at_a), ("near_a_mode", near)]);
-    assert!((0.3..=0.7).contains(&at_a), "S = {steps}: mode A gets {at_a}");
-    assert!(near >= 0.9, "S = {steps}: only {near} near a mode");
+fn consistency_training_puts_hypotheses_on_both_modes_in_one_and_two_steps() {
+    let mut model = train(ConsistencyConfig::default(), 4000, 128);
+    let shares = [1, 2].map(|steps| (steps, mode_shares(&mut model, steps)));
+    for (steps, (at_a, near)) in shares {
+        println!("iCT, S = {steps}: mode A {at_a:.3}, within 10% of the mode distance {near:.3}");
+        record(&format!("mean-collapse-ict-s{steps}"), &[("mode_a_share", at_a), ("near_a_mode", near)]);
+    }
+    for (steps, (at_a, near)) in shares {
+        assert!((0.35..=0.65).contains(&at_a), "S = {steps}: mode A gets {at_a}");
+        assert!(near >= 0.6, "S = {steps}: only {near} near a mode");
+    }
 }

@@ -1,5 +1,8 @@
-//! A smooth toy mapping z -> x: few-step accuracy, and fusion of three noisy views.
+//! A smooth toy mapping z -> x: few-step accuracy, and fusion of three noisy views, with the
+//! paper's objective (Algorithm 1, sigma_max = 2): these check the sampler and the fusion, whose
+//! accuracy on a one-to-one mapping the regression-like optimum of that objective shows best.
 
+use skysense_learn::consistency::Objective;
 use skysense_learn::rng::NoiseRng;
 use skysense_learn::{BackboneKind, ConsistencyModel, CoordNormalizer, EncoderTraining};
 use tch::{Device, Tensor};
@@ -9,6 +12,8 @@ use crate::util::{features, record, rmse, seed, spread, surface, toy_config};
 fn trained(noise: f64, steps: u64) -> (ConsistencyModel, NoiseRng) {
     let mut cfg = toy_config(BackboneKind::Mlp, 8);
     cfg.train.encoder = EncoderTraining::Scratch;
+    cfg.consistency.objective = Objective::Paper;
+    cfg.consistency.sigma_max = 2.0;
     cfg.train.steps = steps;
     cfg.train.lr = 2e-3;
     cfg.seed = seed(cfg.seed);

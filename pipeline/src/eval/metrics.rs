@@ -154,6 +154,15 @@ pub struct Calibration {
     /// Points whose covariance was not usable (not symmetric positive definite after
     /// symmetrisation, or not finite); they count as outside both ellipsoids.
     pub unusable_covariances: usize,
+    /// Mean negative log-likelihood of the truth under the predicted Gaussians, nats, over the
+    /// usable points (`None` if none): `(d^2 + ln det(2 pi S)) / 2`.
+    #[serde(default)]
+    pub mean_nll: Option<f64>,
+    /// Mean squared Mahalanobis distance over 3, over the usable points (`None` if none): 1 for
+    /// calibrated predictions, the factor by which the covariances are too small above 1. A
+    /// diagnostic on the points scored, not a fitted correction.
+    #[serde(default)]
+    pub variance_ratio: Option<f64>,
 }
 
 /// Calibration of per-point predictions: `mean` `[N][3]` (m), `covariance` `[N][3][3]` (m^2),
@@ -175,16 +184,20 @@ pub fn calibration(
     check_finite("truth", truth)?;
     check_finite("mean", mean)?;
     let (mut within_1, mut within_2, mut unusable) = (0usize, 0usize, 0usize);
+    let (mut nll, mut d2_sum) = (0.0, 0.0);
     for ((t, m), c) in truth.iter().zip(mean).zip(covariance) {
         match mahalanobis_squared(t, m, c) {
-            Some(d2) => {
+            Some((d2, log_det)) => {
                 within_1 += usize::from(d2 <= 1.0);
                 within_2 += usize::from(d2 <= 4.0);
+                nll += 0.5 * (d2 + log_det + 3.0 * (2.0 * std::f64::consts::PI).ln());
+                d2_sum += d2;
             }
             None => unusable += 1,
         }
     }
     let n = truth.len() as f64;
+    let usable = (truth.len() - unusable) as f64;
     Ok(Calibration {
         count: truth.len(),
         within_1_sigma: within_1 as f64 / n,
@@ -192,11 +205,14 @@ pub fn calibration(
         expected_1_sigma: chi_square_cdf(3, 1.0),
         expected_2_sigma: chi_square_cdf(3, 4.0),
         unusable_covariances: unusable,
+        mean_nll: (usable > 0.0).then(|| nll / usable),
+        variance_ratio: (usable > 0.0).then(|| d2_sum / (3.0 * usable)),
     })
 }
 
-/// `(t - m)^T S^-1 (t - m)` for the symmetrised `S`, or `None` if it is not positive definite.
-fn mahalanobis_squared(t: &[f64; 3], m: &[f64; 3], c: &[[f64; 3]; 3]) -> Option<f64> {
+/// `(t - m)^T S^-1 (t - m)` and `ln det S` for the symmetrised `S`, or `None` if it is not
+/// positive definite.
+fn mahalanobis_squared(t: &[f64; 3], m: &[f64; 3], c: &[[f64; 3]; 3]) -> Option<(f64, f64)> {
     let s = Matrix3::from_fn(|i, j| 0.5 * (c[i][j] + c[j][i]));
     if !s.iter().all(|v| v.is_finite()) {
         return None;
@@ -206,7 +222,8 @@ fn mahalanobis_squared(t: &[f64; 3], m: &[f64; 3], c: &[[f64; 3]; 3]) -> Option<
     let l = s.cholesky()?.unpack();
     let y = l.solve_lower_triangular(&r)?;
     let d2 = y.norm_squared();
-    d2.is_finite().then_some(d2)
+    let log_det = 2.0 * l.diagonal().iter().map(|v| v.ln()).sum::<f64>();
+    (d2.is_finite() && log_det.is_finite()).then_some((d2, log_det))
 }
 
 /// The chi-square CDF with `dof` degrees of freedom at `x >= 0`: the regularised lower incomplete
@@ -360,11 +377,15 @@ mod tests {
         assert!(close(c.within_1_sigma, 0.1987, 0.03) && close(c.within_2_sigma, 0.7385, 0.03), "{c:?}");
         assert!(close(c.expected_1_sigma, 0.19875, 1e-4) && close(c.expected_2_sigma, 0.73854, 1e-4));
         assert_eq!((c.count, c.unusable_covariances), (4000, 0));
+        // The expected NLL is the Gaussian's entropy, (3 + ln det(2 pi S)) / 2, det S = prod(L_ii)^2.
+        let entropy = 0.5 * (3.0 + 3.0 * (2.0 * std::f64::consts::PI).ln() + 2.0 * (0.30f64 * 0.20 * 0.15).ln());
+        assert!(close(c.mean_nll.unwrap(), entropy, 0.05) && close(c.variance_ratio.unwrap(), 1.0, 0.05), "{c:?}");
 
         // Claiming a tenth of the true spread (a hundredth of the covariance) covers almost nothing.
         let tight = cov_rows.map(|r| r.map(|v| v / 100.0));
         let c = calibration(&truth, &mean, &vec![tight; truth.len()]).unwrap();
         assert!(c.within_1_sigma < 0.01 && c.within_2_sigma < 0.05, "{c:?}");
+        assert!(close(c.variance_ratio.unwrap(), 100.0, 5.0) && c.mean_nll.unwrap() > entropy + 40.0, "{c:?}");
     }
 
     #[test]

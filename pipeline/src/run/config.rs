@@ -9,6 +9,7 @@
 //! label_fraction = 0.01             # share of the target's training snapshots with labels
 //! seed = 7
 //! receiver_identity = true          # features end with the receiver's one-hot code
+//! stations = "distributed"          # or "centralized": one view of all receivers at once
 //!
 //! [frontend]                        # skysense features flags
 //! taps = 64
@@ -26,6 +27,8 @@
 //! target_steps = 500                # fine-tuning on the target's labels
 //! batch_size = 256
 //! checkpoint_every = 500            # resumable checkpoint every this many steps (0: only the end)
+//! feature_noise = 0.0               # std of the noise added to the normalized features
+//! receiver_dropout = 0.0            # centralized: chance that a receiver is left out of a row
 //!
 //! [eval]
 //! steps = [1, 2]                    # inference steps; the first is the headline
@@ -51,7 +54,7 @@ use serde::{Deserialize, Serialize};
 use skysense_learn::SkySenseConfig;
 
 use skysense_dsp::frontend::FrontEndConfig;
-use skysense_learn::{BaselineConfig, Fusion, Method};
+use skysense_learn::{Augmentation, BaselineConfig, Fusion, Method};
 
 /// What is wrong with a run file.
 #[derive(Debug, thiserror::Error)]
@@ -129,12 +132,45 @@ pub struct StageTwoConfig {
     /// `checkpoints/<method>-resume`, from which a killed `train` or `sim2real` re-run into the
     /// same run folder resumes; 0: only the final checkpoint.
     pub checkpoint_every: u64,
+    /// Standard deviation of the Gaussian noise added to each normalized feature of a batch
+    /// ([`Augmentation::feature_noise`]).
+    pub feature_noise: f64,
+    /// With `stations = "centralized"`, the chance that each receiver is removed from a batch
+    /// row ([`Augmentation::receiver_dropout`]).
+    pub receiver_dropout: f64,
 }
 
 impl Default for StageTwoConfig {
     fn default() -> Self {
-        Self { source_steps: 500, target_steps: 500, batch_size: 256, checkpoint_every: 500 }
+        Self {
+            source_steps: 500,
+            target_steps: 500,
+            batch_size: 256,
+            checkpoint_every: 500,
+            feature_noise: 0.0,
+            receiver_dropout: 0.0,
+        }
     }
+}
+
+impl StageTwoConfig {
+    /// The augmentation of stage II's batches.
+    pub fn augmentation(&self) -> Augmentation {
+        Augmentation { feature_noise: self.feature_noise, receiver_dropout: self.receiver_dropout }
+    }
+}
+
+/// How the learned methods see the receivers of a snapshot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stations {
+    /// One view per receiver, each with its own posterior, fused afterwards (the paper's).
+    #[default]
+    Distributed,
+    /// One view of all receivers side by side with their presence flags
+    /// ([`skysense_learn::Frames::centralized`]): the model intersects the receivers' ellipsoids
+    /// itself. Reports still show each receiver alone (the others absent).
+    Centralized,
 }
 
 /// Evaluation settings of a run.
@@ -189,6 +225,10 @@ pub struct RunConfig {
     /// know which receiver's ellipsoid a tap means ([`skysense_learn::Frames::with_receiver_codes`]).
     #[serde(default = "default_receiver_identity")]
     pub receiver_identity: bool,
+    /// Distributed or centralized learned methods. Centralized needs no identity codes (a
+    /// block's place is its receiver) and ignores `receiver_identity`.
+    #[serde(default)]
+    pub stations: Stations,
     /// Front-end settings.
     #[serde(default)]
     pub frontend: FrontEndConfig,
@@ -300,6 +340,9 @@ impl RunConfig {
         }
         if self.train.batch_size == 0 {
             return value("train.batch_size", "0".into(), "must be at least 1");
+        }
+        if let Err(e) = self.train.augmentation().validate() {
+            return Err(RunConfigError::Parse { path: path.into(), message: e.to_string() });
         }
         if let Some(s) = self.eval.ddpm_steps.iter().find(|s| **s > self.baselines.ddpm.timesteps) {
             return value("eval.ddpm_steps", s.to_string(), "at most baselines.ddpm.timesteps");

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use skysense_dsp::frontend::FrontEndConfig;
 use skysense_learn::{Frames, ReceiverFeatures};
 
+use super::config::Stations;
 use super::RunError;
 use crate::dataset::{ChannelFile, Scenario};
 use crate::features::{write_features, Features, FeaturesError};
@@ -69,13 +70,16 @@ pub enum CorpusError {
 impl Corpus {
     /// Computes the features of `dir` into `features_file` (replaced if present), keeps the
     /// `receivers` (all, in the corpus' order, if empty) and normalizes them; with `identity`
-    /// each receiver's features end with its one-hot code ([`Frames::with_receiver_codes`]).
+    /// each receiver's features end with its one-hot code ([`Frames::with_receiver_codes`]),
+    /// with centralized `stations` the receivers form one view ([`Frames::centralized`], no
+    /// codes).
     pub fn load(
         dir: &Path,
         features_file: &Path,
         frontend: &FrontEndConfig,
         receivers: &[String],
         identity: bool,
+        stations: Stations,
     ) -> Result<Self, CorpusError> {
         write_features(dir, features_file, frontend, None, true)?;
         let f = Features::read(features_file)?;
@@ -94,7 +98,11 @@ impl Corpus {
         }
         let frames = Frames::new(&per_receiver, d, &f.positions, f.flights.clone(), f.train.clone())
             .map_err(|source| CorpusError::Frames { corpus: dir.into(), source })?;
-        let frames = if identity { frames.with_receiver_codes() } else { frames };
+        let frames = match stations {
+            Stations::Centralized => frames.centralized(),
+            Stations::Distributed if identity => frames.with_receiver_codes(),
+            Stations::Distributed => frames,
+        };
         let scenario = &crate::dataset::scan_scenarios(dir).map_err(FeaturesError::from)?[0];
         let mut rx_positions = Vec::with_capacity(wanted.len());
         let mut tx_position = [0.0; 3];

@@ -41,7 +41,7 @@ use std::path::{Path, PathBuf};
 use skysense_learn::{Fusion, Method, SslModel, Trained};
 
 pub use classical::ClassicalRunConfig;
-pub use config::{EvalConfig, PretrainConfig, RunConfig, RunConfigError, StageTwoConfig};
+pub use config::{EvalConfig, PretrainConfig, RunConfig, RunConfigError, StageTwoConfig, Stations};
 pub use corpus::{Corpus, CorpusError};
 pub use error::RunError;
 pub use evaluate::Estimates;
@@ -73,14 +73,21 @@ impl RunData {
             return Err(RunError::TargetCount { run: out.into(), count: config.target.len() });
         }
         eprintln!("[run] front end over the target corpus {}", config.target[0].display());
-        let identity = config.receiver_identity;
-        let target =
-            Corpus::load(&config.target[0], &file("target", 0), &config.frontend, &config.receivers, identity)?;
+        let (identity, stations) = (config.receiver_identity, config.stations);
+        let target = Corpus::load(
+            &config.target[0],
+            &file("target", 0),
+            &config.frontend,
+            &config.receivers,
+            identity,
+            stations,
+        )?;
         let mut sources = Vec::new();
         if use_sources {
             for (i, dir) in config.source.iter().enumerate() {
                 eprintln!("[run] front end over the source corpus {}", dir.display());
-                let mut source = Corpus::load(dir, &file("source", i), &config.frontend, &target.receivers, identity)?;
+                let mut source =
+                    Corpus::load(dir, &file("source", i), &config.frontend, &target.receivers, identity, stations)?;
                 // A source corpus is never evaluated, so it has no test split: every snapshot
                 // serves stage I and stage II (its labels are all kept).
                 source.frames.train.fill(true);

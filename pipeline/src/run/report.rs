@@ -79,6 +79,9 @@ pub fn write_report(
                 "; inside 1/2-sigma {:.2}/{:.2} (calibrated {:.2}/{:.2})",
                 c.within_1_sigma, c.within_2_sigma, c.expected_1_sigma, c.expected_2_sigma
             );
+            if let (Some(nll), Some(ratio)) = (c.mean_nll, c.variance_ratio) {
+                let _ = write!(summary, ", NLL {nll:.2} nats, variance ratio {ratio:.1}");
+            }
         }
     }
     let _ = write!(

@@ -108,10 +108,12 @@ pub fn train(
         total: source_steps + run.train.target_steps,
     };
     if source_steps > 0 {
-        let pool = LabelledPool::new(&source_parts, run.train.batch_size, run.seed ^ 0x5c);
+        let pool =
+            LabelledPool::new(&source_parts, run.train.batch_size, run.seed ^ 0x5c).augmented(run.train.augmentation());
         steps.run(&mut model, &pool, "simulated corpora", 0, source_steps)?;
     }
-    let pool = LabelledPool::new(&target_part, run.train.batch_size, run.seed ^ 0x7a);
+    let pool =
+        LabelledPool::new(&target_part, run.train.batch_size, run.seed ^ 0x7a).augmented(run.train.augmentation());
     steps.run(&mut model, &pool, "the target's labels", source_steps, run.train.target_steps)?;
     model.finish_training(&LabelledPool::new(&target_part, 1, 0))?;
     model.save(dir)?;
