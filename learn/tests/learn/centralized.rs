@@ -6,13 +6,10 @@
 //! localizes better than the mean when a receiver is missing (two spheres leave a circle).
 
 use skysense_learn::rng::NoiseRng;
-use skysense_learn::{
-    Augmentation, BackboneKind, BaselineConfig, CoordNormalizer, EncoderTraining, Frames, Inputs, LabelledPool, Method,
-    ReceiverFeatures, Trained,
-};
+use skysense_learn::{Augmentation, Frames, Inputs, ReceiverFeatures, Trained};
 use tch::{Device, Kind, Tensor};
 
-use crate::util::{record, rmse, seed, spread, toy_config};
+use crate::util::{record, rmse, seed, spread, torch_threads, trained_regressor};
 
 /// Receivers on the ground (m), not collinear; the UAV flies above them, so the three spheres
 /// meet in one point.
@@ -42,30 +39,6 @@ fn corpus(n: i64, data_seed: u64, centralized: bool) -> (Frames, Tensor) {
     (if centralized { frames.centralized() } else { frames.with_receiver_codes() }, positions)
 }
 
-/// The discriminative regressor on 600 batches of 128 rows of `frames`, with `augmentation`.
-fn trained(frames: &Frames, positions: &Tensor, augmentation: Augmentation) -> Trained {
-    let mut cfg = toy_config(BackboneKind::Mlp, frames.feature_len() as i64);
-    cfg.train.encoder = EncoderTraining::Scratch;
-    cfg.train.lr = 2e-3;
-    cfg.seed = seed(cfg.seed);
-    let normalizer = CoordNormalizer::fit(positions).unwrap();
-    let mut model = Trained::new(
-        Method::Discriminative,
-        &cfg,
-        &BaselineConfig::default(),
-        normalizer,
-        None,
-        &mut std::iter::empty(),
-        0,
-    )
-    .unwrap();
-    let all: Vec<usize> = (0..frames.snapshots()).collect();
-    for batch in LabelledPool::new(&[(frames, &all)], 128, seed(5)).augmented(augmentation).take(600) {
-        model.train_step(&batch).unwrap();
-    }
-    model
-}
-
 /// Estimates [n, 3] (m) of every snapshot of `frames` with the receivers `taking_part`.
 fn estimates(model: &mut Trained, frames: &Frames, taking_part: &[usize]) -> Tensor {
     let all: Vec<usize> = (0..frames.snapshots()).collect();
@@ -75,11 +48,12 @@ fn estimates(model: &mut Trained, frames: &Frames, taking_part: &[usize]) -> Ten
 
 #[test]
 fn a_centralized_model_intersects_the_receivers_and_survives_a_missing_one() {
+    torch_threads(); // before this thread's first tensor: libtorch reads the count per thread
     let dropout = Augmentation { feature_noise: 0.0, receiver_dropout: 0.25 };
     let (train, positions) = corpus(4096, 1, true);
-    let mut central = trained(&train, &positions, dropout);
+    let mut central = trained_regressor(&train, &positions, dropout, 600);
     let (train, positions) = corpus(4096, 1, false);
-    let mut distributed = trained(&train, &positions, Augmentation::default());
+    let mut distributed = trained_regressor(&train, &positions, Augmentation::default(), 600);
     let (test, truth) = corpus(512, 99, true);
     let (test_distributed, _) = corpus(512, 99, false);
     let s = spread(&truth);

@@ -5,13 +5,10 @@
 //! ([`Frames::with_receiver_codes`]); without it, the shared model averages the two meanings.
 
 use skysense_learn::rng::NoiseRng;
-use skysense_learn::{
-    BackboneKind, BaselineConfig, CoordNormalizer, EncoderTraining, Frames, Inputs, LabelledPool, Method,
-    ReceiverFeatures, Trained,
-};
+use skysense_learn::{Augmentation, Frames, Inputs, ReceiverFeatures, Trained};
 use tch::{Device, Kind, Tensor};
 
-use crate::util::{features, record, rmse, seed, spread, surface, toy_config};
+use crate::util::{features, record, rmse, seed, spread, surface, torch_threads, trained_regressor};
 
 /// `n` places (u, v) uniform in [-1, 1]^2 seen by two receivers (the second through the
 /// mirror), optionally swapped, with or without codes; and the places' positions [n, 3] (m).
@@ -36,26 +33,7 @@ fn corpus(n: i64, data_seed: u64, identity: bool, swapped: bool) -> (Frames, Ten
 /// The discriminative regressor trained on 300 batches of 128 pairs pooled over both receivers.
 fn trained(identity: bool) -> Trained {
     let (frames, positions) = corpus(4096, 1, identity, false);
-    let mut cfg = toy_config(BackboneKind::Mlp, frames.feature_len() as i64);
-    cfg.train.encoder = EncoderTraining::Scratch;
-    cfg.train.lr = 2e-3;
-    cfg.seed = seed(cfg.seed);
-    let normalizer = CoordNormalizer::fit(&positions).unwrap();
-    let mut model = Trained::new(
-        Method::Discriminative,
-        &cfg,
-        &BaselineConfig::default(),
-        normalizer,
-        None,
-        &mut std::iter::empty(),
-        0,
-    )
-    .unwrap();
-    let all: Vec<usize> = (0..frames.snapshots()).collect();
-    for batch in LabelledPool::new(&[(&frames, &all)], 128, seed(5)).take(300) {
-        model.train_step(&batch).unwrap();
-    }
-    model
+    trained_regressor(&frames, &positions, Augmentation::default(), 300)
 }
 
 /// Receiver `m`'s estimates [n, 3] (m) of `frames`' snapshots.
@@ -67,6 +45,7 @@ fn estimates(model: &mut Trained, frames: &Frames, m: usize) -> Tensor {
 
 #[test]
 fn a_shared_model_tells_receivers_apart_by_their_codes() {
+    torch_threads(); // before this thread's first tensor: libtorch reads the count per thread
     let rmse_of = |identity: bool| {
         let mut model = trained(identity);
         let (test, truth) = corpus(512, 99, identity, false);

@@ -1,7 +1,10 @@
 //! Helpers shared by the integration tests.
 
 use skysense_learn::rng::NoiseRng;
-use skysense_learn::{BackboneConfig, BackboneKind, EncoderConfig, SkySenseConfig};
+use skysense_learn::{
+    Augmentation, BackboneConfig, BackboneKind, BaselineConfig, CoordNormalizer, EncoderConfig, EncoderTraining,
+    Frames, LabelledPool, Method, SkySenseConfig, Trained,
+};
 use tch::{Device, Kind, Tensor};
 
 pub use crate::experiment::{record, seed, torch_threads};
@@ -56,4 +59,29 @@ pub fn spread(x: &Tensor) -> f64 {
 /// RMS 3-D distance between two position sets [N, 3], m.
 pub fn rmse(a: &Tensor, b: &Tensor) -> f64 {
     (a - b).square().sum_dim_intlist(1, false, None).mean(Kind::Float).sqrt().double_value(&[])
+}
+
+/// The discriminative regressor (small MLP, encoder from scratch) trained on `steps` batches of
+/// 128 rows of every snapshot of `frames` (positions [N, 3], m), augmented by `augmentation`.
+pub fn trained_regressor(frames: &Frames, positions: &Tensor, augmentation: Augmentation, steps: usize) -> Trained {
+    let mut cfg = toy_config(BackboneKind::Mlp, frames.feature_len() as i64);
+    cfg.train.encoder = EncoderTraining::Scratch;
+    cfg.train.lr = 2e-3;
+    cfg.seed = seed(cfg.seed);
+    let normalizer = CoordNormalizer::fit(positions).unwrap();
+    let mut model = Trained::new(
+        Method::Discriminative,
+        &cfg,
+        &BaselineConfig::default(),
+        normalizer,
+        None,
+        &mut std::iter::empty(),
+        0,
+    )
+    .unwrap();
+    let all: Vec<usize> = (0..frames.snapshots()).collect();
+    for batch in LabelledPool::new(&[(frames, &all)], 128, seed(5)).augmented(augmentation).take(steps) {
+        model.train_step(&batch).unwrap();
+    }
+    model
 }

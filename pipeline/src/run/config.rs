@@ -56,6 +56,8 @@ use skysense_learn::SkySenseConfig;
 use skysense_dsp::frontend::FrontEndConfig;
 use skysense_learn::{Augmentation, BaselineConfig, Fusion, Method};
 
+use super::corpus::Stations;
+
 /// What is wrong with a run file.
 #[derive(Debug, thiserror::Error)]
 pub enum RunConfigError {
@@ -158,19 +160,6 @@ impl StageTwoConfig {
     pub fn augmentation(&self) -> Augmentation {
         Augmentation { feature_noise: self.feature_noise, receiver_dropout: self.receiver_dropout }
     }
-}
-
-/// How the learned methods see the receivers of a snapshot.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Stations {
-    /// One view per receiver, each with its own posterior, fused afterwards (the paper's).
-    #[default]
-    Distributed,
-    /// One view of all receivers side by side with their presence flags
-    /// ([`skysense_learn::Frames::centralized`]): the model intersects the receivers' ellipsoids
-    /// itself. Reports still show each receiver alone (the others absent).
-    Centralized,
 }
 
 /// Evaluation settings of a run.

@@ -4,13 +4,27 @@
 
 use std::path::{Path, PathBuf};
 
+use serde::{Deserialize, Serialize};
+
 use skysense_dsp::frontend::FrontEndConfig;
 use skysense_learn::{Frames, ReceiverFeatures};
 
-use super::config::Stations;
 use super::RunError;
 use crate::dataset::{ChannelFile, Scenario};
 use crate::features::{write_features, Features, FeaturesError};
+
+/// How the learned methods see the receivers of a snapshot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stations {
+    /// One view per receiver, each with its own posterior, fused afterwards (the paper's).
+    #[default]
+    Distributed,
+    /// One view of all receivers side by side with their presence flags
+    /// ([`skysense_learn::Frames::centralized`]): the model intersects the receivers' ellipsoids
+    /// itself. Reports still show each receiver alone (the others absent).
+    Centralized,
+}
 
 /// One corpus, ready for learning.
 #[derive(Debug)]

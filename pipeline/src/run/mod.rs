@@ -41,8 +41,8 @@ use std::path::{Path, PathBuf};
 use skysense_learn::{Fusion, Method, SslModel, Trained};
 
 pub use classical::ClassicalRunConfig;
-pub use config::{EvalConfig, PretrainConfig, RunConfig, RunConfigError, StageTwoConfig, Stations};
-pub use corpus::{Corpus, CorpusError};
+pub use config::{EvalConfig, PretrainConfig, RunConfig, RunConfigError, StageTwoConfig};
+pub use corpus::{Corpus, CorpusError, Stations};
 pub use error::RunError;
 pub use evaluate::Estimates;
 pub use report::Evaluation;
