@@ -1,7 +1,8 @@
 //! Files written before the structural step (issue 15; `tests/fixtures/written-before-0.2/`,
 //! made by the `skysense` of commit 670553f) read the same with today's code: the resolved run
 //! file parses and writes back every old key with its value (the keys added since at their
-//! defaults), the run's features of the old corpus are computed again to the same values, its
+//! defaults; the old file names its objective and sigma_max, so the new iCT default leaves it
+//! as it was), the run's features of the old corpus are computed again to the same values, its
 //! labels are drawn again, and its report records read and gather into the paper's table.
 
 use std::path::{Path, PathBuf};
@@ -9,7 +10,7 @@ use std::path::{Path, PathBuf};
 use skysense_pipeline::eval::MethodResult;
 use skysense_pipeline::features::Features;
 use skysense_pipeline::localize::PhysicsConfig;
-use skysense_pipeline::run::{EvalConfig, Run, RunConfig};
+use skysense_pipeline::run::{EvalConfig, Run, RunConfig, StageTwoConfig};
 
 use crate::util::{tempdir, torch_threads};
 
@@ -38,6 +39,12 @@ fn an_old_run_file_reads_and_writes_back_the_same() {
     let eval = table.get_mut("eval").and_then(toml::Value::as_table_mut).expect("[eval] is written back");
     let fusion = eval.remove("fusion").expect("[eval] fusion is written back");
     assert_eq!(fusion, toml::Value::try_from(EvalConfig::default().fusion).unwrap(), "fusion at its default");
+    assert_eq!(table.remove("stations"), Some(toml::Value::String("distributed".into())));
+    let train = table.get_mut("train").and_then(toml::Value::as_table_mut).expect("[train] is written back");
+    let defaults = StageTwoConfig::default();
+    for (key, default) in [("feature_noise", defaults.feature_noise), ("receiver_dropout", defaults.receiver_dropout)] {
+        assert_eq!(train.remove(key), Some(toml::Value::Float(default)), "train.{key} at its default");
+    }
     // Every old key keeps its value (and no other key appears).
     assert_eq!(table, text.parse::<toml::Table>().unwrap());
 }
