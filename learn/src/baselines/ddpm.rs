@@ -32,16 +32,21 @@ pub struct DdpmConfig {
     /// DDIM's eta for strided sampling with fewer than T steps (0: deterministic DDIM, 1: the
     /// DDPM posterior variance). With all T steps the sampler is always ancestral (eta = 1).
     pub ddim_eta: f64,
+    /// Every step's x0 estimate is clipped to [-x0_clip, x0_clip] per axis (normalized units,
+    /// labels have std 1) and the noise recomputed from it, as in Ho et al.'s sampler; 0: no
+    /// clipping. Early steps divide by sqrt(alpha_bar_T) (about 0.006), so without it a
+    /// few-step sample lands hundreds of metres away.
+    pub x0_clip: f64,
 }
 
 impl Default for DdpmConfig {
     fn default() -> Self {
-        Self { timesteps: 1000, betas: BetaSchedule::default(), ddim_eta: 0.0 }
+        Self { timesteps: 1000, betas: BetaSchedule::default(), ddim_eta: 0.0, x0_clip: 3.0 }
     }
 }
 
 impl DdpmConfig {
-    /// Checks T >= 1, betas in (0, 1) with start <= end, eta in [0, 1].
+    /// Checks T >= 1, betas in (0, 1) with start <= end, eta in [0, 1], clip >= 0.
     pub fn validate(&self) -> Result<()> {
         let bad = |field: &'static str, value: String, expected: &'static str| {
             Err(LearnError::Config { field, value, expected })
@@ -56,6 +61,9 @@ impl DdpmConfig {
         }
         if !(0.0..=1.0).contains(&self.ddim_eta) {
             return bad("ddpm.ddim_eta", self.ddim_eta.to_string(), "in [0, 1]");
+        }
+        if !(self.x0_clip >= 0.0) {
+            return bad("ddpm.x0_clip", self.x0_clip.to_string(), ">= 0 (0: no clipping)");
         }
         Ok(())
     }
@@ -169,7 +177,8 @@ impl Ddpm {
     /// The sampler on normalized coordinates for the conditions `zs` (M x [N, latent_dim]) and
     /// fusion weights [M, N]: x_T ~ N(0, I); at each visited timestep t (next t') the fused
     /// noise eps = weighted mean of the stations' predictions gives x0 = (x_t - sqrt(1 - a_t)
-    /// eps) / sqrt(a_t) and x_t' = sqrt(a_t') x0 + sqrt(1 - a_t' - s^2) eps + s noise, with
+    /// eps) / sqrt(a_t) (clipped to +-x0_clip, eps then recomputed from it) and
+    /// x_t' = sqrt(a_t') x0 + sqrt(1 - a_t' - s^2) eps + s noise, with
     /// s = eta sqrt((1 - a_t') / (1 - a_t)) sqrt(1 - a_t / a_t') (a = alpha_bar, a_0 = 1).
     fn sample(&mut self, zs: &[Tensor], weights: &Tensor, steps: usize) -> Tensor {
         let (m, n) = (zs.len() as i64, zs[0].size()[0]);
@@ -183,7 +192,12 @@ impl Ddpm {
             let tt = Tensor::full([m * n, 1], t as f64, (Kind::Float, dev));
             let eps = fuse(&self.eps(&x.repeat([m, 1]), &tt, &z_all).view([m, n, 3]), weights);
             let (a, a_next) = (self.schedule.alpha_bar(t), self.schedule.alpha_bar(t_next));
-            let x0 = (&x - &eps * (1.0 - a).sqrt()) / a.sqrt();
+            let mut x0 = (&x - &eps * (1.0 - a).sqrt()) / a.sqrt();
+            let mut eps = eps;
+            if self.ddpm.x0_clip > 0.0 {
+                x0 = x0.clamp(-self.ddpm.x0_clip, self.ddpm.x0_clip);
+                eps = (&x - &x0 * a.sqrt()) / (1.0 - a).sqrt();
+            }
             let s = eta * ((1.0 - a_next) / (1.0 - a)).sqrt() * (1.0 - a / a_next).max(0.0).sqrt();
             x = x0 * a_next.sqrt() + eps * (1.0 - a_next - s * s).max(0.0).sqrt();
             if s > 0.0 {

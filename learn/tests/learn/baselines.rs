@@ -120,6 +120,21 @@ fn ddpm_reaches_low_error_with_t_steps_and_degrades_with_fewer() {
     let one = by_steps[0].1;
     record("baseline-ddpm-steps", &[("one_step_over_t_steps", one / full.0)]);
     assert!(one > 2.0 * full.0, "1-step RMSE {one} m not above twice the T-step {} m", full.0);
+    // The clipped x0 keeps even one step inside 3 label standard deviations of the mean; without
+    // the clip the same step lands far outside.
+    let (h, _) = toy(256, 0.0, &mut NoiseRng::new(seed(99)));
+    let norm = normalizer();
+    let farthest = |model: &mut Ddpm| {
+        let z = norm.normalize(&model.predict(&[Some(h.shallow_clone())], 1).unwrap());
+        z.abs().max().double_value(&[])
+    };
+    let clipped = farthest(&mut model);
+    let mut unclipped =
+        Ddpm::new(&config(BackboneKind::Mlp), &DdpmConfig { x0_clip: 0.0, ..DdpmConfig::default() }, norm).unwrap();
+    train(&mut unclipped, 400, 6);
+    let free = farthest(&mut unclipped);
+    println!("ddpm one step, farthest normalized coordinate: clipped {clipped:.2}, unclipped {free:.2}");
+    assert!(clipped <= 3.0 + 1e-4 && free > 3.0, "clipped {clipped}, unclipped {free}");
 }
 
 /// Closed-form GP posterior mean by plain f64 Cholesky, independent of the crate:
