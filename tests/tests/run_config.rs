@@ -73,3 +73,39 @@ fn no_test_snapshot_reaches_a_training_stage() {
         }
     }
 }
+
+#[test]
+fn calibration_flights_are_held_out_of_training_and_one_flight_always_trains() {
+    torch_threads();
+    let dir = tempdir();
+    corpus(&dir.path().join("real"), &["VGH0", "VGH1"]);
+    // Two flights: the fixture's scenario, and a copy of it under another scenario name.
+    let sim = dir.path().join("sim");
+    corpus(&sim, &["VGH0", "VGH1"]);
+    for entry in std::fs::read_dir(&sim).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        if let Some(rest) = name.strip_prefix("1to2_H15_V11_").filter(|r| r.ends_with(".h5")) {
+            std::fs::copy(sim.join(&name), sim.join(format!("3to4_H15_V11_{rest}"))).unwrap();
+        }
+    }
+    let text = |flights: usize| {
+        format!(
+            "source = [\"sim\"]\ntarget = [\"real\"]\nlabel_fraction = 0.05\n[frontend]\ntaps = 8\n[eval]\ncalibration_flights = {flights}\n"
+        )
+    };
+    let path = dir.path().join("run.toml");
+    std::fs::write(&path, text(1)).unwrap();
+    let run = Run::open(RunConfig::from_file(&path).unwrap(), &dir.path().join("out"), true).unwrap();
+    let data = run.data();
+    let frames = &data.sources[0].frames;
+    let last = *frames.flights.last().unwrap();
+    let held: Vec<usize> = (0..frames.snapshots()).filter(|&i| frames.flights[i] == last).collect();
+    assert_eq!((data.calibration.clone(), held.len()), (held.clone(), 300), "the last flight is held out");
+    assert!(
+        (0..frames.snapshots()).all(|i| frames.train[i] != held.contains(&i)),
+        "held out of training, the rest trains"
+    );
+    std::fs::write(&path, text(2)).unwrap();
+    let err = Run::open(RunConfig::from_file(&path).unwrap(), &dir.path().join("out2"), true).unwrap_err().to_string();
+    assert!(err.contains("calibration_flights = 2") && err.contains("sim"), "{err}");
+}

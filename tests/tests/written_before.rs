@@ -7,6 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
+use skysense_learn::baselines::DdpmConfig;
 use skysense_pipeline::eval::MethodResult;
 use skysense_pipeline::features::Features;
 use skysense_pipeline::localize::PhysicsConfig;
@@ -39,6 +40,15 @@ fn an_old_run_file_reads_and_writes_back_the_same() {
     let eval = table.get_mut("eval").and_then(toml::Value::as_table_mut).expect("[eval] is written back");
     let fusion = eval.remove("fusion").expect("[eval] fusion is written back");
     assert_eq!(fusion, toml::Value::try_from(EvalConfig::default().fusion).unwrap(), "fusion at its default");
+    let ddpm = table
+        .get_mut("baselines")
+        .and_then(|b| b.get_mut("ddpm"))
+        .and_then(toml::Value::as_table_mut)
+        .expect("[baselines.ddpm] is written back");
+    assert_eq!(ddpm.remove("x0_clip"), Some(toml::Value::Float(DdpmConfig::default().x0_clip)));
+    let eval = table.get_mut("eval").and_then(toml::Value::as_table_mut).expect("[eval] is written back");
+    let flights = eval.remove("calibration_flights").expect("[eval] calibration_flights is written back");
+    assert_eq!(flights, toml::Value::Integer(EvalConfig::default().calibration_flights as i64));
     assert_eq!(table.remove("stations"), Some(toml::Value::String("distributed".into())));
     let train = table.get_mut("train").and_then(toml::Value::as_table_mut).expect("[train] is written back");
     let defaults = StageTwoConfig::default();

@@ -2,6 +2,7 @@
 
 mod backbones;
 mod baselines;
+mod calibration;
 mod centralized;
 mod checkpoint;
 #[path = "../../../tests/src/experiment.rs"]

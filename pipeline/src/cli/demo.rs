@@ -29,9 +29,14 @@ pub struct DemoArgs {
     /// shipped scenes, written into `OUT/scenes/` so that the outputs keep what made them).
     #[arg(long)]
     pub scenes: Option<PathBuf>,
-    /// Flights of the simulated source corpus (the target has half as many).
-    #[arg(long, default_value_t = 16)]
+    /// Flights of the simulated source corpus. Simulation is cheap (64 flights take about 15 s)
+    /// and the learned methods mostly learn their training flights by heart: 16 flights gave
+    /// 10.9 m on an `ideal` target, 64 gave 9.0 m (BENCHMARKS.md).
+    #[arg(long, default_value_t = 64)]
     pub flights: usize,
+    /// Flights of the `measured-like` target corpus (1% of their training snapshots labelled).
+    #[arg(long, default_value_t = 8)]
+    pub target_flights: usize,
     /// Kept snapshots per flight.
     #[arg(long, default_value_t = 1000)]
     pub snapshots: usize,
@@ -96,12 +101,11 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         Realism::ideal(),
         "ideal",
     )?;
-    let target_flights = (args.flights / 2).max(2);
     synth(
         args,
         &scenes.join("ilmenau-twin-perturbed.toml"),
         &corpora.join("target"),
-        target_flights,
+        args.target_flights,
         1007 + args.seed,
         Realism::measured_like(),
         "measured-like",

@@ -163,6 +163,10 @@ pub struct Calibration {
     /// diagnostic on the points scored, not a fitted correction.
     #[serde(default)]
     pub variance_ratio: Option<f64>,
+    /// The factor the predicted covariances were multiplied by before scoring, fitted on
+    /// held-out training flights (`None`: scored raw). Set by the run, not by [`calibration`].
+    #[serde(default)]
+    pub variance_scale: Option<f64>,
 }
 
 /// Calibration of per-point predictions: `mean` `[N][3]` (m), `covariance` `[N][3][3]` (m^2),
@@ -207,6 +211,7 @@ pub fn calibration(
         unusable_covariances: unusable,
         mean_nll: (usable > 0.0).then(|| nll / usable),
         variance_ratio: (usable > 0.0).then(|| d2_sum / (3.0 * usable)),
+        variance_scale: None,
     })
 }
 

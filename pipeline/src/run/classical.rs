@@ -99,5 +99,8 @@ pub fn classical_prediction(
             expected: target.snapshots(),
         });
     }
-    Ok((ViewPrediction { view: FUSION_VIEW.into(), steps: None, positions, uncertainty: None }, unresolved))
+    Ok((
+        ViewPrediction { view: FUSION_VIEW.into(), steps: None, positions, uncertainty: None, variance_scale: None },
+        unresolved,
+    ))
 }

@@ -33,6 +33,7 @@
 //! [eval]
 //! steps = [1, 2]                    # inference steps; the first is the headline
 //! hypotheses = 32                   # noise draws per test point for the uncertainty
+//! calibration_flights = 2           # source flights held out of training to scale the uncertainty
 //! fusion = "mean"                   # SkySense's: "mean", "median", { inverse_spread = .. }, { product = .. }
 //!
 //! methods = ["skysense", "discriminative", "ddpm", "fc-ae-gpr", "sslul", "classical", "physics", "physics-track"]
@@ -178,11 +179,23 @@ pub struct EvalConfig {
     /// station is unsure, and those of the paper's objective are collapsed, so the product
     /// picks one station's point (measured in BENCHMARKS.md, "Receivers with identity").
     pub fusion: Fusion,
+    /// Flights of the first source corpus held out of both stages (the last ones in its order)
+    /// on which SkySense's hypotheses are scored after training: each view's covariances on the
+    /// target are then multiplied by the variance ratio found there (mean squared Mahalanobis
+    /// distance / 3), a post-hoc scale fitted without a test frame. 0: no scale (and nothing
+    /// held out); without source corpora (`--no-sim`) there is none either.
+    pub calibration_flights: usize,
 }
 
 impl Default for EvalConfig {
     fn default() -> Self {
-        Self { steps: vec![1, 2], ddpm_steps: vec![1000, 100, 10, 2, 1], hypotheses: 32, fusion: Fusion::Mean }
+        Self {
+            steps: vec![1, 2],
+            ddpm_steps: vec![1000, 100, 10, 2, 1],
+            hypotheses: 32,
+            fusion: Fusion::Mean,
+            calibration_flights: 0,
+        }
     }
 }
 

@@ -63,6 +63,16 @@ pub enum RunError {
         /// The receiver.
         receiver: String,
     },
+    /// `eval.calibration_flights` would leave the first source corpus no flight to train on.
+    #[error("{corpus}: eval.calibration_flights = {asked} holds out every one of its {flights} flights; at most {} can be", flights.saturating_sub(1))]
+    CalibrationFlights {
+        /// The first source corpus.
+        corpus: PathBuf,
+        /// Flights asked for.
+        asked: usize,
+        /// Flights the corpus has.
+        flights: usize,
+    },
     /// The classical localizer does not fit the target's CFRs.
     #[error("{corpus}: classical localizer: {source}")]
     Classical {

@@ -6,9 +6,9 @@ use skysense_learn::{Fusion, Inputs, Method, Sampling, Trained};
 
 use super::classical::classical_prediction;
 use super::physics::{physics_prediction, PhysicsPrediction};
-use super::predict::{add_uncertainty, predict_views, ViewPrediction};
+use super::predict::{add_uncertainty, calibrate_uncertainty, predict_views, ViewPrediction};
 use super::{RunConfig, RunData, RunError};
-use crate::eval::{calibration, ErrorStats, MethodResult, Supervision};
+use crate::eval::{calibration, Calibration, ErrorStats, MethodResult, Supervision};
 
 /// One evaluated prediction: its record and the estimates behind it.
 #[derive(Debug, Clone)]
@@ -43,7 +43,7 @@ fn record(
     let calibration = match &prediction.uncertainty {
         Some(u) => {
             let (mean, cov): (Vec<[f64; 3]>, Vec<[[f64; 3]; 3]>) = u.iter().copied().unzip();
-            Some(calibration(truth, &mean, &cov)?)
+            Some(Calibration { variance_scale: prediction.variance_scale, ..calibration(truth, &mean, &cov)? })
         }
         None => None,
     };
@@ -77,6 +77,17 @@ pub fn evaluate_method(config: &RunConfig, data: &RunData, trained: &mut Trained
     if let (Some(headline), true) = (steps[0], config.eval.hypotheses > 0) {
         let sampling = Sampling { steps: headline, fusion };
         add_uncertainty(trained, &data.target, &test, sampling, config.eval.hypotheses, &mut predictions)?;
+        if let (Some(source), false) = (data.sources.first(), data.calibration.is_empty()) {
+            let n = config.eval.hypotheses;
+            let scales = calibrate_uncertainty(trained, source, &data.calibration, sampling, n, &mut predictions)?;
+            for (view, scale) in scales {
+                eprintln!(
+                    "[run] {} {view}: covariances x {scale:.1}, fitted on {} held-out source snapshots",
+                    method.name(),
+                    data.calibration.len()
+                );
+            }
+        }
     }
     predictions.into_iter().map(|prediction| record(config, method, prediction, &truth)).collect()
 }

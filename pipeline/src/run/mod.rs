@@ -61,6 +61,9 @@ pub struct RunData {
     pub target: Corpus,
     /// Labelled snapshots of the target (indices, ascending).
     pub labels: Vec<usize>,
+    /// Snapshots of the first source corpus held out of training to fit the uncertainty's
+    /// scale (`eval.calibration_flights`; indices, ascending; empty: none).
+    pub calibration: Vec<usize>,
 }
 
 impl RunData {
@@ -94,11 +97,17 @@ impl RunData {
                 sources.push(source);
             }
         }
+        let calibration = match sources.first_mut() {
+            Some(source) if config.eval.calibration_flights > 0 => {
+                hold_out_flights(source, config.eval.calibration_flights)?
+            }
+            _ => Vec::new(),
+        };
         let all: Vec<&Corpus> = sources.iter().chain(std::iter::once(&target)).collect();
         corpus::check_compatible(&all)?;
         let labels =
             labels::select_labels(&target.frames.flights, &target.frames.train, config.label_fraction, config.seed);
-        Ok(Self { sources, target, labels })
+        Ok(Self { sources, target, labels, calibration })
     }
 
     /// The target's test snapshots (indices) and their true positions, metres.
@@ -271,6 +280,22 @@ impl Run {
     pub fn merge_tables(parent: &Path) -> Result<String, RunError> {
         table::merge_tables(parent)
     }
+}
+
+/// Takes the last `count` flights of `source` (in its order) out of training and returns their
+/// snapshots; at least one flight must stay for training.
+fn hold_out_flights(source: &mut Corpus, count: usize) -> Result<Vec<usize>, RunError> {
+    let mut flights = source.frames.flights.clone();
+    flights.dedup();
+    if count >= flights.len() {
+        return Err(RunError::CalibrationFlights { corpus: source.dir.clone(), asked: count, flights: flights.len() });
+    }
+    let held = &flights[flights.len() - count..];
+    let indices: Vec<usize> = (0..source.snapshots()).filter(|&i| held.contains(&source.frames.flights[i])).collect();
+    for &i in &indices {
+        source.frames.train[i] = false;
+    }
+    Ok(indices)
 }
 
 /// Writes the resolved config and the versions into the run folder.

@@ -92,6 +92,12 @@ pub fn physics_prediction(
             expected: target.snapshots(),
         });
     }
-    let view = |positions| ViewPrediction { view: FUSION_VIEW.into(), steps: None, positions, uncertainty: None };
+    let view = |positions| ViewPrediction {
+        view: FUSION_VIEW.into(),
+        steps: None,
+        positions,
+        uncertainty: None,
+        variance_scale: None,
+    };
     Ok(PhysicsPrediction { snapshot: view(snapshot), track: view(tracked), unresolved })
 }

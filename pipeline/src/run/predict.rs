@@ -5,7 +5,7 @@ use skysense_learn::{Fusion, Inputs, Sampling, Spread, Trained};
 
 use super::corpus::Corpus;
 use super::RunError;
-use crate::eval::FUSION_VIEW;
+use crate::eval::{calibration, FUSION_VIEW};
 
 /// The estimates of one view (a receiver or the fusion) at one step count.
 #[derive(Debug, Clone, PartialEq)]
@@ -18,6 +18,9 @@ pub struct ViewPrediction {
     pub positions: Vec<[f64; 3]>,
     /// Per-snapshot hypothesis mean and covariance (m, m^2), when hypotheses were drawn.
     pub uncertainty: Option<Vec<Spread>>,
+    /// The factor the covariances were multiplied by, fitted on held-out flights
+    /// ([`calibrate_uncertainty`]); `None`: raw.
+    pub variance_scale: Option<f64>,
 }
 
 /// The inputs of every view at the snapshots `test`: each receiver alone, then (with several
@@ -46,7 +49,13 @@ pub fn predict_views(
     for (view, inputs) in views(target, test) {
         for &s in steps {
             let positions = model.predict_with(&inputs, Sampling { steps: s.unwrap_or(1), fusion })?;
-            out.push(ViewPrediction { view: view.clone(), steps: s, positions, uncertainty: None });
+            out.push(ViewPrediction {
+                view: view.clone(),
+                steps: s,
+                positions,
+                uncertainty: None,
+                variance_scale: None,
+            });
         }
     }
     Ok(out)
@@ -69,4 +78,36 @@ pub fn add_uncertainty(
         }
     }
     Ok(())
+}
+
+/// Fits each view's variance scale on the snapshots `held_out` of `corpus` (flights that no stage
+/// trained on), with SkySense's `hypotheses` draws and `sampling`: the mean squared Mahalanobis
+/// distance / 3 of the truth there. Multiplies the covariances of the matching `predictions`
+/// (same view, same steps) by it and records it; returns (view, scale) per view. A view whose
+/// covariances were all unusable keeps its raw ones.
+pub fn calibrate_uncertainty(
+    model: &mut Trained,
+    corpus: &Corpus,
+    held_out: &[usize],
+    sampling: Sampling,
+    hypotheses: usize,
+    predictions: &mut [ViewPrediction],
+) -> Result<Vec<(String, f64)>, RunError> {
+    let truth: Vec<[f64; 3]> = held_out.iter().map(|&i| corpus.positions_m[i]).collect();
+    let mut scales = Vec::new();
+    for (view, inputs) in views(corpus, held_out) {
+        let Some(spread) = model.hypotheses(&inputs, hypotheses, sampling)? else { return Ok(scales) };
+        let (mean, cov): (Vec<[f64; 3]>, Vec<[[f64; 3]; 3]>) = spread.into_iter().unzip();
+        let Some(scale) = calibration(&truth, &mean, &cov)?.variance_ratio else { continue };
+        for p in predictions.iter_mut().filter(|p| p.view == view && p.steps == Some(sampling.steps)) {
+            if let Some(u) = p.uncertainty.as_mut() {
+                for (_, c) in u.iter_mut() {
+                    *c = c.map(|row| row.map(|v| v * scale));
+                }
+                p.variance_scale = Some(scale);
+            }
+        }
+        scales.push((view, scale));
+    }
+    Ok(scales)
 }
