@@ -369,7 +369,7 @@ pub struct LabelledBatch {
 /// What stage II's labelled batches do to their features, on the normalized scale (features
 /// have standard deviation 1): the regularization that keeps a model from learning each
 /// training flight's features by heart.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Augmentation {
     /// Standard deviation of the Gaussian noise added to every front-end feature (normalized
@@ -378,12 +378,6 @@ pub struct Augmentation {
     /// Centralized layout: the chance that each receiver of a row is removed (its block and flag
     /// zeroed; at least one receiver stays), so that the model survives a missing receiver.
     pub receiver_dropout: f64,
-}
-
-impl Default for Augmentation {
-    fn default() -> Self {
-        Self { feature_noise: 0.0, receiver_dropout: 0.0 }
-    }
 }
 
 impl Augmentation {
