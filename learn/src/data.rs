@@ -131,11 +131,6 @@ impl Frames {
         self
     }
 
-    /// Whether the layout is centralized.
-    pub fn is_centralized(&self) -> bool {
-        self.centralized
-    }
-
     /// Number of views a model takes of one snapshot: M distributed, 1 centralized.
     pub fn views(&self) -> usize {
         if self.centralized {

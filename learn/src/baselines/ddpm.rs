@@ -190,10 +190,9 @@ impl Ddpm {
         for (i, &t) in ts.iter().enumerate() {
             let t_next = ts.get(i + 1).copied().unwrap_or(0);
             let tt = Tensor::full([m * n, 1], t as f64, (Kind::Float, dev));
-            let eps = fuse(&self.eps(&x.repeat([m, 1]), &tt, &z_all).view([m, n, 3]), weights);
+            let mut eps = fuse(&self.eps(&x.repeat([m, 1]), &tt, &z_all).view([m, n, 3]), weights);
             let (a, a_next) = (self.schedule.alpha_bar(t), self.schedule.alpha_bar(t_next));
             let mut x0 = (&x - &eps * (1.0 - a).sqrt()) / a.sqrt();
-            let mut eps = eps;
             if self.ddpm.x0_clip > 0.0 {
                 x0 = x0.clamp(-self.ddpm.x0_clip, self.ddpm.x0_clip);
                 eps = (&x - &x0 * a.sqrt()) / (1.0 - a).sqrt();

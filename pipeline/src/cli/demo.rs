@@ -30,8 +30,9 @@ pub struct DemoArgs {
     #[arg(long)]
     pub scenes: Option<PathBuf>,
     /// Flights of the simulated source corpus. Simulation is cheap (64 flights take about 15 s)
-    /// and the learned methods mostly learn their training flights by heart: 16 flights gave
-    /// 10.9 m on an `ideal` target, 64 gave 9.0 m (BENCHMARKS.md).
+    /// and the learned methods mostly learn their training flights by heart: on an `ideal`
+    /// target SkySense gave 10.4 m with 16 flights and 9.4 m with 64 (mean of three seeds,
+    /// BENCHMARKS.md).
     #[arg(long, default_value_t = 64)]
     pub flights: usize,
     /// Flights of the `measured-like` target corpus (1% of their training snapshots labelled).

@@ -6,9 +6,9 @@ use skysense_learn::{Fusion, Inputs, Method, Sampling, Trained};
 
 use super::classical::classical_prediction;
 use super::physics::{physics_prediction, PhysicsPrediction};
-use super::predict::{add_uncertainty, calibrate_uncertainty, predict_views, ViewPrediction};
+use super::predict::{add_uncertainty, calibrate_uncertainty, predict_views, score_spread, ViewPrediction};
 use super::{RunConfig, RunData, RunError};
-use crate::eval::{calibration, Calibration, ErrorStats, MethodResult, Supervision};
+use crate::eval::{Calibration, ErrorStats, MethodResult, Supervision};
 
 /// One evaluated prediction: its record and the estimates behind it.
 #[derive(Debug, Clone)]
@@ -41,10 +41,7 @@ fn record(
     truth: &[[f64; 3]],
 ) -> Result<Evaluated, RunError> {
     let calibration = match &prediction.uncertainty {
-        Some(u) => {
-            let (mean, cov): (Vec<[f64; 3]>, Vec<[[f64; 3]; 3]>) = u.iter().copied().unzip();
-            Some(Calibration { variance_scale: prediction.variance_scale, ..calibration(truth, &mean, &cov)? })
-        }
+        Some(u) => Some(Calibration { variance_scale: prediction.variance_scale, ..score_spread(truth, u)? }),
         None => None,
     };
     let backbone = match method {

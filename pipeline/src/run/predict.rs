@@ -5,7 +5,7 @@ use skysense_learn::{Fusion, Inputs, Sampling, Spread, Trained};
 
 use super::corpus::Corpus;
 use super::RunError;
-use crate::eval::{calibration, FUSION_VIEW};
+use crate::eval::{calibration, Calibration, FUSION_VIEW};
 
 /// The estimates of one view (a receiver or the fusion) at one step count.
 #[derive(Debug, Clone, PartialEq)]
@@ -80,6 +80,13 @@ pub fn add_uncertainty(
     Ok(())
 }
 
+/// The calibration of per-snapshot hypothesis means and covariances `spread` against `truth`
+/// (m), one each per snapshot.
+pub fn score_spread(truth: &[[f64; 3]], spread: &[Spread]) -> Result<Calibration, RunError> {
+    let (mean, cov): (Vec<[f64; 3]>, Vec<[[f64; 3]; 3]>) = spread.iter().copied().unzip();
+    Ok(calibration(truth, &mean, &cov)?)
+}
+
 /// Fits each view's variance scale on the snapshots `held_out` of `corpus` (flights that no stage
 /// trained on), with SkySense's `hypotheses` draws and `sampling`: the mean squared Mahalanobis
 /// distance / 3 of the truth there. Multiplies the covariances of the matching `predictions`
@@ -97,8 +104,7 @@ pub fn calibrate_uncertainty(
     let mut scales = Vec::new();
     for (view, inputs) in views(corpus, held_out) {
         let Some(spread) = model.hypotheses(&inputs, hypotheses, sampling)? else { return Ok(scales) };
-        let (mean, cov): (Vec<[f64; 3]>, Vec<[[f64; 3]; 3]>) = spread.into_iter().unzip();
-        let Some(scale) = calibration(&truth, &mean, &cov)?.variance_ratio else { continue };
+        let Some(scale) = score_spread(&truth, &spread)?.variance_ratio else { continue };
         for p in predictions.iter_mut().filter(|p| p.view == view && p.steps == Some(sampling.steps)) {
             if let Some(u) = p.uncertainty.as_mut() {
                 for (_, c) in u.iter_mut() {
