@@ -40,7 +40,7 @@ pub struct ReceiverFeatures<'a> {
 pub struct Frames {
     /// Normalized features per receiver, each [N, d] float32 (d counts the identity code).
     features: Vec<Tensor>,
-    /// Length of the identity code at the end of each feature row (0: none).
+    /// Length of the codes (identity, domain) at the end of each feature row (0: none).
     codes: usize,
     /// Whether a model sees all receivers at once ([`Frames::centralized`]).
     centralized: bool,
@@ -123,6 +123,20 @@ impl Frames {
         self
     }
 
+    /// Appends to every row of every receiver one column holding `domain` (0 for a simulated
+    /// corpus, 1 for the target, by the run's convention): a model trained on several corpora at
+    /// once can then learn what differs between them instead of averaging it away. Like the
+    /// identity code, it is left alone by [`Augmentation`].
+    pub fn with_domain_code(mut self, domain: f32) -> Self {
+        for features in &mut self.features {
+            let n = features.size()[0];
+            let code = Tensor::full([n, 1], f64::from(domain), (Kind::Float, features.device()));
+            *features = Tensor::cat(&[&*features, &code], 1).contiguous();
+        }
+        self.codes += 1;
+        self
+    }
+
     /// The centralized layout: one view per snapshot with every receiver's features side by
     /// side and the receivers' presence flags (see the module docs). The place of a block is the
     /// receiver's identity, so identity codes ([`Frames::with_receiver_codes`]) are not needed.
@@ -165,7 +179,7 @@ impl Frames {
         self.features[0].size()[1] as usize
     }
 
-    /// Length of the front end's part of each receiver's row (d without the identity code).
+    /// Length of the front end's part of each receiver's row (d without the codes).
     pub fn front_end_len(&self) -> usize {
         self.receiver_len() - self.codes
     }
@@ -428,7 +442,7 @@ impl RowLayout {
 }
 
 /// Labelled pairs pooled over corpora and views, drawn in random batches with replacement and
-/// augmented ([`Augmentation`]).
+/// augmented ([`Augmentation`]); optionally a mixture of two pools ([`LabelledPool::mixed_with`]).
 #[derive(Debug)]
 pub struct LabelledPool {
     all: LabelledBatch,
@@ -436,6 +450,9 @@ pub struct LabelledPool {
     seed: u64,
     augmentation: Augmentation,
     layout: Option<RowLayout>,
+    /// Mixed pools: the first row of the second pool in `all` and the chance that a batch row
+    /// comes from it.
+    mix: Option<(i64, f64)>,
     /// Batches drawn so far by the iterator.
     drawn: u64,
 }
@@ -455,7 +472,26 @@ impl LabelledPool {
         }
         let all = LabelledBatch { features: Tensor::cat(&features, 0), positions: Tensor::cat(&positions, 0) };
         let layout = parts.first().map(|(c, _)| c.row_layout());
-        Self { all, batch_size, seed, augmentation: Augmentation::default(), layout, drawn: 0 }
+        Self { all, batch_size, seed, augmentation: Augmentation::default(), layout, mix: None, drawn: 0 }
+    }
+
+    /// This pool and `other` (same layout) as one: each row of a batch comes from `other` with
+    /// probability `share` (in [0, 1]), from this pool otherwise, so that a small pool can be
+    /// trained on with a larger one beside it (the target's few labels with the simulated
+    /// corpora). [`LabelledPool::everything`] then holds both.
+    pub fn mixed_with(mut self, other: LabelledPool, share: f64) -> Self {
+        let first = self.all.features.size()[0];
+        let share = match (first, other.all.features.size()[0]) {
+            (_, 0) => return self,
+            (0, _) => 1.0,
+            _ => share,
+        };
+        self.all = LabelledBatch {
+            features: Tensor::cat(&[&self.all.features, &other.all.features], 0),
+            positions: Tensor::cat(&[&self.all.positions, &other.all.positions], 0),
+        };
+        self.mix = Some((first, share));
+        self
     }
 
     /// The same pool with its batches augmented by `augmentation` (assumed validated).
@@ -479,7 +515,14 @@ impl LabelledPool {
     pub fn batch(&self, step: u64) -> LabelledBatch {
         let pool = self.all.features.size()[0];
         let mut rng = step_rng(self.seed, step);
-        let idx: Vec<i64> = (0..self.batch_size).map(|_| rng.random_range(0..pool)).collect();
+        let idx: Vec<i64> = match self.mix {
+            None => (0..self.batch_size).map(|_| rng.random_range(0..pool)).collect(),
+            Some((first, share)) => (0..self.batch_size)
+                .map(
+                    |_| if rng.random_bool(share) { rng.random_range(first..pool) } else { rng.random_range(0..first) },
+                )
+                .collect(),
+        };
         let idx = Tensor::from_slice(&idx).to_kind(Kind::Int64);
         let features = self.all.features.index_select(0, &idx);
         let features = match self.layout {
@@ -604,6 +647,38 @@ mod tests {
         assert_eq!(block0.masked_select(&gone0).sum(Kind::Float).double_value(&[]), 0.0);
         assert!(Augmentation { feature_noise: -1.0, receiver_dropout: 0.0 }.validate().is_err());
         assert!(Augmentation { feature_noise: 0.0, receiver_dropout: 1.0 }.validate().is_err());
+    }
+
+    #[test]
+    fn the_domain_code_ends_every_row_and_is_left_alone_by_the_noise() {
+        let n = 50;
+        let f = frames(n, vec![0; n], vec![true; n]).with_receiver_codes().with_domain_code(1.0);
+        assert_eq!((f.feature_len(), f.front_end_len()), (5, 2));
+        let row: Vec<f32> = Vec::try_from(f.features_at(1, &[0]).flatten(0, -1)).unwrap();
+        assert_eq!(row[2..], [0.0, 1.0, 1.0], "identity code e_1, then the domain");
+        let all: Vec<usize> = (0..n).collect();
+        let noise = Augmentation { feature_noise: 0.5, receiver_dropout: 0.0 };
+        let noisy = LabelledPool::new(&[(&f, &all)], 200, 3).augmented(noise).batch(1).features;
+        assert!(noisy.narrow(1, 4, 1).eq(1.0).all().int64_value(&[]) == 1, "the domain column is untouched");
+        let centralized = frames(n, vec![0; n], vec![true; n]).with_domain_code(0.0).centralized();
+        assert_eq!(centralized.feature_len(), 2 * 3 + 2, "each receiver's block carries the code");
+    }
+
+    #[test]
+    fn a_mixed_pool_draws_each_row_from_the_second_pool_with_its_share() {
+        let n = 40;
+        let f = frames(n, vec![0; n], vec![true; n]);
+        let (few, many): (Vec<usize>, Vec<usize>) = ((0..4).collect(), (10..n).collect());
+        let pool = LabelledPool::new(&[(&f, &few)], 5000, 8).mixed_with(LabelledPool::new(&[(&f, &many)], 1, 0), 0.3);
+        assert_eq!(pool.everything().positions.size(), [2 * (4 + 30), 3], "both pools, two receivers each");
+        // Positions carry the snapshot index in x: the first pool's are below 4.
+        let x = pool.batch(1).positions.select(1, 0);
+        let second = x.ge(10.0).to_kind(Kind::Float).mean(Kind::Float).double_value(&[]);
+        // Binomial share of 5000 rows: standard error 0.0065.
+        assert!((second - 0.3).abs() < 0.03, "share from the second pool {second}");
+        assert_eq!(x.lt(10.0).logical_and(&x.ge(4.0)).sum(Kind::Int64).int64_value(&[]), 0, "no other rows");
+        let empty = LabelledPool::new(&[(&f, &[][..])], 10, 1).mixed_with(LabelledPool::new(&[(&f, &many)], 1, 0), 0.3);
+        assert!(empty.batch(1).positions.select(1, 0).ge(10.0).all().int64_value(&[]) == 1, "an empty pool gives way");
     }
 
     #[test]

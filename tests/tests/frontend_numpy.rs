@@ -49,7 +49,7 @@ fn compare_with_numpy(clutter: ClutterKind, phase: PhaseForm) {
     let raw = read_f32(&dir.path().join("cfr.bin"));
     let cfr: Vec<Complex32> = raw.chunks_exact(2).map(|c| Complex32::new(c[0], c[1])).collect();
     let expected = read_f32(&dir.path().join("features.bin"));
-    let fe = FrontEnd::new(FrontEndConfig { taps, clutter, window, phase }, 1, k).unwrap();
+    let fe = FrontEnd::new(FrontEndConfig { taps, clutter, window, phase, ..Default::default() }, 1, k).unwrap();
     let mut filter = fe.clutter_filter();
     let (head, tail) = cfr.split_at(77 * k);
     let mut filtered = filter.push(head.to_vec());

@@ -2,6 +2,7 @@
 
 mod util;
 
+mod align;
 mod bad_inputs;
 mod bound;
 mod classical;

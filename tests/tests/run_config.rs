@@ -35,6 +35,10 @@ fn bad_run_files_name_their_problem() {
     }
     let err = config_error(dir.path(), "target = [\"real\"]\n[eval]\nsteps = []\n");
     assert!(err.contains("eval.steps"), "{err}");
+    let err = config_error(dir.path(), "target = [\"real\"]\n[train]\ntarget_mix = 1.0\n");
+    assert!(err.contains("train.target_mix") && err.contains("[0, 1)"), "{err}");
+    let err = config_error(dir.path(), "target = [\"real\"]\n[frontend]\nalign = \"sideways\"\n");
+    assert!(err.contains("sideways"), "{err}");
 }
 
 #[test]
@@ -75,7 +79,7 @@ fn no_test_snapshot_reaches_a_training_stage() {
 }
 
 #[test]
-fn calibration_flights_are_held_out_of_training_and_one_flight_always_trains() {
+fn calibration_flights_are_held_out_of_training_one_flight_always_trains_and_domains_are_coded() {
     torch_threads();
     let dir = tempdir();
     corpus(&dir.path().join("real"), &["VGH0", "VGH1"]);
@@ -105,6 +109,16 @@ fn calibration_flights_are_held_out_of_training_and_one_flight_always_trains() {
         (0..frames.snapshots()).all(|i| frames.train[i] != held.contains(&i)),
         "held out of training, the rest trains"
     );
+    let plain = (data.sources[0].frames.feature_len(), data.target.frames.feature_len());
+    std::fs::write(&path, text(1) + "[train]\ndomain_token = true\n").unwrap();
+    let tokened = Run::open(RunConfig::from_file(&path).unwrap(), &dir.path().join("out-token"), true).unwrap();
+    let tokened = tokened.data();
+    assert_eq!(
+        (tokened.sources[0].frames.feature_len(), tokened.target.frames.feature_len()),
+        (plain.0 + 1, plain.1 + 1),
+        "every corpus' rows gain the domain code"
+    );
+    assert_eq!(tokened.target.frames.front_end_len(), data.target.frames.front_end_len());
     std::fs::write(&path, text(2)).unwrap();
     let err = Run::open(RunConfig::from_file(&path).unwrap(), &dir.path().join("out2"), true).unwrap_err().to_string();
     assert!(err.contains("calibration_flights = 2") && err.contains("sim"), "{err}");

@@ -52,9 +52,17 @@ fn an_old_run_file_reads_and_writes_back_the_same() {
     assert_eq!(table.remove("stations"), Some(toml::Value::String("distributed".into())));
     let train = table.get_mut("train").and_then(toml::Value::as_table_mut).expect("[train] is written back");
     let defaults = StageTwoConfig::default();
-    for (key, default) in [("feature_noise", defaults.feature_noise), ("receiver_dropout", defaults.receiver_dropout)] {
+    for (key, default) in [
+        ("feature_noise", defaults.feature_noise),
+        ("receiver_dropout", defaults.receiver_dropout),
+        ("target_mix", defaults.target_mix),
+    ] {
         assert_eq!(train.remove(key), Some(toml::Value::Float(default)), "train.{key} at its default");
     }
+    assert_eq!(train.remove("domain_token"), Some(toml::Value::Boolean(defaults.domain_token)));
+    assert_eq!(train.remove("validate_every"), Some(toml::Value::Integer(defaults.validate_every as i64)));
+    let frontend = table.get_mut("frontend").and_then(toml::Value::as_table_mut).expect("[frontend] is written back");
+    assert_eq!(frontend.remove("align"), Some(toml::Value::String("none".into())), "frontend.align at its default");
     // Every old key keeps its value (and no other key appears).
     assert_eq!(table, text.parse::<toml::Table>().unwrap());
 }

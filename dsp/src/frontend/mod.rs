@@ -1,6 +1,7 @@
-//! The CSI front end shared by synthetic and real CFRs (paper section II-A): optional static-clutter
-//! suppression along slow time, a unitary IFFT over the K subcarriers, truncation to the first L
-//! delay taps, and amplitude/phase features.
+//! The CSI front end shared by synthetic and real CFRs (paper section II-A): optional alignment of
+//! each snapshot on the static echo ([`AlignKind`]), optional static-clutter suppression along slow
+//! time, a unitary IFFT over the K subcarriers, truncation to the first L delay taps, and
+//! amplitude/phase features.
 //!
 //! Feature order, for one snapshot of one receiver with ports (tx, rx) and taps l < L, and
 //! `port = tx * N_rx + rx`:
@@ -8,8 +9,10 @@
 //!   `Phi[port * L + l] = arg H_cir` in (-pi, pi];
 //! - `phase = sincos`: `h = [A, cos Phi, sin Phi]`, d = 3 N_tx N_rx L.
 
+mod align;
 mod clutter;
 
+pub use align::{AlignKind, Aligner};
 pub use clutter::{ClutterFilter, ClutterKind};
 
 use std::sync::Arc;
@@ -59,6 +62,8 @@ impl std::str::FromStr for PhaseForm {
 pub struct FrontEndConfig {
     /// Delay taps kept after the IFFT, L (tap spacing 1 / (K * subcarrier spacing)).
     pub taps: usize,
+    /// Alignment on the static echo, before the clutter filter.
+    pub align: AlignKind,
     /// Static-clutter suppression before the IFFT.
     pub clutter: ClutterKind,
     /// Window of the `mean` and `centred` clutter filters, in snapshots.
@@ -80,7 +85,7 @@ impl FrontEndConfig {
 
 impl Default for FrontEndConfig {
     fn default() -> Self {
-        Self { taps: 64, clutter: ClutterKind::None, window: 64, phase: PhaseForm::Raw }
+        Self { taps: 64, align: AlignKind::None, clutter: ClutterKind::None, window: 64, phase: PhaseForm::Raw }
     }
 }
 
@@ -151,6 +156,11 @@ impl FrontEnd {
             PhaseForm::Sincos => 3,
         };
         parts * self.ports * self.config.taps
+    }
+
+    /// An aligner in its initial state, for one receiver's flight.
+    pub fn aligner(&self) -> Aligner {
+        Aligner::new(self.config.align, self.ports, self.subcarriers)
     }
 
     /// A clutter filter in its initial state, for one receiver's flight.

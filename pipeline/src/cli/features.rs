@@ -8,7 +8,7 @@ use super::named;
 use crate::dataset::DatasetError;
 use crate::features::{write_features, FeaturesError};
 use crate::localize::PhysicsConfig;
-use skysense_dsp::frontend::{ClutterKind, FrontEndConfig, PhaseForm};
+use skysense_dsp::frontend::{AlignKind, ClutterKind, FrontEndConfig, PhaseForm};
 
 /// Arguments of `skysense features`. The CFRs are streamed in chunks of 2,048 snapshots: peak
 /// memory is about `base + 3 x 2048 P K 8 B + 256 B x N` for any corpus size (see
@@ -24,6 +24,12 @@ pub struct FeaturesArgs {
     /// Delay taps L kept after the IFFT.
     #[arg(long, default_value_t = FrontEndConfig::default().taps)]
     pub taps: usize,
+    /// Alignment before the clutter filter: none; static (fit each snapshot's complex gain and
+    /// delay drift against its flight's first snapshot, where the static echo dominates, and
+    /// divide them out: a residual carrier offset, phase noise and clock drift otherwise keep the
+    /// static echo from cancelling).
+    #[arg(long, value_parser = named::<AlignKind>(), default_value = "none")]
+    pub align: AlignKind,
     /// Static-clutter suppression along slow time: none; mean (subtract the mean of the W most
     /// recent snapshots, the current one included: a causal moving-average canceller); diff (first
     /// difference x[n] - x[n-1]; a flight's first snapshot becomes zero); centred (subtract the
@@ -52,7 +58,13 @@ pub struct FeaturesArgs {
 impl FeaturesArgs {
     /// The front-end settings these flags ask for.
     pub fn front_end(&self) -> FrontEndConfig {
-        FrontEndConfig { taps: self.taps, clutter: self.clutter, window: self.window, phase: self.phase }
+        FrontEndConfig {
+            taps: self.taps,
+            align: self.align,
+            clutter: self.clutter,
+            window: self.window,
+            phase: self.phase,
+        }
     }
 }
 

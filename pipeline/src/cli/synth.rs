@@ -24,8 +24,10 @@ pub struct SynthArgs {
     /// Output folder (resumed if it holds an unfinished run of the same corpus).
     #[arg(long)]
     pub out: PathBuf,
-    /// Realism preset: impairments, moving clutter and label noise.
-    #[arg(long, default_value = "measured-like", value_parser = clap::builder::PossibleValuesParser::new(Realism::PRESETS))]
+    /// Realism: a preset (`ideal`, `measured-like`: impairments, moving clutter and label
+    /// noise), or a JSON file holding every knob, as a corpus' `manifest.json` stores it
+    /// (`corpus.realism`; e.g. `measured-like` with no movers in its `clutter`).
+    #[arg(long, default_value = "measured-like")]
     pub realism: String,
     /// Keep every N-th snapshot.
     #[arg(long, default_value_t = 1)]
@@ -53,7 +55,10 @@ pub struct SynthArgs {
 impl SynthArgs {
     /// The library settings these flags ask for (with `scene` present).
     pub fn settings(&self, scene: PathBuf) -> anyhow::Result<SynthSettings> {
-        let realism = Realism::preset(&self.realism).with_context(|| format!("unknown realism `{}`", self.realism))?;
+        let realism = match Realism::preset(&self.realism) {
+            Some(preset) => preset,
+            None => realism_file(&self.realism)?,
+        };
         Ok(SynthSettings {
             flights: self.flights,
             seed: self.seed,
@@ -65,6 +70,19 @@ impl SynthArgs {
             ..SynthSettings::new(scene, self.out.clone())
         })
     }
+}
+
+/// The realism in the JSON file `path` (`--realism FILE`), checked like a preset's knobs.
+fn realism_file(path: &str) -> anyhow::Result<Realism> {
+    let text = std::fs::read_to_string(path).with_context(|| {
+        format!("--realism `{path}`: neither a preset ({}) nor a readable file", Realism::PRESETS.join(", "))
+    })?;
+    let realism: Realism = serde_json::from_str(&text)
+        .with_context(|| format!("{path}: not a realism (every knob, as manifest.json stores it)"))?;
+    if let Some((field, value)) = realism.invalid_field() {
+        anyhow::bail!("{path}: realism `{field}` = {value} is out of range");
+    }
+    Ok(realism)
 }
 
 /// A progress bar of kept snapshots with rate and time left on stderr, or a hidden one.

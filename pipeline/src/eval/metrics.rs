@@ -163,6 +163,12 @@ pub struct Calibration {
     /// diagnostic on the points scored, not a fitted correction.
     #[serde(default)]
     pub variance_ratio: Option<f64>,
+    /// Mean continuous ranked probability score of the predicted Gaussians' marginals, metres,
+    /// averaged over the three axes and the usable points (`None` if none): the mean absolute
+    /// error of a draw minus half the mean distance between two draws, per axis, which rewards
+    /// a sharp prediction only where it is right.
+    #[serde(default)]
+    pub mean_crps_m: Option<f64>,
     /// The factor the predicted covariances were multiplied by before scoring, fitted on
     /// held-out training flights (`None`: scored raw). Set by the run, not by [`calibration`].
     #[serde(default)]
@@ -188,7 +194,7 @@ pub fn calibration(
     check_finite("truth", truth)?;
     check_finite("mean", mean)?;
     let (mut within_1, mut within_2, mut unusable) = (0usize, 0usize, 0usize);
-    let (mut nll, mut d2_sum) = (0.0, 0.0);
+    let (mut nll, mut d2_sum, mut crps) = (0.0, 0.0, 0.0);
     for ((t, m), c) in truth.iter().zip(mean).zip(covariance) {
         match mahalanobis_squared(t, m, c) {
             Some((d2, log_det)) => {
@@ -196,6 +202,7 @@ pub fn calibration(
                 within_2 += usize::from(d2 <= 4.0);
                 nll += 0.5 * (d2 + log_det + 3.0 * (2.0 * std::f64::consts::PI).ln());
                 d2_sum += d2;
+                crps += (0..3).map(|a| gaussian_crps(t[a] - m[a], c[a][a].sqrt())).sum::<f64>() / 3.0;
             }
             None => unusable += 1,
         }
@@ -211,8 +218,22 @@ pub fn calibration(
         unusable_covariances: unusable,
         mean_nll: (usable > 0.0).then(|| nll / usable),
         variance_ratio: (usable > 0.0).then(|| d2_sum / (3.0 * usable)),
+        mean_crps_m: (usable > 0.0).then(|| crps / usable),
         variance_scale: None,
     })
+}
+
+/// The CRPS (same unit as `error`) of a Gaussian N(0, sigma^2) at the error `error` = truth -
+/// mean, in closed form: `sigma (z (2 Phi(z) - 1) + 2 phi(z) - 1 / sqrt(pi))` with
+/// `z = error / sigma` (Gneiting and Raftery 2007); `|error|` for sigma = 0.
+fn gaussian_crps(error: f64, sigma: f64) -> f64 {
+    if sigma <= 0.0 {
+        return error.abs();
+    }
+    let z = error / sigma;
+    let pdf = (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    let cdf_term = libm::erf(z / std::f64::consts::SQRT_2); // 2 Phi(z) - 1
+    sigma * (z * cdf_term + 2.0 * pdf - 1.0 / std::f64::consts::PI.sqrt())
 }
 
 /// `(t - m)^T S^-1 (t - m)` and `ln det S` for the symmetrised `S`, or `None` if it is not
@@ -386,11 +407,41 @@ mod tests {
         let entropy = 0.5 * (3.0 + 3.0 * (2.0 * std::f64::consts::PI).ln() + 2.0 * (0.30f64 * 0.20 * 0.15).ln());
         assert!(close(c.mean_nll.unwrap(), entropy, 0.05) && close(c.variance_ratio.unwrap(), 1.0, 0.05), "{c:?}");
 
+        // With the truth drawn from the prediction, E[CRPS] = E|X - y| - E|X - X'| / 2 = sigma / sqrt(pi).
+        let expected_crps = (0..3).map(|a| cov[(a, a)].sqrt()).sum::<f64>() / (3.0 * std::f64::consts::PI.sqrt());
+        assert!(close(c.mean_crps_m.unwrap(), expected_crps, 0.03 * expected_crps), "{c:?} vs {expected_crps}");
+
         // Claiming a tenth of the true spread (a hundredth of the covariance) covers almost nothing.
         let tight = cov_rows.map(|r| r.map(|v| v / 100.0));
         let c = calibration(&truth, &mean, &vec![tight; truth.len()]).unwrap();
         assert!(c.within_1_sigma < 0.01 && c.within_2_sigma < 0.05, "{c:?}");
         assert!(close(c.variance_ratio.unwrap(), 100.0, 5.0) && c.mean_nll.unwrap() > entropy + 40.0, "{c:?}");
+        // A prediction N(m, s^2) of truth from N(m, sigma^2): E|X - y| = sqrt(2 / pi) sqrt(s^2 + sigma^2),
+        // E|X - X'| = 2 s / sqrt(pi); here s = sigma / 10, 1.32x the calibrated score.
+        let sigma_mean = (0..3).map(|a| cov[(a, a)].sqrt()).sum::<f64>() / 3.0;
+        let pi = std::f64::consts::PI;
+        let expected_tight = sigma_mean * ((2.0 / pi).sqrt() * 1.01f64.sqrt() - 0.1 / pi.sqrt());
+        assert!(close(c.mean_crps_m.unwrap(), expected_tight, 0.03 * expected_tight), "{c:?} vs {expected_tight}");
+    }
+
+    #[test]
+    fn gaussian_crps_matches_the_integral_of_the_squared_cdf_gap() {
+        // CRPS(F, y) = int (F(x) - 1{x >= y})^2 dx, with F by Simpson's rule on the density.
+        let (sigma, steps, half_width) = (1.7, 40_000, 12.0 * 1.7);
+        let pdf = |x: f64| (-0.5 * (x / sigma).powi(2)).exp() / (sigma * (2.0 * std::f64::consts::PI).sqrt());
+        for error in [-3.0, -0.4, 0.0, 0.9, 5.0] {
+            let h = 2.0 * half_width / steps as f64;
+            let (mut cdf, mut integral) = (0.0, 0.0);
+            for k in 0..steps {
+                let x = -half_width + k as f64 * h;
+                cdf += h / 6.0 * (pdf(x) + 4.0 * pdf(x + h / 2.0) + pdf(x + h));
+                let step = if x + h / 2.0 >= error { 1.0 } else { 0.0 };
+                integral += h * (cdf - step).powi(2);
+            }
+            let crps = gaussian_crps(error, sigma);
+            assert!(close(crps, integral, 2e-3), "error {error}: {crps} vs {integral}");
+        }
+        assert_eq!(gaussian_crps(-2.5, 0.0), 2.5);
     }
 
     #[test]

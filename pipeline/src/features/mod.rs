@@ -13,7 +13,7 @@
 //! | `Normalization/Mean`, `Normalization/Std` | float32 (M, d) | statistics of the training snapshots only; a constant feature's std is stored as 1 |
 //! | `Physics/*` | (see [`physics`]) | optional: the physics localizer's fixes, track, delays and Doppler |
 //!
-//! The front-end settings are attributes of `Features` (`taps`, `clutter`, `window`, `phase`,
+//! The front-end settings are attributes of `Features` (`taps`, `align`, `clutter`, `window`, `phase`,
 //! `subcarriers`, `tx_ports`, `rx_ports`, `order`). Snapshots of all flights are concatenated in
 //! flight order; the feature order is that of [`skysense_dsp::frontend`].
 //!
@@ -250,6 +250,7 @@ pub fn write_features(
         let n = trajectory.positions.len();
         let train = split::train_range(n);
         for (r, channel) in files.iter().enumerate() {
+            let mut aligner = front_end.aligner();
             let mut clutter = front_end.clutter_filter();
             // Filtered snapshots come out in order, all at once or (centred) half a window late.
             let mut written = 0;
@@ -266,7 +267,9 @@ pub fn write_features(
             };
             for start in (0..n).step_by(CHUNK_SNAPSHOTS) {
                 let end = (start + CHUNK_SNAPSHOTS).min(n);
-                write(clutter.push(channel.read_cfr(start..end)?))?;
+                let mut cfr = channel.read_cfr(start..end)?;
+                aligner.align(&mut cfr);
+                write(clutter.push(cfr))?;
             }
             write(clutter.finish())?;
         }
@@ -284,6 +287,7 @@ pub fn write_features(
     ] {
         group.new_attr::<f64>().create(name).and_then(|a| a.write_scalar(&value)).in_file(at)?;
     }
+    write_text_attr(&group, "align", cfg.align.name()).in_file(at)?;
     write_text_attr(&group, "clutter", cfg.clutter.name()).in_file(at)?;
     write_text_attr(&group, "phase", cfg.phase.name()).in_file(at)?;
     write_text_attr(

@@ -29,6 +29,9 @@
 //! checkpoint_every = 500            # resumable checkpoint every this many steps (0: only the end)
 //! feature_noise = 0.0               # std of the noise added to the normalized features
 //! receiver_dropout = 0.0            # centralized: chance that a receiver is left out of a row
+//! target_mix = 0.0                  # share of each fine-tuning batch from the simulated labels
+//! domain_token = false              # features end with 0 (simulated) or 1 (target)
+//! validate_every = 0                # print the error on the held-out flights every this many steps
 //!
 //! [eval]
 //! steps = [1, 2]                    # inference steps; the first is the headline
@@ -141,6 +144,19 @@ pub struct StageTwoConfig {
     /// With `stations = "centralized"`, the chance that each receiver is removed from a batch
     /// row ([`Augmentation::receiver_dropout`]).
     pub receiver_dropout: f64,
+    /// Share of each fine-tuning batch drawn from the simulated corpora's labels instead of the
+    /// target's, in [0, 1) ([`skysense_learn::LabelledPool::mixed_with`]): the target's few
+    /// labels are not learned by heart while the simulated ones keep what stage II's first
+    /// phase taught. 0: the target's labels alone (the paper's fine-tuning).
+    pub target_mix: f64,
+    /// Whether every feature row ends with its corpus' domain code, 0 simulated and 1 target
+    /// ([`skysense_learn::Frames::with_domain_code`]), so that a model trained on both can tell
+    /// them apart.
+    pub domain_token: bool,
+    /// Every this many stage II steps the model's fused error on the held-out flights of
+    /// `eval.calibration_flights` is printed (0: never), a training curve on flights no stage
+    /// sees.
+    pub validate_every: u64,
 }
 
 impl Default for StageTwoConfig {
@@ -152,6 +168,9 @@ impl Default for StageTwoConfig {
             checkpoint_every: 500,
             feature_noise: 0.0,
             receiver_dropout: 0.0,
+            target_mix: 0.0,
+            domain_token: false,
+            validate_every: 0,
         }
     }
 }
@@ -342,6 +361,9 @@ impl RunConfig {
         }
         if self.train.batch_size == 0 {
             return value("train.batch_size", "0".into(), "must be at least 1");
+        }
+        if !(0.0..1.0).contains(&self.train.target_mix) {
+            return value("train.target_mix", self.train.target_mix.to_string(), "must lie in [0, 1)");
         }
         if let Err(e) = self.train.augmentation().validate() {
             return Err(RunConfigError::Parse { path: path.into(), message: e.to_string() });

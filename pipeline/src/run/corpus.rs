@@ -129,6 +129,12 @@ impl Corpus {
         Ok(Self { dir: dir.into(), receivers: wanted, frames, positions_m: f.positions, tx_position, rx_positions })
     }
 
+    /// The corpus with every feature row ending in its domain code `domain`
+    /// ([`Frames::with_domain_code`]).
+    pub fn with_domain_code(self, domain: f32) -> Self {
+        Self { frames: self.frames.with_domain_code(domain), ..self }
+    }
+
     /// Number of snapshots N.
     pub fn snapshots(&self) -> usize {
         self.frames.snapshots()

@@ -77,7 +77,7 @@ impl RunData {
         }
         eprintln!("[run] front end over the target corpus {}", config.target[0].display());
         let (identity, stations) = (config.receiver_identity, config.stations);
-        let target = Corpus::load(
+        let mut target = Corpus::load(
             &config.target[0],
             &file("target", 0),
             &config.frontend,
@@ -96,6 +96,10 @@ impl RunData {
                 source.frames.train.fill(true);
                 sources.push(source);
             }
+        }
+        if config.train.domain_token {
+            target = target.with_domain_code(1.0);
+            sources = sources.into_iter().map(|s| s.with_domain_code(0.0)).collect();
         }
         let calibration = match sources.first_mut() {
             Some(source) if config.eval.calibration_flights > 0 => {
@@ -343,7 +347,7 @@ fn train_methods(
         .filter(|m| m.is_learned())
         .map(|&m| {
             let dir = checkpoint_path(out, m.name());
-            stages::train(m, config, &cfg, ssl, &data.sources, &data.target, &data.labels, &dir)
+            stages::train(m, config, &cfg, ssl, &data.sources, &data.target, &data.labels, &data.calibration, &dir)
         })
         .collect()
 }

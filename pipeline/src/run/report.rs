@@ -82,6 +82,9 @@ pub fn write_report(
             if let (Some(nll), Some(ratio)) = (c.mean_nll, c.variance_ratio) {
                 let _ = write!(summary, ", NLL {nll:.2} nats, variance ratio {ratio:.1}");
             }
+            if let Some(crps) = c.mean_crps_m {
+                let _ = write!(summary, ", CRPS {:.1} cm", 100.0 * crps);
+            }
             if let Some(scale) = c.variance_scale {
                 let _ = write!(summary, " after scaling the covariances by {scale:.1} (held-out flights)");
             }

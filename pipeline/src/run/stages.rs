@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use skysense_learn::{EncoderTraining, LabelledPool, Method, SkySenseConfig, SslModel, SslSampler, Trained};
+use skysense_learn::{EncoderTraining, Inputs, LabelledPool, Method, SkySenseConfig, SslModel, SslSampler, Trained};
 
 use super::config::RunConfig;
 use super::corpus::Corpus;
@@ -61,10 +61,12 @@ fn unlabelled_batches(corpora: &[&Corpus], batch_size: usize, seed: u64) -> Labe
 }
 
 /// Stage II of `method`: on the source corpora with all their labels (if any), then on
-/// the target's `target_labels`; the coordinate normalizer is fitted on every labelled position.
-/// Saves the model to `dir` (an earlier checkpoint there is removed first, so a failed run leaves
-/// none). Every `train.checkpoint_every` steps the model is saved for resumption
-/// ([`super::resume`]); a state left by a killed run of the same run is resumed.
+/// the target's `target_labels` (mixed with the sources' by `train.target_mix`); the coordinate
+/// normalizer is fitted on every labelled position. Every `train.validate_every` steps the fused
+/// error at the first source corpus' `held_out` snapshots is printed. Saves the model to `dir`
+/// (an earlier checkpoint there is removed first, so a failed run leaves none). Every
+/// `train.checkpoint_every` steps the model is saved for resumption ([`super::resume`]); a state
+/// left by a killed run of the same run is resumed.
 #[allow(clippy::too_many_arguments)]
 pub fn train(
     method: Method,
@@ -74,6 +76,7 @@ pub fn train(
     sources: &[Corpus],
     target: &Corpus,
     target_labels: &[usize],
+    held_out: &[usize],
     dir: &Path,
 ) -> Result<Trained, RunError> {
     let source_labels: Vec<Vec<usize>> =
@@ -100,20 +103,30 @@ pub fn train(
             (Trained::new(method, cfg, &run.baselines, normalizer, ssl, &mut unlabelled, run.pretrain.steps)?, 0)
         }
     };
+    let validation = match sources.first() {
+        Some(source) if run.train.validate_every > 0 && !held_out.is_empty() => {
+            Some(Validation::new(source, held_out, run.train.validate_every))
+        }
+        _ => None,
+    };
     let steps = StageTwo {
         method,
         resume: &resume,
         done,
         every: run.train.checkpoint_every,
         total: source_steps + run.train.target_steps,
+        validation,
     };
+    let source_pool = |seed: u64| LabelledPool::new(&source_parts, run.train.batch_size, seed);
     if source_steps > 0 {
-        let pool =
-            LabelledPool::new(&source_parts, run.train.batch_size, run.seed ^ 0x5c).augmented(run.train.augmentation());
+        let pool = source_pool(run.seed ^ 0x5c).augmented(run.train.augmentation());
         steps.run(&mut model, &pool, "simulated corpora", 0, source_steps)?;
     }
-    let pool =
-        LabelledPool::new(&target_part, run.train.batch_size, run.seed ^ 0x7a).augmented(run.train.augmentation());
+    let mut pool = LabelledPool::new(&target_part, run.train.batch_size, run.seed ^ 0x7a);
+    if run.train.target_mix > 0.0 && source_steps > 0 {
+        pool = pool.mixed_with(source_pool(0), run.train.target_mix);
+    }
+    let pool = pool.augmented(run.train.augmentation());
     steps.run(&mut model, &pool, "the target's labels", source_steps, run.train.target_steps)?;
     model.finish_training(&LabelledPool::new(&target_part, 1, 0))?;
     model.save(dir)?;
@@ -122,13 +135,45 @@ pub fn train(
 }
 
 /// The step bookkeeping of one method's stage II: `total` steps over both phases, the first
-/// `done` already taken (a resumed run), a resume state every `every` steps (0: never).
+/// `done` already taken (a resumed run), a resume state every `every` steps (0: never), the
+/// held-out error printed every `validation.every` steps.
 struct StageTwo<'a> {
     method: Method,
     resume: &'a Resume,
     done: u64,
     every: u64,
     total: u64,
+    validation: Option<Validation<'a>>,
+}
+
+/// Snapshots held out of training (at most [`Validation::MAX_SNAPSHOTS`] of them, evenly spread)
+/// on which a model's fused one-step error is measured during stage II.
+struct Validation<'a> {
+    source: &'a Corpus,
+    snapshots: Vec<usize>,
+    every: u64,
+}
+
+impl<'a> Validation<'a> {
+    /// Enough snapshots for a curve (the error's standard error is a few percent) at a cost of
+    /// a fraction of a second per check.
+    const MAX_SNAPSHOTS: usize = 512;
+
+    fn new(source: &'a Corpus, held_out: &[usize], every: u64) -> Self {
+        let stride = held_out.len().div_ceil(Self::MAX_SNAPSHOTS);
+        Self { source, snapshots: held_out.iter().copied().step_by(stride).collect(), every }
+    }
+
+    /// The model's mean fused 3D error (m) at the held-out snapshots, one sampling step.
+    fn error(&self, model: &mut Trained) -> Result<f64, RunError> {
+        let all: Vec<usize> = (0..self.source.receivers.len()).collect();
+        let inputs = Inputs::new(&self.source.frames, &self.snapshots, &all);
+        let estimates = model.predict(&inputs, 1)?;
+        let truth = self.snapshots.iter().map(|&i| self.source.positions_m[i]);
+        let total: f64 =
+            estimates.iter().zip(truth).map(|(e, t)| (0..3).map(|a| (e[a] - t[a]).powi(2)).sum::<f64>().sqrt()).sum();
+        Ok(total / self.snapshots.len() as f64)
+    }
 }
 
 impl StageTwo<'_> {
@@ -161,6 +206,10 @@ impl StageTwo<'_> {
                     "[run] {} on {on}: step {batch}/{steps}, loss {loss:.4}, {rate:.1} steps/s",
                     self.method.name()
                 );
+            }
+            if let Some(validation) = self.validation.as_ref().filter(|v| step.is_multiple_of(v.every)) {
+                let error = validation.error(model)?;
+                eprintln!("[run] {}: step {step}, error on the held-out flights {error:.2} m", self.method.name());
             }
         }
         Ok(())
