@@ -14,7 +14,7 @@ use std::path::PathBuf;
 
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
-use skysense_dsp::frontend::{ClutterFilter, ClutterKind};
+use skysense_dsp::frontend::{AlignKind, Aligner, ClutterFilter, ClutterKind};
 use skysense_sim::{DirectLocalizer, DpeConfig, DpeError, Hypothesis, Simulator, TrackPoint, Tracker, TrackerConfig};
 
 use crate::dataset::{ChannelFile, DatasetError};
@@ -26,6 +26,9 @@ pub struct PhysicsConfig {
     /// The scene file the localizer believes (in a run file, resolved against its folder);
     /// nothing physical is computed without it.
     pub scene: Option<PathBuf>,
+    /// Alignment of each CFR on the static echo, before the clutter removal (against the
+    /// flight's first snapshot; [`AlignKind`]).
+    pub align: AlignKind,
     /// Snapshots of the centred moving mean removed from each CFR (slow-time clutter removal).
     pub clutter_window: usize,
     /// The direct localizer.
@@ -36,7 +39,13 @@ pub struct PhysicsConfig {
 
 impl Default for PhysicsConfig {
     fn default() -> Self {
-        Self { scene: None, clutter_window: 64, localizer: DpeConfig::default(), tracker: TrackerConfig::default() }
+        Self {
+            scene: None,
+            align: AlignKind::None,
+            clutter_window: 64,
+            localizer: DpeConfig::default(),
+            tracker: TrackerConfig::default(),
+        }
     }
 }
 
@@ -118,8 +127,9 @@ pub fn localize(
 }
 
 /// The frames of a [`RunLocalizer`] for the snapshots `range` (flight-local) of one flight's channel
-/// files `channels` (the corpus' receiver order), clutter removed over `clutter_window`
-/// snapshots: the corpus receiver i goes to the scene receiver `slots[i]`; a corpus receiver not
+/// files `channels` (the corpus' receiver order), aligned by `config.align` and clutter removed
+/// over `config.clutter_window` snapshots: the corpus receiver i goes to the scene receiver
+/// `slots[i]`; a corpus receiver not
 /// `taking_part` (indices into `channels`), and a scene receiver the corpus lacks, send zeros
 /// (they add nothing to the fits).
 pub fn scene_frames(
@@ -127,10 +137,10 @@ pub fn scene_frames(
     slots: &[usize],
     channels: &[ChannelFile],
     taking_part: &[usize],
-    clutter_window: usize,
+    config: &PhysicsConfig,
     range: Range<usize>,
 ) -> Result<Vec<Vec<Vec<Complex64>>>, DatasetError> {
-    let echoes = slow_time_echoes(channels, taking_part, clutter_window, range)?;
+    let echoes = slow_time_echoes(channels, taking_part, config, range)?;
     let receivers = localizer.simulator().receivers().len();
     Ok(echoes
         .into_iter()
@@ -146,15 +156,17 @@ pub fn scene_frames(
 }
 
 /// Per snapshot of `range` (flight-local), the echo CFR of every receiver of `channels` taking
-/// part (empty for the others): the CFR minus its centred moving mean over `window` snapshots
-/// of the flight ([`ClutterKind::Centred`], fewer at the flight's ends).
+/// part (empty for the others): the CFR aligned on the flight's first ([`AlignKind`]), minus
+/// its centred moving mean over `config.clutter_window` snapshots of the flight
+/// ([`ClutterKind::Centred`], fewer at the flight's ends).
 fn slow_time_echoes(
     channels: &[ChannelFile],
     taking_part: &[usize],
-    window: usize,
+    config: &PhysicsConfig,
     range: Range<usize>,
 ) -> Result<Vec<Vec<Vec<Complex64>>>, DatasetError> {
     let snapshots = channels[0].shape().snapshots;
+    let window = config.clutter_window;
     let half = window.max(1) / 2;
     // Reading half a window either side of `range` gives its snapshots the windows they have
     // in the whole flight.
@@ -164,9 +176,16 @@ fn slow_time_echoes(
         if !taking_part.contains(&m) {
             continue;
         }
-        let width = channel.shape().per_snapshot();
+        let (shape, width) = (channel.shape(), channel.shape().per_snapshot());
+        let (ports, subcarriers) = (shape.tx_ports * shape.rx_ports, shape.subcarriers);
+        let mut aligner = match config.align {
+            AlignKind::None => Aligner::new(AlignKind::None, ports, subcarriers),
+            kind => Aligner::with_reference(kind, ports, subcarriers, &channel.read_cfr(0..1)?),
+        };
+        let mut cfr = channel.read_cfr(lo..hi)?;
+        aligner.align(&mut cfr);
         let mut filter = ClutterFilter::new(ClutterKind::Centred, window, width);
-        let mut echoes = filter.push(channel.read_cfr(lo..hi)?);
+        let mut echoes = filter.push(cfr);
         echoes.extend(filter.finish());
         for (i, t) in range.clone().enumerate() {
             let row = &echoes[(t - lo) * width..(t - lo + 1) * width];

@@ -70,6 +70,16 @@ impl Aligner {
         Self { kind, subcarriers, reference: Vec::new(), reference_power: vec![0.0; ports] }
     }
 
+    /// An aligner whose reference is `reference` (one `[port][subcarrier]` snapshot, the
+    /// flight's first), for a consumer that starts within the flight.
+    pub fn with_reference(kind: AlignKind, ports: usize, subcarriers: usize, reference: &[Complex32]) -> Self {
+        let mut aligner = Self::new(kind, ports, subcarriers);
+        if kind != AlignKind::None {
+            aligner.align(&mut reference.to_vec());
+        }
+        aligner
+    }
+
     /// Aligns `snapshots` (a whole number of `[port][subcarrier]` snapshots, in time order) in
     /// place; the first snapshot of the flight becomes the reference and stays as it is.
     pub fn align(&mut self, snapshots: &mut [Complex32]) {
@@ -148,6 +158,9 @@ mod tests {
             let worst = later.iter().zip(&reference).map(|(x, r)| (x - r).norm()).fold(0.0f32, f32::max);
             assert!(worst < 1e-5, "gain {a}: residual {worst}");
         }
+        let mut later = cfr(&statics, k, Complex64::from_polar(0.5, 1.0));
+        Aligner::with_reference(AlignKind::Static, 1, k, &reference).align(&mut later);
+        assert!(later.iter().zip(&reference).all(|(x, r)| (x - r).norm() < 1e-5), "a given reference");
         let mut off = cfr(&statics, k, Complex64::from_polar(1.0, 0.8));
         Aligner::new(AlignKind::None, 1, k).align(&mut off);
         assert!((off[0] - reference[0]).norm() > 0.5, "`none` leaves the snapshot as recorded");

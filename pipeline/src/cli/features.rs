@@ -27,7 +27,7 @@ pub struct FeaturesArgs {
     /// Alignment before the clutter filter: none; static (fit each snapshot's complex gain and
     /// delay drift against its flight's first snapshot, where the static echo dominates, and
     /// divide them out: a residual carrier offset, phase noise and clock drift otherwise keep the
-    /// static echo from cancelling).
+    /// static echo from cancelling). The physics localizer (`--physics-scene`) aligns alike.
     #[arg(long, value_parser = named::<AlignKind>(), default_value = "none")]
     pub align: AlignKind,
     /// Static-clutter suppression along slow time: none; mean (subtract the mean of the W most
@@ -73,6 +73,7 @@ pub fn run(args: &FeaturesArgs) -> anyhow::Result<()> {
     let physics = match &args.physics_scene {
         Some(scene) => Some(PhysicsConfig {
             scene: Some(crate::shipped::resolve(crate::shipped::Kind::Scene, scene)?),
+            align: args.align,
             clutter_window: args.physics_clutter_window,
             ..PhysicsConfig::default()
         }),

@@ -20,7 +20,7 @@
 //! Doppler (`-(1/lambda) d(length)/dt`). At a decimated snapshot rate it aliases (a UAV's echo
 //! reaches about 300 Hz at 3.75 GHz; 10 ms snapshots leave +-50 Hz).
 //!
-//! Attributes of `Physics`: `scene` (the scene file the localizer believed), `clutter_window`,
+//! Attributes of `Physics`: `scene` (the scene file the localizer believed), `align`, `clutter_window`,
 //! `paths` (P).
 
 use std::path::Path;
@@ -130,6 +130,7 @@ pub(super) fn write_physics(
     }
     let group = file.create_group("Physics").in_file(at)?;
     write_text_attr(&group, "scene", &scene_path.display().to_string()).in_file(at)?;
+    write_text_attr(&group, "align", skysense_dsp::Named::name(config.align)).in_file(at)?;
     for (name, value) in [("clutter_window", config.clutter_window as f64), ("paths", PHYSICS_PATHS as f64)] {
         group.new_attr::<f64>().create(name).and_then(|a| a.write_scalar(&value)).in_file(at)?;
     }
@@ -161,8 +162,7 @@ fn localize_flight(
     let mut run = RunLocalizer::new(localizer, Some(config.tracker), interval_s);
     // First pass: the fits and the tracker.
     for start in (0..n).step_by(CHUNK) {
-        let frames =
-            scene_frames(localizer, slots, files, &everyone, config.clutter_window, start..(start + CHUNK).min(n))?;
+        let frames = scene_frames(localizer, slots, files, &everyone, config, start..(start + CHUNK).min(n))?;
         for frame in &frames {
             run.push(frame).map_err(fail)?;
             bar.inc(1);
@@ -194,8 +194,7 @@ fn localize_flight(
     let mut doppler = vec![f64::NAN; m * n];
     let mut previous: Option<Vec<Vec<Complex64>>> = None;
     for start in (0..n).step_by(CHUNK) {
-        let frames =
-            scene_frames(localizer, slots, files, &everyone, config.clutter_window, start..(start + CHUNK).min(n))?;
+        let frames = scene_frames(localizer, slots, files, &everyone, config, start..(start + CHUNK).min(n))?;
         for (offset, frame) in frames.into_iter().enumerate() {
             let i = start + offset;
             if let (Some(before), Some((position, velocity))) = (&previous, estimate(i)) {

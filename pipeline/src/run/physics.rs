@@ -65,7 +65,7 @@ pub fn physics_prediction(
             next += 1;
         }
         for (start, end) in runs {
-            let frames = scene_frames(&localizer, &slots, &channels, taking_part, config.clutter_window, start..end)?;
+            let frames = scene_frames(&localizer, &slots, &channels, taking_part, config, start..end)?;
             let tracker = track.then_some(config.tracker);
             let found = localize(&localizer, tracker, interval_s, &frames)
                 .map_err(|source| RunError::Physics { corpus: target.dir.clone(), source })?;
