@@ -254,9 +254,10 @@ fn demo_from_any_folder_beats_the_mean_and_gains_from_simulation() {
     let without = report_cm(&report, "cm with simulated pre-training,");
     let mean = report_cm(&report, "every test point at the mean labelled position:");
     record("demo-reduced", &[("skysense_over_mean", with_sim / mean), ("with_sim_over_no_sim", with_sim / without)]);
-    // Measured at seed offsets 0-4 (the demo's run file fixes 1 libtorch thread): SkySense /
-    // mean position 0.70, 0.89, < 0.9, < 0.9, 0.93; with / without simulation 0.80, 0.92, < 1,
-    // < 1, 0.89 (BENCHMARKS.md). A model that learned nothing scores 0.98-1.02.
+    // Measured at seed offsets 0-4 before the front end aligned (the demo's run file fixes 1
+    // libtorch thread): SkySense / mean position 0.70, 0.89, < 0.9, < 0.9, 0.93; with / without
+    // simulation 0.80, 0.92, < 1, < 1, 0.89 (BENCHMARKS.md). Aligned, the whole demo at offset 0
+    // gives 0.42 and 0.60. A model that learned nothing scores 0.98-1.02.
     assert!(with_sim < 0.97 * mean, "SkySense {with_sim} cm against {mean} cm for the mean position");
     assert!(with_sim < without, "pre-training on simulation: {with_sim} cm, without: {without} cm");
 }
