@@ -129,9 +129,8 @@ pub fn localize(
 /// The frames of a [`RunLocalizer`] for the snapshots `range` (flight-local) of one flight's channel
 /// files `channels` (the corpus' receiver order), aligned by `config.align` and clutter removed
 /// over `config.clutter_window` snapshots: the corpus receiver i goes to the scene receiver
-/// `slots[i]`; a corpus receiver not
-/// `taking_part` (indices into `channels`), and a scene receiver the corpus lacks, send zeros
-/// (they add nothing to the fits).
+/// `slots[i]`; a corpus receiver not `taking_part` (indices into `channels`), and a scene
+/// receiver the corpus lacks, send zeros (they add nothing to the fits).
 pub fn scene_frames(
     localizer: &DirectLocalizer,
     slots: &[usize],

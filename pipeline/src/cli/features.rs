@@ -24,10 +24,10 @@ pub struct FeaturesArgs {
     /// Delay taps L kept after the IFFT.
     #[arg(long, default_value_t = FrontEndConfig::default().taps)]
     pub taps: usize,
-    /// Alignment before the clutter filter: none; static (fit each snapshot's complex gain and
-    /// delay drift against its flight's first snapshot, where the static echo dominates, and
-    /// divide them out: a residual carrier offset, phase noise and clock drift otherwise keep the
-    /// static echo from cancelling). The physics localizer (`--physics-scene`) aligns alike.
+    /// Alignment before the clutter filter: none; static (fit each snapshot's complex gain
+    /// against its flight's first snapshot, where the static echo dominates, and divide it out:
+    /// a residual carrier offset, phase noise and gain drift otherwise keep the static echo from
+    /// cancelling). The physics localizer (`--physics-scene`) aligns alike.
     #[arg(long, value_parser = named::<AlignKind>(), default_value = "none")]
     pub align: AlignKind,
     /// Static-clutter suppression along slow time: none; mean (subtract the mean of the W most

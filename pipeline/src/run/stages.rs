@@ -197,6 +197,12 @@ impl StageTwo<'_> {
             if !loss.is_finite() {
                 return Err(RunError::NonFinite { stage: self.method.name(), on, batch, step, loss });
             }
+            // Before the resume state: the check draws from the model's noise stream, which the
+            // state must hold as an uninterrupted run has it after this step.
+            if let Some(validation) = self.validation.as_ref().filter(|v| step.is_multiple_of(v.every)) {
+                let error = validation.error(model)?;
+                eprintln!("[run] {}: step {step}, error on the held-out flights {error:.2} m", self.method.name());
+            }
             if step.checked_rem(self.every) == Some(0) && step < self.total {
                 self.resume.save(model, step)?;
             }
@@ -206,10 +212,6 @@ impl StageTwo<'_> {
                     "[run] {} on {on}: step {batch}/{steps}, loss {loss:.4}, {rate:.1} steps/s",
                     self.method.name()
                 );
-            }
-            if let Some(validation) = self.validation.as_ref().filter(|v| step.is_multiple_of(v.every)) {
-                let error = validation.error(model)?;
-                eprintln!("[run] {}: step {step}, error on the held-out flights {error:.2} m", self.method.name());
             }
         }
         Ok(())
