@@ -29,11 +29,12 @@ pub struct DemoArgs {
     /// shipped scenes, written into `OUT/scenes/` so that the outputs keep what made them).
     #[arg(long)]
     pub scenes: Option<PathBuf>,
-    /// Flights of the simulated source corpus. Simulation is cheap (64 flights take about 15 s)
-    /// and the learned methods mostly learn their training flights by heart: on an `ideal`
-    /// target SkySense gave 10.4 m with 16 flights and 9.4 m with 64 (mean of three seeds,
-    /// BENCHMARKS.md).
-    #[arg(long, default_value_t = 64)]
+    /// Flights of the simulated source corpus. Simulation is cheap (128 flights take about
+    /// 20 s) and the learned methods mostly learn their training flights by heart: on an
+    /// `ideal` target SkySense gave 10.4 m with 16 flights and 9.4 m with 64 (mean of three
+    /// seeds), and on the `measured-like` one 128 flights with 4,000 steps gave 9% less than 64
+    /// with 2,000 (two seeds; BENCHMARKS.md).
+    #[arg(long, default_value_t = 128)]
     pub flights: usize,
     /// Flights of the `measured-like` target corpus (1% of their training snapshots labelled).
     #[arg(long, default_value_t = 8)]
