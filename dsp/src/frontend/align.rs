@@ -74,10 +74,17 @@ impl Aligner {
     /// flight's first), for a consumer that starts within the flight.
     pub fn with_reference(kind: AlignKind, ports: usize, subcarriers: usize, reference: &[Complex32]) -> Self {
         let mut aligner = Self::new(kind, ports, subcarriers);
-        if kind != AlignKind::None {
-            aligner.align(&mut reference.to_vec());
-        }
+        aligner.set_reference(reference);
         aligner
+    }
+
+    /// Makes `snapshot` the reference, with its power per port.
+    fn set_reference(&mut self, snapshot: &[Complex32]) {
+        let k = self.subcarriers;
+        self.reference = snapshot.to_vec();
+        for (power, r) in self.reference_power.iter_mut().zip(snapshot.chunks_exact(k)) {
+            *power = r.iter().map(|x| f64::from(x.norm_sqr())).sum();
+        }
     }
 
     /// Aligns `snapshots` (a whole number of `[port][subcarrier]` snapshots, in time order) in
@@ -90,10 +97,7 @@ impl Aligner {
         let width = self.reference_power.len() * k;
         for snapshot in snapshots.chunks_exact_mut(width) {
             if self.reference.is_empty() {
-                self.reference = snapshot.to_vec();
-                for (power, r) in self.reference_power.iter_mut().zip(snapshot.chunks_exact(k)) {
-                    *power = r.iter().map(|x| f64::from(x.norm_sqr())).sum();
-                }
+                self.set_reference(snapshot);
                 continue;
             }
             for ((h, r), &power) in

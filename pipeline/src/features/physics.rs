@@ -27,6 +27,7 @@ use std::path::Path;
 
 use ndarray::{Array2, Array3};
 use num_complex::Complex64;
+use skysense_dsp::Named;
 use skysense_sim::{DirectLocalizer, Scene, Simulator, TargetState, Vec3};
 
 use super::FeaturesError;
@@ -130,7 +131,7 @@ pub(super) fn write_physics(
     }
     let group = file.create_group("Physics").in_file(at)?;
     write_text_attr(&group, "scene", &scene_path.display().to_string()).in_file(at)?;
-    write_text_attr(&group, "align", skysense_dsp::Named::name(config.align)).in_file(at)?;
+    write_text_attr(&group, "align", config.align.name()).in_file(at)?;
     for (name, value) in [("clutter_window", config.clutter_window as f64), ("paths", PHYSICS_PATHS as f64)] {
         group.new_attr::<f64>().create(name).and_then(|a| a.write_scalar(&value)).in_file(at)?;
     }

@@ -10,6 +10,7 @@ use super::config::RunConfig;
 use super::corpus::Corpus;
 use super::resume::{remove_folder, Resume};
 use super::RunError;
+use crate::eval::ErrorStats;
 
 /// The learner's config for this run: input width from the data; the encoder trains from scratch
 /// when stage I is skipped (a near-frozen random encoder would be meaningless); the curriculum
@@ -168,11 +169,8 @@ impl<'a> Validation<'a> {
     fn error(&self, model: &mut Trained) -> Result<f64, RunError> {
         let all: Vec<usize> = (0..self.source.receivers.len()).collect();
         let inputs = Inputs::new(&self.source.frames, &self.snapshots, &all);
-        let estimates = model.predict(&inputs, 1)?;
-        let truth = self.snapshots.iter().map(|&i| self.source.positions_m[i]);
-        let total: f64 =
-            estimates.iter().zip(truth).map(|(e, t)| (0..3).map(|a| (e[a] - t[a]).powi(2)).sum::<f64>().sqrt()).sum();
-        Ok(total / self.snapshots.len() as f64)
+        let truth: Vec<[f64; 3]> = self.snapshots.iter().map(|&i| self.source.positions_m[i]).collect();
+        Ok(ErrorStats::from_positions(&model.predict(&inputs, 1)?, &truth)?.mean_cm / 100.0)
     }
 }
 
