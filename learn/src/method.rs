@@ -42,11 +42,15 @@ pub enum Method {
     /// The multiple-hypothesis tracker over the direct fits, smoothed over each run of test
     /// snapshots (`skysense_sim::Tracker`): no labels, no learning (fused view only).
     PhysicsTrack,
+    /// The same tracker with SkySense's fused posterior of each snapshot as its prior
+    /// (`skysense_sim::PositionPrior`): the echoes' fits, with the learned model choosing
+    /// among the places they cannot tell apart (fused view only; needs `skysense` in the run).
+    PhysicsGuided,
 }
 
 impl Method {
     /// Every method, in the order of reports.
-    pub const ALL: [Method; 8] = [
+    pub const ALL: [Method; 9] = [
         Method::Skysense,
         Method::Discriminative,
         Method::Ddpm,
@@ -55,6 +59,7 @@ impl Method {
         Method::Classical,
         Method::Physics,
         Method::PhysicsTrack,
+        Method::PhysicsGuided,
     ];
 
     /// The name in reports.
@@ -68,13 +73,19 @@ impl Method {
             Method::Classical => "classical",
             Method::Physics => "physics",
             Method::PhysicsTrack => "physics-track",
+            Method::PhysicsGuided => "physics-guided",
         }
     }
 
     /// Whether the method is learned (trained and checkpointed; the classical and physics ones
     /// are not).
     pub fn is_learned(self) -> bool {
-        !matches!(self, Method::Classical | Method::Physics | Method::PhysicsTrack)
+        !matches!(self, Method::Classical) && !self.is_physics()
+    }
+
+    /// Whether the method is one of the physics localizer's (the scene's model in the loop).
+    pub fn is_physics(self) -> bool {
+        matches!(self, Method::Physics | Method::PhysicsTrack | Method::PhysicsGuided)
     }
 }
 
@@ -143,7 +154,7 @@ impl Trained {
             Method::FcAeGpr => {
                 Trained::Other(method, Box::new(FcAeGpr::new(cfg, &baselines.autoencoder, &baselines.gp, normalizer)?))
             }
-            Method::Classical | Method::Physics | Method::PhysicsTrack => {
+            Method::Classical | Method::Physics | Method::PhysicsTrack | Method::PhysicsGuided => {
                 return Err(LearnError::Batch("the classical and physics methods are not learned"))
             }
             Method::Sslul => {
@@ -164,7 +175,7 @@ impl Trained {
             Method::Ddpm => Trained::Other(method, Box::new(Ddpm::load(dir, device)?)),
             Method::FcAeGpr => Trained::Other(method, Box::new(FcAeGpr::load(dir, device)?)),
             Method::Sslul => Trained::Other(method, Box::new(Sslul::load(dir, device)?)),
-            Method::Classical | Method::Physics | Method::PhysicsTrack => {
+            Method::Classical | Method::Physics | Method::PhysicsTrack | Method::PhysicsGuided => {
                 return Err(LearnError::Batch("the classical and physics methods have no checkpoint"))
             }
         })

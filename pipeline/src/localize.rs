@@ -15,7 +15,9 @@ use std::path::PathBuf;
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 use skysense_dsp::frontend::{AlignKind, Aligner, ClutterFilter, ClutterKind};
-use skysense_sim::{DirectLocalizer, DpeConfig, DpeError, Hypothesis, Simulator, TrackPoint, Tracker, TrackerConfig};
+use skysense_sim::{
+    DirectLocalizer, DpeConfig, DpeError, Hypothesis, PositionPrior, Simulator, TrackPoint, Tracker, TrackerConfig,
+};
 
 use crate::dataset::{ChannelFile, DatasetError};
 
@@ -65,7 +67,8 @@ pub fn receiver_slots(sim: &Simulator, names: &[String]) -> Result<Vec<usize>, M
 /// What the physics localizer makes of a run of consecutive snapshots.
 #[derive(Debug, Clone)]
 pub struct Localization {
-    /// Per snapshot, the global fit's best hypothesis (`None`: no fix).
+    /// Per snapshot, the global fit's best hypothesis (`None`: no fix); empty where the
+    /// snapshot fits were not run.
     pub fixes: Vec<Option<Hypothesis>>,
     /// Per snapshot, the tracker's smoothed estimate (`None` where no track was alive); empty
     /// where the tracker was not run.
@@ -77,27 +80,38 @@ pub struct Localization {
 /// [`DirectLocalizer::locate`]), `interval_s` after the previous one.
 pub struct RunLocalizer<'a> {
     localizer: &'a DirectLocalizer<'a>,
+    snapshot_fits: bool,
     tracker: Option<Tracker<'a>>,
     interval_s: f64,
     fixes: Vec<Option<Hypothesis>>,
 }
 
 impl<'a> RunLocalizer<'a> {
-    /// A run fitted with `localizer`, tracked with `tracker` where given.
-    pub fn new(localizer: &'a DirectLocalizer<'a>, tracker: Option<TrackerConfig>, interval_s: f64) -> Self {
+    /// A run fitted with `localizer`: every frame's global fit where `snapshot_fits` (the
+    /// costly part: the tracker refits its tracks locally and runs the global fit only every
+    /// `spawn_every` frames), tracked with `tracker` where given.
+    pub fn new(
+        localizer: &'a DirectLocalizer<'a>,
+        snapshot_fits: bool,
+        tracker: Option<TrackerConfig>,
+        interval_s: f64,
+    ) -> Self {
         let tracker = tracker.map(|config| Tracker::new(localizer, config));
-        RunLocalizer { localizer, tracker, interval_s, fixes: Vec::new() }
+        RunLocalizer { localizer, snapshot_fits, tracker, interval_s, fixes: Vec::new() }
     }
 
-    /// Takes the next frame: its global fit, and the tracker's update.
-    pub fn push(&mut self, frame: &[Vec<Complex64>]) -> Result<(), DpeError> {
-        self.fixes.push(match self.localizer.locate(frame) {
-            Ok(h) => h.into_iter().next(),
-            Err(DpeError::NoFix(_)) => None,
-            Err(e) => return Err(e),
-        });
+    /// Takes the next frame: its global fit, and the tracker's update with the frame's `prior`
+    /// (if any, [`Tracker::update_with`]).
+    pub fn push(&mut self, frame: &[Vec<Complex64>], prior: Option<&PositionPrior>) -> Result<(), DpeError> {
+        if self.snapshot_fits {
+            self.fixes.push(match self.localizer.locate(frame) {
+                Ok(h) => h.into_iter().next(),
+                Err(DpeError::NoFix(_)) => None,
+                Err(e) => return Err(e),
+            });
+        }
         if let Some(tracker) = self.tracker.as_mut() {
-            match tracker.update(self.interval_s, frame) {
+            match tracker.update_with(self.interval_s, frame, prior) {
                 Ok(_) | Err(DpeError::NoFix(_)) => {}
                 Err(e) => return Err(e),
             }
@@ -112,16 +126,19 @@ impl<'a> RunLocalizer<'a> {
     }
 }
 
-/// [`RunLocalizer`] over the frames `frames`, all at once.
+/// [`RunLocalizer`] over the frames `frames`, all at once, with one prior per frame from
+/// `priors` where given (its length is that of `frames`).
 pub fn localize(
     localizer: &DirectLocalizer,
+    snapshot_fits: bool,
     tracker: Option<TrackerConfig>,
     interval_s: f64,
     frames: &[Vec<Vec<Complex64>>],
+    priors: Option<&[Option<PositionPrior>]>,
 ) -> Result<Localization, DpeError> {
-    let mut run = RunLocalizer::new(localizer, tracker, interval_s);
-    for frame in frames {
-        run.push(frame)?;
+    let mut run = RunLocalizer::new(localizer, snapshot_fits, tracker, interval_s);
+    for (i, frame) in frames.iter().enumerate() {
+        run.push(frame, priors.and_then(|p| p.get(i)).and_then(Option::as_ref))?;
     }
     Ok(run.finish())
 }

@@ -111,4 +111,4 @@ pub use realism::Realism;
 pub use scene::{FlightRegion, RadioSettings, Scene, SceneError, Station};
 pub use simulator::{snapshot_seed, Simulator};
 pub use synthesis::{bistatic_echo, FlightSynthesis, SnapshotOutput};
-pub use track::{log_likelihood_ratio, TrackPoint, Tracker, TrackerConfig};
+pub use track::{log_likelihood_ratio, PositionPrior, TrackPoint, Tracker, TrackerConfig};

@@ -14,6 +14,13 @@
 //! sums these with the weight `exp(-age / memory_frames)`; a new track inherits the worst
 //! score of the tracks it joins, so that it must outfit them to lead.
 //!
+//! A frame may come with a [`PositionPrior`], a Gaussian belief from outside the echoes (a
+//! learned posterior). Then every global fit also gets the hypothesis refined from the prior's
+//! mean, so that the place the prior points at is among the tracks even where places elsewhere
+//! outscore it on the coarse grid, and each track's frame score adds `prior_weight` times its log prior density relative to the frame's
+//! best track: the prior picks among places whose fits are alike (the ring, the interference
+//! fringes in height) and hardly moves a track the echoes pin down.
+//!
 //! Two outputs: causal ([`Tracker::update`]: the best-scored track at each frame) and offline
 //! ([`Tracker::smoothed`]: at each frame the track whose fits, weighted `exp(-|age| /
 //! memory_frames)` over the past and the future, are best; frames a track was not alive count at
@@ -44,6 +51,9 @@ pub struct TrackerConfig {
     pub max_speed_mps: f64,
     /// Two tracks closer than this merge into the better-scored one (m).
     pub separation_m: f64,
+    /// Weight of a frame's [`PositionPrior`] log density in its tracks' scores (0: the prior
+    /// only seeds a hypothesis).
+    pub prior_weight: f64,
 }
 
 impl Default for TrackerConfig {
@@ -56,6 +66,7 @@ impl Default for TrackerConfig {
             velocity_gain: 0.3,
             max_speed_mps: 25.0,
             separation_m: 0.3,
+            prior_weight: 1.0,
         }
     }
 }
@@ -71,6 +82,38 @@ pub struct TrackPoint {
     pub covariance_m2: Option<Matrix3<f64>>,
     /// Share of the frame's echo energy the fit explains.
     pub explained: f64,
+}
+
+/// Gauss-Newton steps of the fit started at a prior's mean.
+const REFINE_FROM_PRIOR: usize = 24;
+
+/// A Gaussian belief of the UAV's position at one frame from outside its echoes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PositionPrior {
+    mean: Vec3,
+    /// The inverse of the covariance (m^-2).
+    precision: Matrix3<f64>,
+}
+
+impl PositionPrior {
+    /// The belief with `mean` (m) and `covariance_m2` (m^2, symmetrised); `None` unless that is
+    /// finite and positive definite.
+    pub fn new(mean: Vec3, covariance_m2: Matrix3<f64>) -> Option<Self> {
+        let symmetric = (covariance_m2 + covariance_m2.transpose()) * 0.5;
+        let precision = symmetric.cholesky()?.inverse();
+        (mean.is_finite() && precision.iter().all(|v| v.is_finite())).then_some(Self { mean, precision })
+    }
+
+    /// The mean (m).
+    pub fn mean(&self) -> Vec3 {
+        self.mean
+    }
+
+    /// The squared Mahalanobis distance of `p` (m) from the mean.
+    pub fn distance_squared(&self, p: Vec3) -> f64 {
+        let r = nalgebra::Vector3::new(p.x - self.mean.x, p.y - self.mean.y, p.z - self.mean.z);
+        r.dot(&(self.precision * r))
+    }
 }
 
 /// One carried track.
@@ -110,6 +153,16 @@ impl<'a> Tracker<'a> {
     /// after the previous frame: the best-scored track's point. A frame without echo energy
     /// keeps the tracks' predictions and is answered with [`DpeError::NoFix`].
     pub fn update(&mut self, dt_s: f64, echoes: &[Vec<Complex64>]) -> Result<TrackPoint, DpeError> {
+        self.update_with(dt_s, echoes, None)
+    }
+
+    /// [`Tracker::update`] with the frame's `prior`, if any (see the module docs).
+    pub fn update_with(
+        &mut self,
+        dt_s: f64,
+        echoes: &[Vec<Complex64>],
+        prior: Option<&PositionPrior>,
+    ) -> Result<TrackPoint, DpeError> {
         if let Err(error) = self.localizer.check(echoes) {
             self.coast(dt_s);
             return Err(error);
@@ -133,7 +186,16 @@ impl<'a> Tracker<'a> {
             let far = |h: &Hypothesis| {
                 refitted.iter().all(|t| (t.point.position - h.position).length() >= config.separation_m)
             };
-            for hypothesis in self.localizer.locate(echoes).unwrap_or_default().into_iter().filter(far) {
+            let mut hypotheses = self.localizer.locate(echoes).unwrap_or_default();
+            if let Some(prior) = prior {
+                hypotheses.push(self.localizer.refine_from(echoes, prior.mean(), REFINE_FROM_PRIOR));
+            }
+            let mut spawned: Vec<Vec3> = Vec::new();
+            for hypothesis in hypotheses.into_iter().filter(far) {
+                if spawned.iter().any(|p| (*p - hypothesis.position).length() < config.separation_m) {
+                    continue;
+                }
+                spawned.push(hypothesis.position);
                 born.push(Track { id: self.lives.len(), point: self.point(hypothesis, Vec3::ZERO), score: 0.0 });
                 self.lives.push(Life { start: frame, points: Vec::new() });
             }
@@ -144,7 +206,13 @@ impl<'a> Tracker<'a> {
         }
         let best = refitted.iter().chain(&born).map(|t| t.point.explained).fold(f64::NEG_INFINITY, f64::max);
         let entries = echoes.iter().map(Vec::len).sum::<usize>();
-        let ratio = |explained: f64| log_likelihood_ratio(explained, best, entries);
+        // The prior's log density relative to the frame's best candidate, weighted.
+        let density = |p: Vec3| prior.map_or(0.0, |q| -0.5 * q.distance_squared(p));
+        let densest = refitted.iter().chain(&born).map(|t| density(t.point.position)).fold(f64::NEG_INFINITY, f64::max);
+        let ratio = |point: &TrackPoint| {
+            let llr = log_likelihood_ratio(point.explained, best, entries);
+            llr + config.prior_weight * (density(point.position) - densest)
+        };
         let decay = (-1.0 / config.memory_frames.max(1e-9)).exp();
         let inherited = refitted.iter().map(|t| t.score).fold(f64::INFINITY, f64::min);
         let inherited = if inherited.is_finite() { inherited } else { 0.0 };
@@ -152,7 +220,7 @@ impl<'a> Tracker<'a> {
             .into_iter()
             .map(|t| Track { score: decay * t.score, ..t })
             .chain(born.into_iter().map(|t| Track { score: decay * inherited, ..t }))
-            .map(|t| Track { score: t.score + ratio(t.point.explained), ..t })
+            .map(|t| Track { score: t.score + ratio(&t.point), ..t })
             .collect();
         tracks.sort_by(|a, b| b.score.total_cmp(&a.score));
         let mut kept: Vec<Track> = Vec::with_capacity(config.tracks);
@@ -164,9 +232,9 @@ impl<'a> Tracker<'a> {
             }
         }
         for track in &kept {
-            self.lives[track.id].points.push((track.point.clone(), ratio(track.point.explained)));
+            self.lives[track.id].points.push((track.point.clone(), ratio(&track.point)));
         }
-        self.worst.push(kept.iter().map(|t| ratio(t.point.explained)).fold(0.0, f64::min));
+        self.worst.push(kept.iter().map(|t| ratio(&t.point)).fold(0.0, f64::min));
         self.tracks = kept;
         Ok(self.tracks[0].point.clone())
     }

@@ -1,6 +1,8 @@
 //! The physics methods (`physics`, `physics-track`) as a run's methods on a small synthesized
 //! corpus: no labels are used, no model is trained, and with the scene the corpus was made
-//! from as their model they place the UAV far better than the mean labelled position.
+//! from as their model they place the UAV far better than the mean labelled position. And
+//! `physics-guided`, the tracker with SkySense's fused posterior as its prior, in a run that
+//! trains SkySense: its record, its estimates in `report/estimates.json`, its error.
 
 use std::path::Path;
 
@@ -10,21 +12,32 @@ use skysense_pipeline::eval::MethodResult;
 use skysense_pipeline::synth::{synthesize, SynthSettings};
 use skysense_sim::Realism;
 
-use crate::util::{record, seed, tempdir};
+use crate::util::{record, seed, tempdir, tiny_model_toml, torch_threads};
+
+/// The shipped twin's scene file.
+fn twin() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/ilmenau-twin.toml")
+}
+
+/// Synthesizes `flights` ideal flights of the twin with `seed` into `out`, every 32nd snapshot,
+/// at most 500 per flight.
+fn corpus(out: &Path, flights: usize, seed: u64) {
+    let settings = SynthSettings {
+        flights,
+        seed,
+        realism: Realism::ideal(),
+        decimate: 32,
+        max_snapshots: Some(500),
+        ..SynthSettings::new(twin(), out)
+    };
+    synthesize(&settings, &indicatif::ProgressBar::hidden()).unwrap();
+}
 
 #[test]
 fn the_physics_methods_localize_with_the_scene_model() {
     let dir = tempdir();
-    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/ilmenau-twin.toml");
-    let settings = SynthSettings {
-        flights: 2,
-        seed: seed(21),
-        realism: Realism::ideal(),
-        decimate: 32,
-        max_snapshots: Some(500),
-        ..SynthSettings::new(&scene, dir.path().join("target"))
-    };
-    synthesize(&settings, &indicatif::ProgressBar::hidden()).unwrap();
+    let scene = twin();
+    corpus(&dir.path().join("target"), 2, seed(21));
     let run = format!(
         "target = [\"target\"]\nlabel_fraction = 0.05\nseed = {}\nmethods = [\"physics\", \"physics-track\"]\n\
          [pretrain]\nsteps = 0\n[physics]\nscene = {:?}\n",
@@ -60,4 +73,70 @@ fn the_physics_methods_localize_with_the_scene_model() {
     // it is worse than the snapshot fits).
     assert!(track < 0.9 * reference, "physics-track {track} cm against the mean position's {reference} cm");
     assert!(snapshot < 0.75 * reference, "physics {snapshot} cm against the mean position's {reference} cm");
+}
+
+#[test]
+fn physics_guided_takes_skysense_posterior_as_its_prior() {
+    // The target re-flies the source's flights (as in the sim2real test), so the tiny SkySense
+    // learns a usable prior in a few hundred steps.
+    let dir = tempdir();
+    corpus(&dir.path().join("sim"), 4, seed(23));
+    corpus(&dir.path().join("target"), 4, seed(23));
+    let run = format!(
+        "source = [\"sim\"]\ntarget = [\"target\"]\nlabel_fraction = 0.05\nseed = {}\ntorch_threads = {}\n\
+         methods = [\"skysense\", \"physics-track\", \"physics-guided\"]\n\
+         [frontend]\ntaps = 64\nclutter = \"centred\"\nwindow = 32\n[pretrain]\nsteps = 0\n\
+         [train]\nsource_steps = 600\ntarget_steps = 60\nbatch_size = 64\n\
+         [eval]\nsteps = [1]\nhypotheses = 8\ncalibration_flights = 1\n[physics]\nscene = {:?}\n{}",
+        seed(3),
+        torch_threads(),
+        twin().display().to_string(),
+        tiny_model_toml(64)
+    );
+    std::fs::write(dir.path().join("run.toml"), run).unwrap();
+    let out = dir.path().join("run");
+    let args = RunArgs {
+        config: Some(dir.path().join("run.toml")),
+        out: out.clone(),
+        no_sim: false,
+        label_curve: vec![],
+        table: false,
+        latency: false,
+    };
+    let evaluation = run_stage(&args, Stage::Sim2Real).unwrap().expect("sim2real evaluates");
+    eprintln!("{}", evaluation.summary);
+    let fused = |method: Method| {
+        evaluation.results.iter().find(|r| r.method == method && r.view == "fusion").expect("a fused record").clone()
+    };
+    let (skysense, track, guided) =
+        (fused(Method::Skysense), fused(Method::PhysicsTrack), fused(Method::PhysicsGuided));
+    assert!(guided.calibration.is_some() && track.calibration.is_some(), "the fits' covariances are scored");
+
+    // The estimates file: the test snapshots' truth, and each headline record's estimates.
+    let estimates: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report/estimates.json")).unwrap()).unwrap();
+    let count = guided.stats.count;
+    assert_eq!(estimates["snapshots"].as_array().unwrap().len(), count);
+    assert_eq!(estimates["truth_m"].as_array().unwrap().len(), count);
+    let entry = estimates["estimates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["method"] == "physics-guided")
+        .expect("physics-guided's estimates");
+    let positions: Vec<[f64; 3]> = serde_json::from_value(entry["positions_m"].clone()).unwrap();
+    let truth: Vec<[f64; 3]> = serde_json::from_value(estimates["truth_m"].clone()).unwrap();
+    let rescored = skysense_pipeline::eval::ErrorStats::from_positions(&positions, &truth).unwrap();
+    assert!((rescored.mean_cm - guided.stats.mean_cm).abs() < 1e-6, "the file holds what was scored");
+
+    let reference = evaluation.mean_predictor.mean_cm;
+    let (s, t, g) = (skysense.stats.mean_cm, track.stats.mean_cm, guided.stats.mean_cm);
+    record(
+        "physics-guided-run",
+        &[("skysense_cm", s), ("physics_track_cm", t), ("physics_guided_cm", g), ("mean_position_cm", reference)],
+    );
+    // Measured over SKYSENSE_TEST_SEED 0..4: SkySense 0.60-0.84 of the mean position's error,
+    // physics-track 0.27-0.44, physics-guided 0.17-0.36 and 0.63-0.81 of physics-track's.
+    assert!(g < 0.6 * reference, "physics-guided {g} cm against the mean position's {reference} cm");
+    assert!(g < t, "physics-guided {g} cm against physics-track's {t} cm");
 }

@@ -39,6 +39,23 @@ fn bad_run_files_name_their_problem() {
     assert!(err.contains("train.target_mix") && err.contains("[0, 1)"), "{err}");
     let err = config_error(dir.path(), "target = [\"real\"]\n[frontend]\nalign = \"sideways\"\n");
     assert!(err.contains("sideways"), "{err}");
+    // `physics-guided` needs a scene, SkySense beside it and hypotheses for its prior.
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/ilmenau-twin.toml");
+    let guided = |methods: &str, hypotheses: usize| {
+        format!(
+            "target = [\"real\"]\nmethods = {methods}\n[eval]\nhypotheses = {hypotheses}\n[physics]\nscene = {:?}\n",
+            scene.display().to_string()
+        )
+    };
+    let err = config_error(dir.path(), &guided(r#"["physics-guided"]"#, 16));
+    assert!(err.contains("methods") && err.contains("`skysense` beside `physics-guided`"), "{err}");
+    let err = config_error(dir.path(), &guided(r#"["skysense", "physics-guided"]"#, 0));
+    assert!(err.contains("eval.hypotheses"), "{err}");
+    let err = config_error(dir.path(), "target = [\"real\"]\nmethods = [\"skysense\", \"physics-guided\"]\n");
+    assert!(err.contains("physics.scene"), "{err}");
+    let path = dir.path().join("run.toml");
+    std::fs::write(&path, guided(r#"["skysense", "physics-guided"]"#, 16)).unwrap();
+    assert!(RunConfig::from_file(&path).is_ok());
 }
 
 #[test]

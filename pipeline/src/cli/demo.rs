@@ -3,9 +3,10 @@
 //! synthesizes a small `ideal` corpus from
 //! `scenes/ilmenau-twin.toml` (the source) and a small `measured-like` corpus from
 //! `scenes/ilmenau-twin-perturbed.toml` (a stand-in for the measured target), inspects the
-//! target, runs `sim2real` with `configs/demo.toml` (SkySense, the discriminative baseline and
-//! the DDPM; a label-fraction curve for SkySense), runs SkySense again with `--no-sim`, and
-//! writes `report.md` beside the run folders.
+//! target, runs `sim2real` with `configs/demo.toml` (SkySense, the discriminative baseline, the
+//! DDPM and `physics-guided`, the physics tracker with SkySense's posterior as its prior; a
+//! label-fraction curve for SkySense), runs SkySense again with `--no-sim`, and writes
+//! `report.md` beside the run folders.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -117,6 +118,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
 
     let run_file = args.out.join("run.toml");
     let demo_run = crate::shipped::text(crate::shipped::Kind::Config, "demo").expect("configs/demo.toml is shipped");
+    let demo_run = physics_scene_in(demo_run, &scenes)?;
     write_bytes(&run_file, demo_run.as_bytes())?;
     let config = RunConfig::from_file(&run_file)?;
     let with_sim = args.out.join("run");
@@ -141,12 +143,23 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let target_only = stage(&no_sim_file, &without_sim, true, Vec::new())?;
 
     let mut report = String::from("# SkySense demo\n\n");
+    let guided = main
+        .results
+        .iter()
+        .find(|r| r.method == Method::PhysicsGuided)
+        .map(|r| {
+            format!(
+                " The physics tracker with SkySense's posterior as its prior (`physics-guided`): {:.1} cm.",
+                r.stats.mean_cm
+            )
+        })
+        .unwrap_or_default();
     let _ = writeln!(report, "Source: `ideal` corpus from `ilmenau-twin`; target: `measured-like` corpus from `ilmenau-twin-perturbed`; {} of the target's training snapshots labelled.\n", config.label_fraction);
     report.push_str(&std::fs::read_to_string(with_sim.join("report/table.md"))?);
     let _ = writeln!(
         report,
         "\nSkySense fusion, mean 3D error: {:.1} cm with simulated pre-training, {:.1} cm without (`--no-sim`); \
-         every test point at the mean labelled position: {:.1} cm.\n",
+         every test point at the mean labelled position: {:.1} cm.{guided}\n",
         main.headline_mean_cm(),
         target_only.headline_mean_cm(),
         main.mean_predictor.mean_cm
@@ -165,4 +178,18 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         args.out.join("report.md").display()
     );
     Ok(())
+}
+
+/// The line of the shipped demo run file that names the physics localizer's scene, relative to
+/// the demo's output folder (where the shipped scenes are extracted).
+const SHIPPED_PHYSICS_SCENE: &str = "scene = \"scenes/ilmenau-twin.toml\"";
+
+/// The demo run file `text` with its physics scene (the shipped file's, relative to the output
+/// folder) replaced by the absolute path of the one in `scenes`, so that `--scenes` holds.
+fn physics_scene_in(text: &str, scenes: &Path) -> anyhow::Result<String> {
+    if !text.contains(SHIPPED_PHYSICS_SCENE) {
+        anyhow::bail!("the demo run file lacks its line `{SHIPPED_PHYSICS_SCENE}`");
+    }
+    let scene = std::path::absolute(scenes.join("ilmenau-twin.toml"))?;
+    Ok(text.replace(SHIPPED_PHYSICS_SCENE, &format!("scene = {:?}", scene.display().to_string())))
 }

@@ -223,6 +223,49 @@ pub fn calibration(
     })
 }
 
+/// The factor to multiply the covariances `covariance` `[N][3][3]` (m^2) by so that the median
+/// squared Mahalanobis distance of `truth` from `mean` `[N][3]` (m) is that of calibrated 3D
+/// Gaussians (the chi2_3 median, about 2.366): a variance scale that the few far misses of a
+/// heavy-tailed error do not inflate, as they inflate the mean's ([`Calibration::variance_ratio`]),
+/// which leaves most points deep inside their ellipsoids. Unusable covariances are skipped;
+/// `None` if none is usable. Errors as [`calibration`].
+pub fn median_variance_scale(
+    truth: &[[f64; 3]],
+    mean: &[[f64; 3]],
+    covariance: &[[[f64; 3]; 3]],
+) -> Result<Option<f64>, MetricsError> {
+    check_len("mean", truth.len(), mean.len())?;
+    check_len("covariance", truth.len(), covariance.len())?;
+    if truth.is_empty() {
+        return Err(MetricsError::Empty);
+    }
+    check_finite("truth", truth)?;
+    check_finite("mean", mean)?;
+    let mut d2: Vec<f64> = truth
+        .iter()
+        .zip(mean)
+        .zip(covariance)
+        .filter_map(|((t, m), c)| mahalanobis_squared(t, m, c))
+        .map(|(d2, _)| d2)
+        .collect();
+    d2.sort_by(f64::total_cmp);
+    Ok(percentile(&d2, 0.5).map(|median| median / chi_square_median_3()))
+}
+
+/// The median of the chi-square distribution with 3 degrees of freedom, by bisection on its CDF.
+fn chi_square_median_3() -> f64 {
+    let (mut lo, mut hi) = (0.0, 10.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if chi_square_cdf(3, mid) < 0.5 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
 /// The CRPS (same unit as `error`) of a Gaussian N(0, sigma^2) at the error `error` = truth -
 /// mean, in closed form: `sigma (z (2 Phi(z) - 1) + 2 phi(z) - 1 / sqrt(pi))` with
 /// `z = error / sigma` (Gneiting and Raftery 2007); `|error|` for sigma = 0.
@@ -422,6 +465,34 @@ mod tests {
         let pi = std::f64::consts::PI;
         let expected_tight = sigma_mean * ((2.0 / pi).sqrt() * 1.01f64.sqrt() - 0.1 / pi.sqrt());
         assert!(close(c.mean_crps_m.unwrap(), expected_tight, 0.03 * expected_tight), "{c:?} vs {expected_tight}");
+    }
+
+    #[test]
+    fn the_median_scale_recovers_a_spread_too_narrow_and_ignores_far_misses() {
+        let l = Matrix3::new(0.30, 0.0, 0.0, 0.10, 0.20, 0.0, -0.05, 0.08, 0.15);
+        let cov = l * l.transpose();
+        let claimed: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| cov[(i, j)] / 9.0));
+        let mu = [10.0, -4.0, 30.0];
+        // The truth spreads 3x wider than claimed: the scale is 9.
+        let mut truth = gaussian_draws(4000, mu, l, 11);
+        let mean = vec![mu; truth.len()];
+        let covariance = vec![claimed; truth.len()];
+        assert!(
+            close(chi_square_cdf(3, chi_square_median_3()), 0.5, 1e-12) && close(chi_square_median_3(), 2.366, 1e-3)
+        );
+        let scale = median_variance_scale(&truth, &mean, &covariance).unwrap().unwrap();
+        assert!(close(scale, 9.0, 0.6), "{scale}");
+        // A tenth of the points 100 m off: the mean ratio explodes, the median scale moves only by
+        // the shift of the median to the 5/9 quantile of the rest (chi2_3: 1.13x the median).
+        for t in truth.iter_mut().step_by(10) {
+            t[2] += 100.0;
+        }
+        let robust = median_variance_scale(&truth, &mean, &covariance).unwrap().unwrap();
+        let mean_ratio = calibration(&truth, &mean, &covariance).unwrap().variance_ratio.unwrap();
+        assert!(close(robust / scale, 1.13, 0.06) && mean_ratio > 1e4, "{robust} {scale} {mean_ratio}");
+        let unusable = vec![[[f64::NAN; 3]; 3]; truth.len()];
+        assert_eq!(median_variance_scale(&truth, &mean, &unusable), Ok(None));
+        assert_eq!(median_variance_scale(&[], &[], &[]), Err(MetricsError::Empty));
     }
 
     #[test]

@@ -26,7 +26,8 @@ pub mod plots;
 pub mod table;
 
 pub use metrics::{
-    calibration, empirical_cdf, percentile, point_errors, Calibration, ErrorStats, MetricsError, PointError,
+    calibration, empirical_cdf, median_variance_scale, percentile, point_errors, Calibration, ErrorStats, MetricsError,
+    PointError,
 };
 pub use plots::{
     bound_map_png, error_cdf_png, label_curve_png, steps_curve_png, top_view_png, MapPanel, PlotError, PlotOptions,

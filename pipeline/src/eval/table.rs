@@ -40,6 +40,7 @@ impl Supervision {
     pub fn of(method: Method, pretrained: bool) -> Supervision {
         match method {
             Method::FcAeGpr | Method::Classical | Method::Physics | Method::PhysicsTrack => Supervision::Full,
+            // The prior is SkySense's, trained like it.
             _ if pretrained => Supervision::Semi,
             _ => Supervision::Full,
         }

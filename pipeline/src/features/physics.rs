@@ -160,12 +160,12 @@ fn localize_flight(
     let fail = |source| FeaturesError::Physics { scene: scene_path.to_path_buf(), source };
     let (n, interval_s) = (files[0].shape().snapshots, files[0].snapshot_interval_s());
     let everyone: Vec<usize> = (0..files.len()).collect();
-    let mut run = RunLocalizer::new(localizer, Some(config.tracker), interval_s);
+    let mut run = RunLocalizer::new(localizer, true, Some(config.tracker), interval_s);
     // First pass: the fits and the tracker.
     for start in (0..n).step_by(CHUNK) {
         let frames = scene_frames(localizer, slots, files, &everyone, config, start..(start + CHUNK).min(n))?;
         for frame in &frames {
-            run.push(frame).map_err(fail)?;
+            run.push(frame, None).map_err(fail)?;
             bar.inc(1);
         }
     }

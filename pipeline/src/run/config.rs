@@ -39,7 +39,7 @@
 //! calibration_flights = 2           # source flights held out of training to scale the uncertainty
 //! fusion = "mean"                   # SkySense's: "mean", "median", { inverse_spread = .. }, { product = .. }
 //!
-//! methods = ["skysense", "discriminative", "ddpm", "fc-ae-gpr", "sslul", "classical", "physics", "physics-track"]
+//! methods = ["skysense", "discriminative", "ddpm", "fc-ae-gpr", "sslul", "classical", "physics", "physics-track", "physics-guided"]
 //!
 //! [physics]                         # the physics methods: the scene they believe, clutter window
 //! scene = "../scenes/ilmenau-twin.toml"
@@ -274,7 +274,7 @@ pub struct RunConfig {
     /// Settings of the classical localizer (method `classical`).
     #[serde(default)]
     pub classical: super::classical::ClassicalRunConfig,
-    /// Settings of the physics methods (`physics`, `physics-track`).
+    /// Settings of the physics methods (`physics`, `physics-track`, `physics-guided`).
     #[serde(default)]
     pub physics: crate::localize::PhysicsConfig,
 }
@@ -379,9 +379,19 @@ impl RunConfig {
                 return value(field, format!("{steps:?}"), "a non-empty list of step counts >= 1");
             }
         }
-        let physics = self.methods.iter().any(|m| matches!(m, Method::Physics | Method::PhysicsTrack));
+        let physics = self.methods.iter().any(|m| m.is_physics());
         if physics && self.physics.scene.is_none() {
             return value("physics.scene", "none".into(), "the scene file the physics methods believe");
+        }
+        if self.methods.contains(&Method::PhysicsGuided) && !self.methods.contains(&Method::Skysense) {
+            return value("methods", format!("{:?}", self.methods), "`skysense` beside `physics-guided` (its prior)");
+        }
+        if self.methods.contains(&Method::PhysicsGuided) && self.eval.hypotheses < 2 {
+            return value(
+                "eval.hypotheses",
+                self.eval.hypotheses.to_string(),
+                "at least 2 for `physics-guided`'s prior",
+            );
         }
         if let Err(e) = self.model.validate() {
             return Err(RunConfigError::Parse { path: path.into(), message: format!("[model]: {e}") });
@@ -400,6 +410,9 @@ mod tests {
         for corpus in ["corpora/sim", "corpora/target"] {
             std::fs::create_dir_all(dir.path().join(corpus)).unwrap();
         }
+        // The demo's physics scene, where `skysense demo` extracts the shipped scenes.
+        std::fs::create_dir_all(dir.path().join("scenes")).unwrap();
+        std::fs::write(dir.path().join("scenes/ilmenau-twin.toml"), "").unwrap();
         for (name, text) in [
             ("demo.toml", include_str!("../../../configs/demo.toml")),
             ("benchmark.toml", include_str!("../../../configs/benchmark.toml")),

@@ -84,6 +84,11 @@ pub enum RunError {
     /// A physics method without `[physics] scene`.
     #[error("the physics methods need the scene they believe: set [physics] scene = \"FILE.toml\" in the run file")]
     NoPhysicsScene,
+    /// `physics-guided` ran without SkySense's fused posterior to take as its prior.
+    #[error(
+        "`physics-guided` needs SkySense's fused posterior (its hypotheses) as its prior, and the run evaluated none"
+    )]
+    NoPrior,
     /// The physics methods' scene file does not read.
     #[error("[physics] scene {scene}: {source}")]
     PhysicsScene {

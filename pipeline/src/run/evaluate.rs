@@ -2,13 +2,15 @@
 //! and fused) at each of its step counts, scored against the truth ([`Evaluated`]), and the fused
 //! estimates of every method over a subset of receivers ([`estimates`], for the stress study).
 
-use skysense_learn::{Fusion, Inputs, Method, Sampling, Trained};
+use skysense_learn::{Fusion, Inputs, Method, Sampling, Spread, Trained};
 
 use super::classical::classical_prediction;
-use super::physics::{physics_prediction, PhysicsPrediction};
-use super::predict::{add_uncertainty, calibrate_uncertainty, predict_views, score_spread, ViewPrediction};
+use super::physics::physics_prediction;
+use super::predict::{
+    add_uncertainty, calibrate_uncertainty, fused_posterior, predict_views, score_spread, ViewPrediction,
+};
 use super::{RunConfig, RunData, RunError};
-use crate::eval::{Calibration, ErrorStats, MethodResult, Supervision};
+use crate::eval::{Calibration, ErrorStats, MethodResult, Supervision, FUSION_VIEW};
 
 /// One evaluated prediction: its record and the estimates behind it.
 #[derive(Debug, Clone)]
@@ -46,9 +48,11 @@ fn record(
     };
     let backbone = match method {
         Method::FcAeGpr | Method::Classical | Method::Physics | Method::PhysicsTrack => "-".into(),
+        // The prior is SkySense's, on the run's backbone.
         _ => config.model.backbone.kind.name().into(),
     };
-    let pretrained = config.pretrain.steps > 0 && method.is_learned();
+    // physics-guided's prior is SkySense's, so it was pre-trained where SkySense was.
+    let pretrained = config.pretrain.steps > 0 && (method.is_learned() || method == Method::PhysicsGuided);
     let result = MethodResult {
         method,
         backbone,
@@ -103,40 +107,53 @@ pub fn evaluate_classical(config: &RunConfig, data: &RunData) -> Result<Evaluate
     record(config, Method::Classical, prediction, &truth)
 }
 
-/// The physics methods of the run (`physics`, `physics-track`, those it has) at the target
-/// snapshots `test` with the receivers `taking_part`: each method with its estimates.
+/// The physics methods of the run (`physics`, `physics-track`, `physics-guided`, those it has)
+/// at the target snapshots `test` with the receivers `taking_part`: each method with its
+/// estimates. `prior` is SkySense's fused posterior at `test` (mean and covariance per
+/// snapshot), which `physics-guided` needs.
 fn physics_estimates(
     config: &RunConfig,
     data: &RunData,
     test: &[usize],
     taking_part: &[usize],
+    prior: Option<&[Spread]>,
 ) -> Result<Vec<(Method, ViewPrediction)>, RunError> {
-    let methods: Vec<Method> =
-        [Method::Physics, Method::PhysicsTrack].into_iter().filter(|m| config.methods.contains(m)).collect();
-    if methods.is_empty() {
-        return Ok(Vec::new());
+    let has = |m: Method| config.methods.contains(&m);
+    let mut out = Vec::new();
+    if has(Method::Physics) || has(Method::PhysicsTrack) {
+        let wanted = (has(Method::Physics), has(Method::PhysicsTrack));
+        let found = physics_prediction(&config.physics, data, test, taking_part, wanted, None)?;
+        report_unresolved("physics", found.unresolved, test.len());
+        out.extend(found.snapshot.map(|p| (Method::Physics, p)));
+        out.extend(found.track.map(|p| (Method::PhysicsTrack, p)));
     }
-    let track = methods.contains(&Method::PhysicsTrack);
-    let PhysicsPrediction { snapshot, track: tracked, unresolved } =
-        physics_prediction(&config.physics, data, test, taking_part, track)?;
-    eprintln!(
-        "[run] physics: {} (snapshot) and {} (track) of {} snapshots without a fix (placed at the mean labelled position)",
-        unresolved.0,
-        unresolved.1,
-        test.len()
-    );
-    Ok(methods
-        .into_iter()
-        .map(|m| (m, if m == Method::Physics { snapshot.clone() } else { tracked.clone() }))
-        .collect())
+    if has(Method::PhysicsGuided) {
+        let prior = prior.ok_or(RunError::NoPrior)?;
+        let guided = physics_prediction(&config.physics, data, test, taking_part, (false, true), Some(prior))?;
+        report_unresolved("physics-guided", guided.unresolved, test.len());
+        out.extend(guided.track.map(|p| (Method::PhysicsGuided, p)));
+    }
+    Ok(out)
 }
 
-/// Evaluates the physics methods of the run (fused view only) on the target's test snapshots.
-pub fn evaluate_physics(config: &RunConfig, data: &RunData) -> Result<Vec<Evaluated>, RunError> {
+/// Prints how many of `total` snapshots the physics localizer left without a fix.
+fn report_unresolved(what: &str, (snapshot, track): (usize, usize), total: usize) {
+    eprintln!(
+        "[run] {what}: {snapshot} (snapshot) and {track} (track) of {total} snapshots without a fix (placed at the mean labelled position)"
+    );
+}
+
+/// Evaluates the physics methods of the run (fused view only) on the target's test snapshots;
+/// `physics-guided` takes its prior from SkySense's fused headline record among `learned`.
+pub fn evaluate_physics(config: &RunConfig, data: &RunData, learned: &[Evaluated]) -> Result<Vec<Evaluated>, RunError> {
     let (test, truth) = data.test_truth();
     eprintln!("[run] evaluating the physics localizer on {} test snapshots", test.len());
     let all: Vec<usize> = (0..data.target.receivers.len()).collect();
-    physics_estimates(config, data, &test, &all)?
+    let prior = learned
+        .iter()
+        .find(|e| e.result.method == Method::Skysense && e.result.view == FUSION_VIEW && is_headline(e, config))
+        .and_then(|e| e.prediction.uncertainty.as_deref());
+    physics_estimates(config, data, &test, &all, prior)?
         .into_iter()
         .map(|(method, prediction)| record(config, method, prediction, &truth))
         .collect()
@@ -150,7 +167,8 @@ pub type Estimates = Vec<(String, Vec<[f64; 3]>)>;
 /// SkySense once per fusion of `fusions` (`skysense-<fusion>`), the other learned methods with
 /// their own fusion, the classical localizer (if the run has it) with the receivers at
 /// `rx_positions` (m, the positions it believes), the physics methods (if the run has them) with
-/// the receivers of their scene.
+/// the receivers of their scene (`physics-guided` with SkySense's fused posterior over the same
+/// receivers as its prior).
 pub fn estimates(
     config: &RunConfig,
     data: &RunData,
@@ -162,6 +180,7 @@ pub fn estimates(
 ) -> Result<Estimates, RunError> {
     let inputs = Inputs::new(&data.target.frames, test, taking_part);
     let mut out = Vec::new();
+    let mut prior = None;
     for trained in models.iter_mut() {
         let method = trained.method();
         let steps = steps_of(method, config)[0].unwrap_or(1);
@@ -169,6 +188,12 @@ pub fn estimates(
             for &fusion in fusions {
                 let estimate = trained.predict_with(&inputs, Sampling { steps, fusion })?;
                 out.push((format!("skysense-{}", fusion.name()), estimate));
+            }
+            if config.methods.contains(&Method::PhysicsGuided) {
+                let sampling = Sampling { steps, fusion: config.eval.fusion };
+                let held_out = data.sources.first().map(|s| (s, data.calibration.as_slice()));
+                let n = config.eval.hypotheses;
+                prior = fused_posterior(trained, &data.target, test, taking_part, sampling, n, held_out)?;
             }
         } else {
             out.push((method.name().into(), trained.predict(&inputs, steps)?));
@@ -182,7 +207,7 @@ pub fn estimates(
         );
         out.push((Method::Classical.name().into(), prediction.positions));
     }
-    for (method, prediction) in physics_estimates(config, data, test, taking_part)? {
+    for (method, prediction) in physics_estimates(config, data, test, taking_part, prior.as_deref())? {
         out.push((method.name().into(), prediction.positions));
     }
     Ok(out)

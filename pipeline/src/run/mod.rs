@@ -368,6 +368,7 @@ fn evaluate_methods(
     if config.methods.contains(&Method::Classical) {
         evaluated.push(evaluate::evaluate_classical(config, data)?);
     }
-    evaluated.extend(evaluate::evaluate_physics(config, data)?);
+    let physics = evaluate::evaluate_physics(config, data, &evaluated)?;
+    evaluated.extend(physics);
     report::write_report(config, data, &evaluated, out)
 }

@@ -9,7 +9,9 @@
 //! mean labelled position, so that every method is scored on the same points; the count is
 //! reported.
 
-use skysense_sim::{DirectLocalizer, Scene, Simulator};
+use nalgebra::Matrix3;
+use skysense_learn::Spread;
+use skysense_sim::{DirectLocalizer, PositionPrior, Scene, Simulator, Vec3};
 
 use super::predict::ViewPrediction;
 use super::{RunData, RunError};
@@ -17,27 +19,40 @@ use crate::dataset::scan_scenarios;
 use crate::eval::FUSION_VIEW;
 use crate::localize::{localize, receiver_slots, scene_frames, PhysicsConfig};
 
-/// The estimates of both physics methods at some snapshots.
+/// The covariance of a tracked snapshot whose fit gave none (or that no track reached): not
+/// finite, so calibration counts it as unusable.
+const UNUSABLE: [[f64; 3]; 3] = [[f64::NAN; 3]; 3];
+
+/// The estimates of the physics methods at some snapshots.
 #[derive(Debug, Clone)]
 pub struct PhysicsPrediction {
-    /// `physics`: every snapshot's global fit.
-    pub snapshot: ViewPrediction,
-    /// `physics-track`: the tracker's smoothed estimates.
-    pub track: ViewPrediction,
-    /// Snapshots without a fix, per method (snapshot, track).
+    /// `physics`: every snapshot's global fit, where asked for.
+    pub snapshot: Option<ViewPrediction>,
+    /// The tracker's smoothed estimates, where asked for, with the covariance of each
+    /// snapshot's fit (the bound at the fit, m^2) as its uncertainty.
+    pub track: Option<ViewPrediction>,
+    /// Snapshots without a fix, per output (snapshot, track).
     pub unresolved: (usize, usize),
 }
 
 /// The physics estimates of the target's snapshots `test` (ascending) with only the receivers
-/// `taking_part` (indices into the target's receivers) observing; `track` runs the tracker too
-/// (else its estimates repeat the snapshot fits).
+/// `taking_part` (indices into the target's receivers) observing: every snapshot's global fit
+/// where `snapshot_fits`, the tracker's estimates where `track`, with `priors` (one per test
+/// snapshot: a posterior's mean and covariance, m and m^2) as its priors where given.
 pub fn physics_prediction(
     config: &PhysicsConfig,
     data: &RunData,
     test: &[usize],
     taking_part: &[usize],
-    track: bool,
+    (snapshot_fits, track): (bool, bool),
+    priors: Option<&[Spread]>,
 ) -> Result<PhysicsPrediction, RunError> {
+    // A snapshot whose covariance is unusable is tracked without a prior.
+    let priors: Option<Vec<Option<PositionPrior>>> = priors.map(|p| {
+        p.iter()
+            .map(|(m, c)| PositionPrior::new(Vec3::new(m[0], m[1], m[2]), Matrix3::from_fn(|i, j| c[i][j])))
+            .collect()
+    });
     let target = &data.target;
     let scene_path = config.scene.as_ref().ok_or(RunError::NoPhysicsScene)?;
     let scene = Scene::from_file(scene_path)
@@ -47,57 +62,63 @@ pub fn physics_prediction(
         .map_err(|missing| RunError::PhysicsReceiver { scene: scene_path.clone(), receiver: missing.0 })?;
     let localizer = DirectLocalizer::new(&sim, config.localizer);
     let fallback = data.labelled_mean();
-    let (mut snapshot, mut tracked) = (Vec::with_capacity(test.len()), Vec::with_capacity(test.len()));
+    let place = |p: Vec3| [p.x, p.y, p.z];
+    let (mut snapshot, mut tracked) = (Vec::new(), Vec::new());
     let mut unresolved = (0, 0);
-    let mut offset = 0;
-    let mut next = 0;
+    let (mut offset, mut next) = (0, 0);
     for scenario in scan_scenarios(&target.dir)? {
         let channels = target.channels(&scenario)?;
         let (snapshots, interval_s) = (channels[0].shape().snapshots, channels[0].snapshot_interval_s());
-        // Runs of consecutive test snapshots in this flight (flight-local indices).
-        let mut runs: Vec<(usize, usize)> = Vec::new();
+        // Runs of consecutive test snapshots in this flight (flight-local indices), each with its
+        // first snapshot's place in `test`.
+        let mut runs: Vec<(usize, usize, usize)> = Vec::new();
         while next < test.len() && test[next] < offset + snapshots {
             let local = test[next] - offset;
             match runs.last_mut() {
-                Some((_, end)) if *end == local => *end += 1,
-                _ => runs.push((local, local + 1)),
+                Some((_, end, _)) if *end == local => *end += 1,
+                _ => runs.push((local, local + 1, next)),
             }
             next += 1;
         }
-        for (start, end) in runs {
+        for (start, end, first) in runs {
             let frames = scene_frames(&localizer, &slots, &channels, taking_part, config, start..end)?;
-            let tracker = track.then_some(config.tracker);
-            let found = localize(&localizer, tracker, interval_s, &frames)
-                .map_err(|source| RunError::Physics { corpus: target.dir.clone(), source })?;
-            let place = |p: skysense_sim::Vec3| [p.x, p.y, p.z];
+            let run_priors = priors.as_ref().map(|p| &p[first..first + (end - start)]);
+            let found =
+                localize(&localizer, snapshot_fits, track.then_some(config.tracker), interval_s, &frames, run_priors)
+                    .map_err(|source| RunError::Physics { corpus: target.dir.clone(), source })?;
             for fix in &found.fixes {
                 snapshot.push(fix.as_ref().map_or(fallback, |h| place(h.position)));
                 unresolved.0 += usize::from(fix.is_none());
             }
-            if track {
-                for point in &found.track {
-                    tracked.push(point.as_ref().map_or(fallback, |p| place(p.position)));
-                    unresolved.1 += usize::from(point.is_none());
-                }
-            } else {
-                tracked.extend_from_slice(&snapshot[snapshot.len() - (end - start)..]);
+            for point in &found.track {
+                let position = point.as_ref().map_or(fallback, |p| place(p.position));
+                let covariance = point
+                    .as_ref()
+                    .and_then(|p| p.covariance_m2)
+                    .map_or(UNUSABLE, |c| std::array::from_fn(|i| std::array::from_fn(|j| c[(i, j)])));
+                tracked.push((position, covariance));
+                unresolved.1 += usize::from(point.is_none());
             }
         }
         offset += snapshots;
     }
-    if offset != target.snapshots() || snapshot.len() != test.len() {
+    if offset != target.snapshots() || next != test.len() {
         return Err(RunError::CorpusChanged {
             corpus: target.dir.clone(),
             found: offset,
             expected: target.snapshots(),
         });
     }
-    let view = |positions| ViewPrediction {
+    let view = |positions, uncertainty| ViewPrediction {
         view: FUSION_VIEW.into(),
         steps: None,
         positions,
-        uncertainty: None,
+        uncertainty,
         variance_scale: None,
     };
-    Ok(PhysicsPrediction { snapshot: view(snapshot), track: view(tracked), unresolved })
+    Ok(PhysicsPrediction {
+        snapshot: snapshot_fits.then(|| view(snapshot, None)),
+        track: track.then(|| view(tracked.iter().map(|(p, _)| *p).collect(), Some(tracked))),
+        unresolved,
+    })
 }

@@ -51,7 +51,10 @@ pub fn write_plots(
         .filter(|e| {
             is_headline(e, config)
                 && shown(e)
-                && matches!(e.result.method, Method::Skysense | Method::Discriminative | Method::PhysicsTrack)
+                && matches!(
+                    e.result.method,
+                    Method::Skysense | Method::Discriminative | Method::PhysicsTrack | Method::PhysicsGuided
+                )
         })
         .map(|e| (format!("{} {}", e.result.method.name(), e.result.view), e.prediction.positions.as_slice()))
         .collect();

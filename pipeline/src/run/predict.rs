@@ -5,7 +5,7 @@ use skysense_learn::{Fusion, Inputs, Sampling, Spread, Trained};
 
 use super::corpus::Corpus;
 use super::RunError;
-use crate::eval::{calibration, Calibration, FUSION_VIEW};
+use crate::eval::{calibration, median_variance_scale, Calibration, FUSION_VIEW};
 
 /// The estimates of one view (a receiver or the fusion) at one step count.
 #[derive(Debug, Clone, PartialEq)]
@@ -80,6 +80,55 @@ pub fn add_uncertainty(
     Ok(())
 }
 
+/// SkySense's fused posterior at the snapshots `test` of `target` with the receivers
+/// `taking_part` (indices into its receivers): per snapshot the mean and covariance (m, m^2) of
+/// `hypotheses` draws with `sampling`, the covariances scaled as [`calibrate_uncertainty`]
+/// scales them, on the snapshots `held_out` of `source` with the same receivers, where given.
+/// `None` for a method that draws no hypotheses.
+pub fn fused_posterior(
+    model: &mut Trained,
+    target: &Corpus,
+    test: &[usize],
+    taking_part: &[usize],
+    sampling: Sampling,
+    hypotheses: usize,
+    held_out: Option<(&Corpus, &[usize])>,
+) -> Result<Option<Vec<Spread>>, RunError> {
+    let inputs = Inputs::new(&target.frames, test, taking_part);
+    let Some(mut spread) = model.hypotheses(&inputs, hypotheses, sampling)? else { return Ok(None) };
+    if let Some((source, held_out)) = held_out.filter(|(_, h)| !h.is_empty()) {
+        let inputs = Inputs::new(&source.frames, held_out, taking_part);
+        if let Some(scale) = held_out_scale(model, source, held_out, &inputs, sampling, hypotheses)? {
+            scale_covariances(&mut spread, scale);
+        }
+    }
+    Ok(Some(spread))
+}
+
+/// The variance scale of SkySense's hypotheses from `inputs` (at the snapshots `held_out` of
+/// `corpus`) against the truth there ([`median_variance_scale`]); `None` where no covariance was
+/// usable or the method draws no hypotheses.
+fn held_out_scale(
+    model: &mut Trained,
+    corpus: &Corpus,
+    held_out: &[usize],
+    inputs: &Inputs,
+    sampling: Sampling,
+    hypotheses: usize,
+) -> Result<Option<f64>, RunError> {
+    let Some(spread) = model.hypotheses(inputs, hypotheses, sampling)? else { return Ok(None) };
+    let truth: Vec<[f64; 3]> = held_out.iter().map(|&i| corpus.positions_m[i]).collect();
+    let (mean, cov): (Vec<[f64; 3]>, Vec<[[f64; 3]; 3]>) = spread.into_iter().unzip();
+    Ok(median_variance_scale(&truth, &mean, &cov)?)
+}
+
+/// Multiplies every covariance of `spread` by `scale`.
+fn scale_covariances(spread: &mut [Spread], scale: f64) {
+    for (_, c) in spread.iter_mut() {
+        *c = c.map(|row| row.map(|v| v * scale));
+    }
+}
+
 /// The calibration of per-snapshot hypothesis means and covariances `spread` against `truth`
 /// (m), one each per snapshot.
 pub fn score_spread(truth: &[[f64; 3]], spread: &[Spread]) -> Result<Calibration, RunError> {
@@ -88,8 +137,9 @@ pub fn score_spread(truth: &[[f64; 3]], spread: &[Spread]) -> Result<Calibration
 }
 
 /// Fits each view's variance scale on the snapshots `held_out` of `corpus` (flights that no stage
-/// trained on), with SkySense's `hypotheses` draws and `sampling`: the mean squared Mahalanobis
-/// distance / 3 of the truth there. Multiplies the covariances of the matching `predictions`
+/// trained on), with SkySense's `hypotheses` draws and `sampling`: the scale that puts the
+/// median squared Mahalanobis distance of the truth there at the chi2_3 median
+/// ([`median_variance_scale`]). Multiplies the covariances of the matching `predictions`
 /// (same view, same steps) by it and records it; returns (view, scale) per view. A view whose
 /// covariances were all unusable keeps its raw ones.
 pub fn calibrate_uncertainty(
@@ -100,16 +150,12 @@ pub fn calibrate_uncertainty(
     hypotheses: usize,
     predictions: &mut [ViewPrediction],
 ) -> Result<Vec<(String, f64)>, RunError> {
-    let truth: Vec<[f64; 3]> = held_out.iter().map(|&i| corpus.positions_m[i]).collect();
     let mut scales = Vec::new();
     for (view, inputs) in views(corpus, held_out) {
-        let Some(spread) = model.hypotheses(&inputs, hypotheses, sampling)? else { return Ok(scales) };
-        let Some(scale) = score_spread(&truth, &spread)?.variance_ratio else { continue };
+        let Some(scale) = held_out_scale(model, corpus, held_out, &inputs, sampling, hypotheses)? else { continue };
         for p in predictions.iter_mut().filter(|p| p.view == view && p.steps == Some(sampling.steps)) {
             if let Some(u) = p.uncertainty.as_mut() {
-                for (_, c) in u.iter_mut() {
-                    *c = c.map(|row| row.map(|v| v * scale));
-                }
+                scale_covariances(u, scale);
                 p.variance_scale = Some(scale);
             }
         }

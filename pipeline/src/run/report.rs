@@ -1,8 +1,9 @@
 //! Evaluation of a run's methods on the target's test split and its report: `report/metrics.json`
 //! (every method, view and step count), `report/table.md` / `report/table.json` (the paper's
-//! layout at each method's headline step count), `report/mean_predictor.json` (the error of
-//! predicting the mean labelled position, the no-learning reference), PNG plots, and optionally
-//! latencies.
+//! layout at each method's headline step count), `report/estimates.json` (every test snapshot's
+//! truth and each headline estimate, with its covariance where the method gives one),
+//! `report/mean_predictor.json` (the error of predicting the mean labelled position, the
+//! no-learning reference), PNG plots, and optionally latencies.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -54,7 +55,8 @@ pub fn write_report(
     let (markdown, json) = paper_table(&headline, &receivers)?;
     write_text(&dir.join("table.md"), &markdown)?;
     write_text(&dir.join("table.json"), &serde_json::to_string_pretty(&json).expect("json"))?;
-    let (_, truth) = data.test_truth();
+    let (test, truth) = data.test_truth();
+    write_estimates(&dir.join("estimates.json"), evaluated, config, &test, &truth)?;
     super::plots::write_plots(&dir, config, data, &truth, evaluated)?;
     let mean_predictor = ErrorStats::from_positions(&vec![data.labelled_mean(); truth.len()], &truth)?;
     write_text(&dir.join("mean_predictor.json"), &serde_json::to_string_pretty(&mean_predictor).expect("json"))?;
@@ -97,6 +99,42 @@ pub fn write_report(
     );
     let _ = write!(summary, "\nreport: {}", dir.display());
     Ok(Evaluation { results, mean_predictor, summary })
+}
+
+/// One headline prediction in `report/estimates.json`.
+#[derive(serde::Serialize)]
+struct EstimateRecord<'a> {
+    method: &'a str,
+    view: &'a str,
+    steps: Option<usize>,
+    /// Per test snapshot, the estimate (m).
+    positions_m: &'a [[f64; 3]],
+    /// Per test snapshot, the covariance (m^2) as scored, if the method gives one.
+    covariances_m2: Option<Vec<[[f64; 3]; 3]>>,
+}
+
+/// Writes every headline prediction of `evaluated` with the test snapshots `test` (corpus
+/// indices) and their `truth` (m) to `path`: `{"snapshots", "truth_m", "estimates": [...]}`.
+fn write_estimates(
+    path: &Path,
+    evaluated: &[Evaluated],
+    config: &RunConfig,
+    test: &[usize],
+    truth: &[[f64; 3]],
+) -> Result<(), RunError> {
+    let estimates: Vec<EstimateRecord> = evaluated
+        .iter()
+        .filter(|e| is_headline(e, config))
+        .map(|e| EstimateRecord {
+            method: e.result.method.name(),
+            view: &e.prediction.view,
+            steps: e.prediction.steps,
+            positions_m: &e.prediction.positions,
+            covariances_m2: e.prediction.uncertainty.as_ref().map(|u| u.iter().map(|(_, c)| *c).collect()),
+        })
+        .collect();
+    let json = serde_json::json!({ "snapshots": test, "truth_m": truth, "estimates": estimates });
+    write_text(path, &serde_json::to_string(&json).expect("estimates serialize"))
 }
 
 /// Writes `report/label_curve.png` and `report/label_curve.json` from `(fraction, mean_cm)`

@@ -1,7 +1,10 @@
 //! The tracker (`skysense_sim::track`) over simulated flights of known truth.
 
+use nalgebra::Matrix3;
 use num_complex::Complex64;
-use skysense_sim::{DirectLocalizer, DpeConfig, DpeError, Simulator, TargetState, Tracker, TrackerConfig, Vec3};
+use skysense_sim::{
+    DirectLocalizer, DpeConfig, DpeError, PositionPrior, Simulator, TargetState, Tracker, TrackerConfig, Vec3,
+};
 
 use crate::util::shipped;
 
@@ -75,4 +78,65 @@ fn silent_frames_and_receivers_give_no_fix_or_finite_fixes() {
     assert_eq!(smoothed.len(), 4);
     assert!(smoothed[0].is_none() && smoothed[1..].iter().all(Option::is_some));
     assert!(smoothed.iter().flatten().all(|p| p.position.is_finite()));
+}
+
+#[test]
+fn a_prior_brings_the_tracker_to_the_place_the_fits_alone_miss() {
+    // Legs of 30 frames at 10 ms through ilmenau-twin, low enough that the echo holds 2-20 % of
+    // the energy against the scene's thermal noise: the tracker alone often settles 5-50 m off,
+    // on another place of the ring or another fringe. A prior 2.3 m off the truth with a 4 m
+    // spread per axis (a learned posterior's size) brings it to within a few metres: the fit
+    // started at the prior's mean lands on a fringe near it. Where the tracker alone was right
+    // the prior may pull it to such a fringe, never further than the prior's own offset. Over
+    // noise seeds 7000..17000 (6 seeds x 3 legs) the prior's sum of errors was 0.06-0.33 of the
+    // tracker's alone, and its worst leg 4.7 m; two of those seeds run here.
+    let sim = Simulator::new(&shipped("ilmenau-twin"));
+    let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
+    let (v, dt) = (Vec3::new(6.0, -4.0, 1.0), 0.01);
+    let offset = Vec3::new(1.5, -1.0, 1.5);
+    let starts = [Vec3::new(40.0, 70.0, 25.0), Vec3::new(10.0, 30.0, 10.0), Vec3::new(0.0, 60.0, 20.0)];
+    for noise in [7000_u64, 17000] {
+        let (mut plain_sum, mut guided_sum) = (0.0, 0.0);
+        for (leg, start) in starts.into_iter().enumerate() {
+            let mut plain = Tracker::new(&localizer, TrackerConfig::default());
+            let mut guided = Tracker::new(&localizer, TrackerConfig::default());
+            let mut truths = Vec::new();
+            for i in 0..30 {
+                let state = TargetState { position: start + v * (i as f64 * dt), velocity: v };
+                let frame = echoes(&sim, &localizer, &state, noise + 100 * leg as u64 + i as u64);
+                let prior = PositionPrior::new(state.position + offset, Matrix3::identity() * 16.0).expect("SPD");
+                plain.update(dt, &frame).expect("a fix");
+                guided.update_with(dt, &frame, Some(&prior)).expect("a fix");
+                truths.push(state.position);
+            }
+            let mean_error = |t: &Tracker| {
+                let smoothed = t.smoothed();
+                let e: Vec<f64> = smoothed
+                    .iter()
+                    .zip(&truths)
+                    .skip(10)
+                    .map(|(p, x)| (p.as_ref().expect("a track").position - *x).length())
+                    .collect();
+                e.iter().sum::<f64>() / e.len() as f64
+            };
+            let (plain, guided) = (mean_error(&plain), mean_error(&guided));
+            eprintln!("noise {noise}, leg {leg}: tracker alone {plain:.2} m, with the prior {guided:.2} m");
+            assert!(guided <= plain.max(offset.length()) + 0.5, "noise {noise}, leg {leg}: {plain} {guided}");
+            plain_sum += plain;
+            guided_sum += guided;
+        }
+        assert!(guided_sum < 0.5 * plain_sum, "noise {noise}: {plain_sum} {guided_sum}");
+    }
+}
+
+#[test]
+fn a_prior_needs_a_positive_definite_covariance() {
+    let mean = Vec3::new(1.0, 2.0, 3.0);
+    assert!(PositionPrior::new(mean, Matrix3::zeros()).is_none());
+    assert!(PositionPrior::new(mean, Matrix3::from_diagonal_element(f64::NAN)).is_none());
+    assert!(PositionPrior::new(Vec3::new(f64::NAN, 0.0, 0.0), Matrix3::identity()).is_none());
+    let prior = PositionPrior::new(mean, Matrix3::from_diagonal(&nalgebra::Vector3::new(4.0, 1.0, 9.0))).expect("SPD");
+    // (2, 1, 3) m off along the axes of standard deviations (2, 1, 3) m: one sigma each.
+    assert!((prior.distance_squared(Vec3::new(3.0, 3.0, 6.0)) - 3.0).abs() < 1e-12);
+    assert_eq!(prior.mean(), mean);
 }
