@@ -9,6 +9,7 @@ use std::path::Path;
 use skysense_learn::Method;
 use skysense_pipeline::cli::run::{run_stage, RunArgs, Stage};
 use skysense_pipeline::eval::MethodResult;
+use skysense_pipeline::run::Evaluation;
 use skysense_pipeline::synth::{synthesize, SynthSettings};
 use skysense_sim::Realism;
 
@@ -33,6 +34,23 @@ fn corpus(out: &Path, flights: usize, seed: u64) {
     synthesize(&settings, &indicatif::ProgressBar::hidden()).unwrap();
 }
 
+/// Runs `sim2real` with the run file `run` (written to `dir/run.toml`) into `dir/run`: the
+/// output folder and the evaluation. `no_sim` leaves the simulated corpora out.
+fn sim2real(dir: &Path, run: &str, no_sim: bool) -> (std::path::PathBuf, Evaluation) {
+    std::fs::write(dir.join("run.toml"), run).unwrap();
+    let out = dir.join("run");
+    let args = RunArgs {
+        config: Some(dir.join("run.toml")),
+        out: out.clone(),
+        no_sim,
+        label_curve: vec![],
+        table: false,
+        latency: false,
+    };
+    let evaluation = run_stage(&args, Stage::Sim2Real).unwrap().expect("sim2real evaluates");
+    (out, evaluation)
+}
+
 #[test]
 fn the_physics_methods_localize_with_the_scene_model() {
     let dir = tempdir();
@@ -44,17 +62,7 @@ fn the_physics_methods_localize_with_the_scene_model() {
         seed(3),
         scene.display().to_string()
     );
-    std::fs::write(dir.path().join("run.toml"), run).unwrap();
-    let out = dir.path().join("run");
-    let args = RunArgs {
-        config: Some(dir.path().join("run.toml")),
-        out: out.clone(),
-        no_sim: true,
-        label_curve: vec![],
-        table: false,
-        latency: false,
-    };
-    let evaluation = run_stage(&args, Stage::Sim2Real).unwrap().expect("sim2real evaluates");
+    let (out, evaluation) = sim2real(dir.path(), &run, true);
     eprintln!("{}", evaluation.summary);
     let metrics: Vec<MethodResult> =
         serde_json::from_str(&std::fs::read_to_string(out.join("report/metrics.json")).unwrap()).unwrap();
@@ -93,17 +101,7 @@ fn physics_guided_takes_skysense_posterior_as_its_prior() {
         twin().display().to_string(),
         tiny_model_toml(64)
     );
-    std::fs::write(dir.path().join("run.toml"), run).unwrap();
-    let out = dir.path().join("run");
-    let args = RunArgs {
-        config: Some(dir.path().join("run.toml")),
-        out: out.clone(),
-        no_sim: false,
-        label_curve: vec![],
-        table: false,
-        latency: false,
-    };
-    let evaluation = run_stage(&args, Stage::Sim2Real).unwrap().expect("sim2real evaluates");
+    let (out, evaluation) = sim2real(dir.path(), &run, false);
     eprintln!("{}", evaluation.summary);
     let fused = |method: Method| {
         evaluation.results.iter().find(|r| r.method == method && r.view == "fusion").expect("a fused record").clone()

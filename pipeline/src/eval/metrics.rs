@@ -186,13 +186,7 @@ pub fn calibration(
     mean: &[[f64; 3]],
     covariance: &[[[f64; 3]; 3]],
 ) -> Result<Calibration, MetricsError> {
-    check_len("mean", truth.len(), mean.len())?;
-    check_len("covariance", truth.len(), covariance.len())?;
-    if truth.is_empty() {
-        return Err(MetricsError::Empty);
-    }
-    check_finite("truth", truth)?;
-    check_finite("mean", mean)?;
+    check_posterior(truth, mean, covariance)?;
     let (mut within_1, mut within_2, mut unusable) = (0usize, 0usize, 0usize);
     let (mut nll, mut d2_sum, mut crps) = (0.0, 0.0, 0.0);
     for ((t, m), c) in truth.iter().zip(mean).zip(covariance) {
@@ -234,13 +228,7 @@ pub fn median_variance_scale(
     mean: &[[f64; 3]],
     covariance: &[[[f64; 3]; 3]],
 ) -> Result<Option<f64>, MetricsError> {
-    check_len("mean", truth.len(), mean.len())?;
-    check_len("covariance", truth.len(), covariance.len())?;
-    if truth.is_empty() {
-        return Err(MetricsError::Empty);
-    }
-    check_finite("truth", truth)?;
-    check_finite("mean", mean)?;
+    check_posterior(truth, mean, covariance)?;
     let mut d2: Vec<f64> = truth
         .iter()
         .zip(mean)
@@ -313,6 +301,18 @@ fn chi_square_cdf(dof: u32, x: f64) -> f64 {
         k += 1.0;
     }
     z.powf(a) * (-z).exp() / gamma * sum
+}
+
+/// The checks of a posterior against the truth: equal lengths, `N > 0`, finite positions.
+fn check_posterior(truth: &[[f64; 3]], mean: &[[f64; 3]], covariance: &[[[f64; 3]; 3]]) -> Result<(), MetricsError> {
+    check_len("mean", truth.len(), mean.len())?;
+    check_len("covariance", truth.len(), covariance.len())?;
+    if truth.is_empty() {
+        return Err(MetricsError::Empty);
+    }
+    check_finite("truth", truth)?;
+    check_finite("mean", mean)?;
+    Ok(())
 }
 
 fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), MetricsError> {
