@@ -17,9 +17,10 @@
 //! A frame may come with a [`PositionPrior`], a Gaussian belief from outside the echoes (a
 //! learned posterior). Then every global fit also gets the hypothesis refined from the prior's
 //! mean, so that the place the prior points at is among the tracks even where places elsewhere
-//! outscore it on the coarse grid, and each track's frame score adds `prior_weight` times its log prior density relative to the frame's
-//! best track: the prior picks among places whose fits are alike (the ring, the interference
-//! fringes in height) and hardly moves a track the echoes pin down.
+//! outscore it on the coarse grid, and each track's frame score adds `prior_weight` times its
+//! log prior density relative to the frame's best track: the prior picks among places whose fits
+//! are alike (the ring, the interference fringes in height) and hardly moves a track the echoes
+//! pin down.
 //!
 //! Two outputs: causal ([`Tracker::update`]: the best-scored track at each frame) and offline
 //! ([`Tracker::smoothed`]: at each frame the track whose fits, weighted `exp(-|age| /
