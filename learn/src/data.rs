@@ -46,6 +46,9 @@ pub struct Frames {
     centralized: bool,
     /// UAV positions, [N, 3] float32, metres.
     positions: Tensor,
+    /// The origin each snapshot's position is learned from, [N, 3] float32, metres (zero
+    /// unless [`Frames::with_origins`]).
+    origins: Tensor,
     /// Flight index per snapshot.
     pub flights: Vec<i32>,
     /// Snapshot index within its flight.
@@ -101,6 +104,7 @@ impl Frames {
             codes: 0,
             centralized: false,
             positions: Tensor::from_slice(&flat).view([n as i64, 3]),
+            origins: Tensor::zeros([n as i64, 3], (Kind::Float, tch::Device::Cpu)),
             flights,
             frame,
             train,
@@ -127,13 +131,52 @@ impl Frames {
     /// corpus, 1 for the target, by the run's convention): a model trained on several corpora at
     /// once can then learn what differs between them instead of averaging it away. Like the
     /// identity code, it is left alone by [`Augmentation`].
-    pub fn with_domain_code(mut self, domain: f32) -> Self {
-        for features in &mut self.features {
-            let n = features.size()[0];
-            let code = Tensor::full([n, 1], f64::from(domain), (Kind::Float, features.device()));
-            *features = Tensor::cat(&[&*features, &code], 1).contiguous();
+    pub fn with_domain_code(self, domain: f32) -> Self {
+        let (n, device) = (self.snapshots() as i64, self.positions.device());
+        self.with_columns(Tensor::full([n, 1], f64::from(domain), (Kind::Float, device)))
+    }
+
+    /// Appends to every receiver's row of snapshot i the `width` values
+    /// `condition[i * width..(i + 1) * width]` ([N, width] row-major, of order one): what is
+    /// known of the snapshot from outside one receiver's CSI, the same for every view (the
+    /// physics localizer's estimate from all receivers, in a run). Like the identity code, it is
+    /// left alone by [`Augmentation`]'s noise; a dropped receiver's copy goes with its block.
+    pub fn with_snapshot_condition(self, condition: &[f32], width: usize) -> Result<Self> {
+        let n = self.snapshots();
+        if width == 0 || condition.len() != n * width {
+            let expected = format!("[{}] ({n} snapshots x width {width} > 0)", n * width);
+            return Err(LearnError::Shape {
+                what: "snapshot condition",
+                expected,
+                found: vec![condition.len() as i64],
+            });
         }
-        self.codes += 1;
+        let columns = Tensor::from_slice(condition).view([n as i64, width as i64]).to_device(self.positions.device());
+        Ok(self.with_columns(columns))
+    }
+
+    /// The frames with each snapshot's position learned from the origin `origins_m[i]` (m, one
+    /// per snapshot; the physics tracker's estimate, in a run): the labelled pairs hold
+    /// `x - origin` ([`LabelledPool`]), and a trained method adds the origin back to what it
+    /// predicts ([`crate::Inputs`]), so that a model that has learned nothing falls back on the
+    /// origin instead of the mean position, and learns the origin's error instead of the place.
+    pub fn with_origins(mut self, origins_m: &[[f64; 3]]) -> Result<Self> {
+        let n = self.snapshots();
+        if origins_m.len() != n {
+            let expected = format!("[{n}, 3]");
+            return Err(LearnError::Shape { what: "origins", expected, found: vec![origins_m.len() as i64, 3] });
+        }
+        let flat: Vec<f32> = origins_m.iter().flatten().map(|&v| v as f32).collect();
+        self.origins = Tensor::from_slice(&flat).view([n as i64, 3]).to_device(self.positions.device());
+        Ok(self)
+    }
+
+    /// Appends `columns` [N, c] to every receiver's rows, as codes (after the front end's part).
+    fn with_columns(mut self, columns: Tensor) -> Self {
+        for features in &mut self.features {
+            *features = Tensor::cat(&[&*features, &columns], 1).contiguous();
+        }
+        self.codes += columns.size()[1] as usize;
         self
     }
 
@@ -213,6 +256,11 @@ impl Frames {
     /// Positions at the snapshots `indices`, [len, 3] float32 metres.
     pub(crate) fn positions_at(&self, indices: &[usize]) -> Tensor {
         rows(&self.positions, indices)
+    }
+
+    /// The origins of the snapshots `indices` ([`Frames::with_origins`]), [len, 3] float32 metres.
+    pub(crate) fn origins_at(&self, indices: &[usize]) -> Tensor {
+        rows(&self.origins, indices)
     }
 
     /// The views of a prediction at `indices` with the receivers `taking_part`: distributed,
@@ -467,7 +515,7 @@ impl LabelledPool {
         for (corpus, labelled) in parts {
             for v in 0..corpus.views() {
                 features.push(corpus.view_at(v, labelled));
-                positions.push(corpus.positions_at(labelled));
+                positions.push(corpus.positions_at(labelled) - corpus.origins_at(labelled));
             }
         }
         let all = LabelledBatch { features: Tensor::cat(&features, 0), positions: Tensor::cat(&positions, 0) };
@@ -662,6 +710,51 @@ mod tests {
         assert!(noisy.narrow(1, 4, 1).eq(1.0).all().int64_value(&[]) == 1, "the domain column is untouched");
         let centralized = frames(n, vec![0; n], vec![true; n]).with_domain_code(0.0).centralized();
         assert_eq!(centralized.feature_len(), 2 * 3 + 2, "each receiver's block carries the code");
+    }
+
+    #[test]
+    fn the_snapshot_condition_ends_every_receivers_row_and_survives_the_noise() {
+        let n = 30;
+        let condition: Vec<f32> = (0..n * 2).map(|v| v as f32 / 10.0).collect();
+        let f =
+            frames(n, vec![0; n], vec![true; n]).with_receiver_codes().with_snapshot_condition(&condition, 2).unwrap();
+        assert_eq!((f.feature_len(), f.front_end_len()), (6, 2));
+        for m in 0..2 {
+            let row: Vec<f32> = Vec::try_from(f.features_at(m, &[7]).flatten(0, -1)).unwrap();
+            assert_eq!(row[4..], [1.4, 1.5], "receiver {m}: snapshot 7's values after the identity code");
+        }
+        let all: Vec<usize> = (0..n).collect();
+        let noise = Augmentation { feature_noise: 0.5, receiver_dropout: 0.0 };
+        let pool = LabelledPool::new(&[(&f, &all)], 100, 3);
+        let (plain, noisy) =
+            (pool.batch(1).features, LabelledPool::new(&[(&f, &all)], 100, 3).augmented(noise).batch(1).features);
+        assert!(plain.narrow(1, 2, 4).equal(&noisy.narrow(1, 2, 4)), "codes and condition untouched");
+        let centralized =
+            frames(n, vec![0; n], vec![true; n]).with_snapshot_condition(&condition, 2).unwrap().centralized();
+        let row: Vec<f32> =
+            Vec::try_from(centralized.views_at(&[3], |m| m == 0)[0].as_ref().unwrap().flatten(0, -1)).unwrap();
+        assert_eq!(row[2..4], [0.6, 0.7], "the present receiver's block carries it");
+        assert_eq!(row[4..8], [0.0; 4], "the absent one's block is zero");
+        for (values, width) in [(&condition[1..], 2), (&condition[..], 0), (&condition[..], 3)] {
+            let bad = frames(n, vec![0; n], vec![true; n]).with_snapshot_condition(values, width);
+            assert!(matches!(bad, Err(LearnError::Shape { what: "snapshot condition", .. })), "width {width}");
+        }
+    }
+
+    #[test]
+    fn labelled_pairs_hold_the_position_from_its_origin() {
+        let n = 4;
+        let origins: Vec<[f64; 3]> = (0..n).map(|i| [1.0, -2.0, i as f64]).collect();
+        let f = frames(n, vec![0; n], vec![true; n]).with_origins(&origins).unwrap();
+        let pool = LabelledPool::new(&[(&f, &[1, 3][..])], 4, 1);
+        let labels: Vec<f32> = Vec::try_from(pool.everything().positions.flatten(0, -1)).unwrap();
+        // Positions are (i, 0, 10); two receivers, each with both snapshots.
+        let expected = [[0.0, 2.0, 9.0], [2.0, 2.0, 7.0]].concat();
+        assert_eq!(labels, [expected.clone(), expected].concat());
+        assert!(matches!(
+            frames(n, vec![0; n], vec![true; n]).with_origins(&origins[1..]),
+            Err(LearnError::Shape { what: "origins", .. })
+        ));
     }
 
     #[test]

@@ -217,14 +217,15 @@ impl Trained {
     /// Position estimates (m), one per snapshot of `inputs`: one receiver's estimate or the
     /// method's fusion, with `steps` sampling steps (generative methods; the others ignore it).
     pub fn predict(&mut self, inputs: &Inputs, steps: usize) -> Result<Vec<[f64; 3]>> {
-        Ok(to_points(&self.localizer().predict(&inputs.per_bs, steps)?))
+        let learned = self.localizer().predict(&inputs.per_bs, steps)?;
+        Ok(inputs.placed(&learned))
     }
 
     /// As [`Trained::predict`], SkySense sampling with `sampling` (its steps and fusion); the
     /// other methods use their own fusion and `sampling.steps`.
     pub fn predict_with(&mut self, inputs: &Inputs, sampling: Sampling) -> Result<Vec<[f64; 3]>> {
         match self {
-            Trained::Skysense(model) => Ok(to_points(&model.predict_with(&Views::new(&inputs.per_bs)?, sampling)?)),
+            Trained::Skysense(model) => Ok(inputs.placed(&model.predict_with(&Views::new(&inputs.per_bs)?, sampling)?)),
             Trained::Other(..) => self.predict(inputs, sampling.steps),
         }
     }
@@ -236,7 +237,8 @@ impl Trained {
         let h = model.sample_hypotheses_with(&Views::new(&inputs.per_bs)?, n, sampling)?;
         let cov: Vec<f64> = Vec::try_from(h.covariance.to_kind(Kind::Double).flatten(0, -1))?;
         Ok(Some(
-            to_points(&h.mean)
+            inputs
+                .placed(&h.mean)
                 .into_iter()
                 .zip(cov.chunks_exact(9))
                 .map(|(m, c)| (m, [[c[0], c[1], c[2]], [c[3], c[4], c[5]], [c[6], c[7], c[8]]]))
@@ -248,17 +250,25 @@ impl Trained {
 /// One snapshot's hypothesis mean (m) and covariance (m^2).
 pub type Spread = ([f64; 3], [[f64; 3]; 3]);
 
-/// The inputs of a prediction: the features of the receivers taking part at some snapshots.
+/// The inputs of a prediction: the features of the receivers taking part at some snapshots, and
+/// the snapshots' origins ([`Frames::with_origins`]).
 #[derive(Debug)]
 pub struct Inputs {
     per_bs: Vec<Option<Tensor>>,
+    /// [len, 3] float32, metres.
+    origins: Tensor,
 }
 
 impl Inputs {
     /// The features of the receivers `taking_part` (indices) at the snapshots `indices` of
     /// `frames`; the other receivers are missing.
     pub fn new(frames: &Frames, indices: &[usize], taking_part: &[usize]) -> Self {
-        Self { per_bs: frames.views_at(indices, |m| taking_part.contains(&m)) }
+        Self { per_bs: frames.views_at(indices, |m| taking_part.contains(&m)), origins: frames.origins_at(indices) }
+    }
+
+    /// Positions [len, 3] a model learned from the origins, placed back as plain arrays, metres.
+    fn placed(&self, learned: &Tensor) -> Vec<[f64; 3]> {
+        to_points(&(learned.to_kind(Kind::Double) + self.origins.to_device(learned.device()).to_kind(Kind::Double)))
     }
 }
 
@@ -266,4 +276,24 @@ impl Inputs {
 fn to_points(t: &Tensor) -> Vec<[f64; 3]> {
     let flat: Vec<f64> = Vec::try_from(t.to_kind(Kind::Double).flatten(0, -1)).expect("a float tensor");
     flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ReceiverFeatures;
+
+    #[test]
+    fn predictions_are_placed_back_at_their_origins() {
+        let (raw, mean, std) = ([0.0f32; 3], [0.0f32], [1.0f32]);
+        let receiver = ReceiverFeatures { raw: &raw, mean: &mean, std: &std };
+        let origins = [[0.0, 0.0, 0.0], [10.0, 20.0, 30.0], [-1.0, -2.0, -3.0]];
+        let frames = Frames::new(&[receiver], 1, &[[0.0; 3]; 3], vec![0; 3], vec![true; 3])
+            .unwrap()
+            .with_origins(&origins)
+            .unwrap();
+        let inputs = Inputs::new(&frames, &[1, 2], &[0]);
+        let learned = Tensor::from_slice(&[0.5f32, 0.0, 0.0, 0.0, 0.0, -1.0]).view([2, 3]);
+        assert_eq!(inputs.placed(&learned), [[10.5, 20.0, 30.0], [-1.0, -2.0, -4.0]]);
+    }
 }

@@ -26,12 +26,12 @@
 
 use std::sync::Arc;
 
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 use num_complex::{Complex32, Complex64};
 use rayon::prelude::*;
 use rustfft::{Fft, FftPlanner};
 
-use crate::bound::multipath::{echo_columns, project_coefficients};
+use crate::bound::multipath::echo_columns;
 use crate::bound::EchoTerms;
 use crate::math::{Vec3, SPEED_OF_LIGHT};
 use crate::paths::target::TargetState;
@@ -329,20 +329,31 @@ impl<'a> DirectLocalizer<'a> {
         let (mut h, mut b, mut explained) = (Matrix3::zeros(), Vector3::zeros(), 0.0);
         for (rx, (paths, y)) in self.sim.target_paths_of_all(&state).iter().zip(echoes).enumerate() {
             let Some((g, derivative)) = echo_columns(self.sim, rx, &state, paths, EchoTerms::Scene) else { continue };
-            let y = DMatrix::from_column_slice(y.len(), 1, y);
-            let norm = g.norm_squared();
+            // One model column g: the projection's coefficients are (g^H D) / |g|^2, and the
+            // normal equations are sums over the entries, taken in one pass without temporaries.
+            let g = g.as_slice();
+            let norm: f64 = g.iter().map(Complex64::norm_sqr).sum();
             if norm <= 0.0 {
                 continue;
             }
-            let dot = (g.adjoint() * &y)[(0, 0)];
+            let dot: Complex64 = g.iter().zip(y).map(|(g, y)| g.conj() * y).sum();
             explained += dot.norm_sqr() / norm;
             let alpha = dot / norm;
-            let residual = &y - &g * alpha;
-            let jacobian = (&derivative - &g * project_coefficients(&g, &derivative)) * alpha;
-            let jj = jacobian.adjoint() * &jacobian;
-            let jr = jacobian.adjoint() * residual;
-            h += Matrix3::from_fn(|i, j| jj[(i, j)].re);
-            b += Vector3::new(jr[(0, 0)].re, jr[(1, 0)].re, jr[(2, 0)].re);
+            // The derivative D (entries x 3) is stored column by column.
+            let d: [&[Complex64]; 3] = std::array::from_fn(|a| &derivative.as_slice()[a * g.len()..(a + 1) * g.len()]);
+            let coefficient: [Complex64; 3] =
+                std::array::from_fn(|a| g.iter().zip(d[a]).map(|(g, d)| g.conj() * d).sum::<Complex64>() / norm);
+            for (e, (g, y)) in g.iter().zip(y).enumerate() {
+                let jacobian: [Complex64; 3] = std::array::from_fn(|a| alpha * (d[a][e] - g * coefficient[a]));
+                let residual = y - alpha * g;
+                for i in 0..3 {
+                    let conj = jacobian[i].conj();
+                    b[i] += (conj * residual).re;
+                    for j in 0..3 {
+                        h[(i, j)] += (conj * jacobian[j]).re;
+                    }
+                }
+            }
         }
         Fit { explained: explained / energy, normal: (h != Matrix3::zeros()).then_some((h, b)) }
     }

@@ -2,7 +2,9 @@
 //! corpus: no labels are used, no model is trained, and with the scene the corpus was made
 //! from as their model they place the UAV far better than the mean labelled position. And
 //! `physics-guided`, the tracker with SkySense's fused posterior as its prior, in a run that
-//! trains SkySense: its record, its estimates in `report/estimates.json`, its error.
+//! trains SkySense: its record, its estimates in `report/estimates.json`, its error. And the
+//! learned methods conditioned on the tracker's estimates (`condition = ["csi", "physics"]`)
+//! against the same run without.
 
 use std::path::Path;
 
@@ -23,12 +25,17 @@ fn twin() -> std::path::PathBuf {
 /// Synthesizes `flights` ideal flights of the twin with `seed` into `out`, every 32nd snapshot,
 /// at most 500 per flight.
 fn corpus(out: &Path, flights: usize, seed: u64) {
+    corpus_every(out, flights, seed, 32, 500);
+}
+
+/// [`corpus`] with every `decimate`-th snapshot, at most `max_snapshots` per flight.
+fn corpus_every(out: &Path, flights: usize, seed: u64, decimate: usize, max_snapshots: usize) {
     let settings = SynthSettings {
         flights,
         seed,
         realism: Realism::ideal(),
-        decimate: 32,
-        max_snapshots: Some(500),
+        decimate,
+        max_snapshots: Some(max_snapshots),
         ..SynthSettings::new(twin(), out)
     };
     synthesize(&settings, &indicatif::ProgressBar::hidden()).unwrap();
@@ -137,4 +144,82 @@ fn physics_guided_takes_skysense_posterior_as_its_prior() {
     // physics-track 0.27-0.44, physics-guided 0.17-0.36 and 0.63-0.81 of physics-track's.
     assert!(g < 0.6 * reference, "physics-guided {g} cm against the mean position's {reference} cm");
     assert!(g < t, "physics-guided {g} cm against physics-track's {t} cm");
+}
+
+#[test]
+fn conditioning_on_the_physics_lowers_the_learned_methods_error() {
+    // Target flights the source never flew: without the physics the tiny models are a cloud.
+    // Every 64th snapshot, 250 a flight (the stretch of `corpus`'s flights at half the count:
+    // the tracker's cost is per snapshot).
+    let dir = tempdir();
+    corpus_every(&dir.path().join("sim"), 4, seed(25), 64, 250);
+    corpus_every(&dir.path().join("target"), 3, seed(26), 64, 250);
+    let run = |condition: &str| {
+        format!(
+            "source = [\"sim\"]\ntarget = [\"target\"]\nlabel_fraction = 0.05\nseed = {}\ntorch_threads = {}\n\
+             condition = {condition}\nstations = \"centralized\"\n\
+             methods = [\"skysense\", \"discriminative\", \"physics-track\"]\n\
+             [frontend]\ntaps = 64\nclutter = \"centred\"\nwindow = 32\n[pretrain]\nsteps = 0\n\
+             [train]\nsource_steps = 600\ntarget_steps = 60\nbatch_size = 64\n\
+             [eval]\nsteps = [1]\nhypotheses = 8\n[physics]\nscene = {:?}\n{}",
+            seed(3),
+            torch_threads(),
+            twin().display().to_string(),
+            tiny_model_toml(64)
+        )
+    };
+    let fused = |evaluation: &Evaluation, method: Method| {
+        let r = evaluation.results.iter().find(|r| r.method == method && r.view == "fusion").expect("a fused record");
+        r.stats.mean_cm
+    };
+    let errors_of =
+        |e: &Evaluation| [Method::Skysense, Method::Discriminative, Method::PhysicsTrack].map(|m| fused(e, m));
+    let mut errors = Vec::new();
+    for (name, condition) in [("csi", "[\"csi\"]"), ("physics", "[\"csi\", \"physics\"]")] {
+        let sub = dir.path().join(name);
+        std::fs::create_dir_all(&sub).unwrap();
+        for corpus in ["sim", "target"] {
+            std::os::unix::fs::symlink(dir.path().join(corpus), sub.join(corpus)).unwrap();
+        }
+        let (out, evaluation) = sim2real(&sub, &run(condition), false);
+        eprintln!("{name}:\n{}", evaluation.summary);
+        errors.push(errors_of(&evaluation));
+        if name == "physics" {
+            // The run opened again (`eval`) reads the tracker's estimates it kept and scores the
+            // same.
+            let kept = ["target-0", "source-0"].map(|c| out.join(format!("features/{c}.physics.json")));
+            let written = kept.clone().map(|f| std::fs::metadata(f).unwrap().modified().unwrap());
+            let args = RunArgs {
+                config: Some(sub.join("run.toml")),
+                out: out.clone(),
+                no_sim: false,
+                label_curve: vec![],
+                table: false,
+                latency: false,
+            };
+            let again = run_stage(&args, Stage::Eval).unwrap().expect("eval evaluates");
+            assert_eq!(errors_of(&again), errors_of(&evaluation), "the same estimates");
+            for (file, time) in kept.iter().zip(written) {
+                assert_eq!(std::fs::metadata(file).unwrap().modified().unwrap(), time, "{} made again", file.display());
+            }
+        }
+    }
+    let ([s0, d0, t0], [s1, d1, t1]) = (errors[0], errors[1]);
+    assert_eq!(t0, t1, "physics-track does not depend on the condition");
+    record(
+        "physics-condition-run",
+        &[
+            ("skysense_cm", s0),
+            ("skysense_physics_cm", s1),
+            ("discriminative_cm", d0),
+            ("discriminative_physics_cm", d1),
+            ("physics_track_cm", t0),
+        ],
+    );
+    // Measured over SKYSENSE_TEST_SEED 0..4: with the physics SkySense 0.19-0.49 of its error
+    // without, the discriminative baseline 0.24-0.53, SkySense 0.65-1.28 of physics-track's
+    // (2.8-9.8 m); columns alone, without the origins, gave 0.91-0.93 and 0.71-0.85 (seeds 0, 1).
+    assert!(s1 < 0.7 * s0, "SkySense: {s1} cm with the physics against {s0} cm without");
+    assert!(d1 < 0.75 * d0, "discriminative: {d1} cm with the physics against {d0} cm without");
+    assert!(s1 < 1.6 * t1, "SkySense with the physics {s1} cm against physics-track's {t1} cm");
 }

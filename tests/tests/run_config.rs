@@ -56,6 +56,15 @@ fn bad_run_files_name_their_problem() {
     let path = dir.path().join("run.toml");
     std::fs::write(&path, guided(r#"["skysense", "physics-guided"]"#, 16)).unwrap();
     assert!(RunConfig::from_file(&path).is_ok());
+    // The physics condition needs a scene too, and the CSI comes first and always.
+    let err = config_error(dir.path(), "target = [\"real\"]\ncondition = [\"csi\", \"physics\"]\n");
+    assert!(err.contains("physics.scene") && err.contains("physics condition"), "{err}");
+    for bad in [r#"["physics"]"#, r#"["physics", "csi"]"#, r#"["csi", "csi"]"#, "[]"] {
+        let err = config_error(dir.path(), &format!("target = [\"real\"]\ncondition = {bad}\n"));
+        assert!(err.contains("condition") && err.contains(r#"["csi", "physics"]"#), "{bad}: {err}");
+    }
+    let err = config_error(dir.path(), "target = [\"real\"]\ncondition = [\"doppler\"]\n");
+    assert!(err.contains("doppler"), "{err}");
 }
 
 #[test]

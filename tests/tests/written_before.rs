@@ -50,6 +50,8 @@ fn an_old_run_file_reads_and_writes_back_the_same() {
     let flights = eval.remove("calibration_flights").expect("[eval] calibration_flights is written back");
     assert_eq!(flights, toml::Value::Integer(EvalConfig::default().calibration_flights as i64));
     assert_eq!(table.remove("stations"), Some(toml::Value::String("distributed".into())));
+    let csi_only = toml::Value::Array(vec![toml::Value::String("csi".into())]);
+    assert_eq!(table.remove("condition"), Some(csi_only), "the learned methods see the CSI alone");
     let train = table.get_mut("train").and_then(toml::Value::as_table_mut).expect("[train] is written back");
     let defaults = StageTwoConfig::default();
     for (key, default) in [

@@ -10,6 +10,7 @@
 //! seed = 7
 //! receiver_identity = true          # features end with the receiver's one-hot code
 //! stations = "distributed"          # or "centralized": one view of all receivers at once
+//! condition = ["csi"]               # or ["csi", "physics"]: the [physics] tracker's estimate too
 //!
 //! [frontend]                        # skysense features flags
 //! taps = 64
@@ -60,6 +61,7 @@ use skysense_learn::SkySenseConfig;
 use skysense_dsp::frontend::FrontEndConfig;
 use skysense_learn::{Augmentation, BaselineConfig, Fusion, Method};
 
+use super::condition::Condition;
 use super::corpus::Stations;
 
 /// What is wrong with a run file.
@@ -250,6 +252,11 @@ pub struct RunConfig {
     /// block's place is its receiver) and ignores `receiver_identity`.
     #[serde(default)]
     pub stations: Stations,
+    /// What the learned methods see of a snapshot: `["csi"]` (the default), or
+    /// `["csi", "physics"]` to add the physics tracker's estimate (`[physics]`, its scene set)
+    /// to every receiver's features ([`super::condition`]).
+    #[serde(default = "default_condition")]
+    pub condition: Vec<Condition>,
     /// Front-end settings.
     #[serde(default)]
     pub frontend: FrontEndConfig,
@@ -281,6 +288,10 @@ pub struct RunConfig {
 
 fn default_methods() -> Vec<Method> {
     vec![Method::Skysense]
+}
+
+fn default_condition() -> Vec<Condition> {
+    vec![Condition::Csi]
 }
 
 fn default_torch_threads() -> usize {
@@ -337,6 +348,11 @@ impl RunConfig {
         Ok(config)
     }
 
+    /// Whether the learned methods see the physics tracker's estimate (`condition`).
+    pub fn conditions_on_physics(&self) -> bool {
+        self.condition.contains(&Condition::Physics)
+    }
+
     fn validate(&self, path: &Path) -> Result<(), RunConfigError> {
         let value =
             |field, value: String, expected| Err(RunConfigError::Value { path: path.into(), field, value, expected });
@@ -379,9 +395,16 @@ impl RunConfig {
                 return value(field, format!("{steps:?}"), "a non-empty list of step counts >= 1");
             }
         }
-        let physics = self.methods.iter().any(|m| m.is_physics());
+        if !matches!(self.condition[..], [Condition::Csi] | [Condition::Csi, Condition::Physics]) {
+            return value("condition", format!("{:?}", self.condition), "[\"csi\"] or [\"csi\", \"physics\"]");
+        }
+        let physics = self.methods.iter().any(|m| m.is_physics()) || self.conditions_on_physics();
         if physics && self.physics.scene.is_none() {
-            return value("physics.scene", "none".into(), "the scene file the physics methods believe");
+            return value(
+                "physics.scene",
+                "none".into(),
+                "the scene file the physics methods (and the physics condition) believe",
+            );
         }
         if self.methods.contains(&Method::PhysicsGuided) && !self.methods.contains(&Method::Skysense) {
             return value("methods", format!("{:?}", self.methods), "`skysense` beside `physics-guided` (its prior)");

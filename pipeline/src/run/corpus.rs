@@ -43,6 +43,10 @@ pub struct Corpus {
     pub tx_position: [f64; 3],
     /// Receiver positions, metres, in the order of `receivers`.
     pub rx_positions: Vec<[f64; 3]>,
+    /// The features' training-split means of those receivers, [M d] (the features file's
+    /// `Normalization/Mean`): they change with the corpus' content, so they key what is kept of
+    /// it between runs.
+    pub feature_mean: Vec<f32>,
 }
 
 /// Problems of a run's corpora.
@@ -126,7 +130,16 @@ impl Corpus {
             tx_position = channel.tx_position().map_err(FeaturesError::from)?;
             rx_positions.push(channel.rx_position().map_err(FeaturesError::from)?);
         }
-        Ok(Self { dir: dir.into(), receivers: wanted, frames, positions_m: f.positions, tx_position, rx_positions })
+        let feature_mean = per_receiver.iter().flat_map(|r| r.mean.iter().copied()).collect();
+        Ok(Self {
+            dir: dir.into(),
+            receivers: wanted,
+            frames,
+            positions_m: f.positions,
+            tx_position,
+            rx_positions,
+            feature_mean,
+        })
     }
 
     /// The corpus with every feature row ending in its domain code `domain`

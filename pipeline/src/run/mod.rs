@@ -4,7 +4,8 @@
 //! target's test split (first and last 10% of each flight), which no stage ever sees.
 //!
 //! A run folder holds `run.toml` (the resolved config), `versions.json`, `labels.json`,
-//! `features/` (one features file per corpus), `checkpoints/` (stage I and one folder per method,
+//! `features/` (one features file per corpus, and with the physics condition the tracker's
+//! estimates beside it, `<kind>-<i>.physics.json`), `checkpoints/` (stage I and one folder per method,
 //! plus `<method>-resume` while a method's stage II is unfinished), and what evaluation writes
 //! (`report/`).
 //!
@@ -23,6 +24,7 @@
 //! ```
 
 mod classical;
+mod condition;
 mod config;
 mod corpus;
 mod error;
@@ -41,6 +43,7 @@ use std::path::{Path, PathBuf};
 use skysense_learn::{Fusion, Method, SslModel, Trained};
 
 pub use classical::ClassicalRunConfig;
+pub use condition::Condition;
 pub use config::{EvalConfig, PretrainConfig, RunConfig, RunConfigError, StageTwoConfig};
 pub use corpus::{Corpus, CorpusError, Stations};
 pub use error::RunError;
@@ -72,6 +75,7 @@ impl RunData {
     fn load(config: &RunConfig, out: &Path, use_sources: bool) -> Result<Self, RunError> {
         let features_dir = out.join("features");
         let file = |kind: &str, i: usize| features_dir.join(format!("{kind}-{i}.h5"));
+        let tracked = |kind: &str, i: usize| features_dir.join(format!("{kind}-{i}.physics.json"));
         if config.target.len() != 1 {
             return Err(RunError::TargetCount { run: out.into(), count: config.target.len() });
         }
@@ -85,6 +89,11 @@ impl RunData {
             identity,
             stations,
         )?;
+        let physics = config.conditions_on_physics();
+        if physics {
+            eprintln!("[run] physics condition: tracking the target corpus {}", config.target[0].display());
+            target = condition::with_physics_condition(&config.physics, target, &tracked("target", 0))?;
+        }
         let mut sources = Vec::new();
         if use_sources {
             for (i, dir) in config.source.iter().enumerate() {
@@ -94,6 +103,10 @@ impl RunData {
                 // A source corpus is never evaluated, so it has no test split: every snapshot
                 // serves stage I and stage II (its labels are all kept).
                 source.frames.train.fill(true);
+                if physics {
+                    eprintln!("[run] physics condition: tracking the source corpus {}", dir.display());
+                    source = condition::with_physics_condition(&config.physics, source, &tracked("source", i))?;
+                }
                 sources.push(source);
             }
         }

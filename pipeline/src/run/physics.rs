@@ -7,17 +7,22 @@
 //! The scene model is `[physics] scene`, the scene file the localizer believes (never the
 //! corpus' true scene: a user has only a survey). A snapshot without a fix is placed at the
 //! mean labelled position, so that every method is scored on the same points; the count is
-//! reported.
+//! reported. [`localize_snapshots`] runs the localizer over any snapshots of any corpus of the
+//! run, for these methods and for the learned methods' physics condition
+//! ([`super::condition`]).
 
+use std::path::Path;
+
+use indicatif::ProgressBar;
 use nalgebra::Matrix3;
 use skysense_learn::Spread;
 use skysense_sim::{DirectLocalizer, PositionPrior, Scene, Simulator, Vec3};
 
 use super::predict::ViewPrediction;
-use super::{RunData, RunError};
+use super::{Corpus, RunData, RunError};
 use crate::dataset::scan_scenarios;
 use crate::eval::FUSION_VIEW;
-use crate::localize::{localize, receiver_slots, scene_frames, PhysicsConfig};
+use crate::localize::{localize, receiver_slots, scene_frames, Localization, PhysicsConfig};
 
 /// The covariance of a tracked snapshot whose fit gave none (or that no track reached): not
 /// finite, so calibration counts it as unusable.
@@ -53,62 +58,33 @@ pub fn physics_prediction(
             .map(|(m, c)| PositionPrior::new(Vec3::new(m[0], m[1], m[2]), Matrix3::from_fn(|i, j| c[i][j])))
             .collect()
     });
-    let target = &data.target;
-    let scene_path = config.scene.as_ref().ok_or(RunError::NoPhysicsScene)?;
-    let scene = Scene::from_file(scene_path)
-        .map_err(|source| RunError::PhysicsScene { scene: scene_path.clone(), source: Box::new(source) })?;
-    let sim = Simulator::new(&scene);
-    let slots = receiver_slots(&sim, &target.receivers)
-        .map_err(|missing| RunError::PhysicsReceiver { scene: scene_path.clone(), receiver: missing.0 })?;
-    let localizer = DirectLocalizer::new(&sim, config.localizer);
+    let found = localize_snapshots(
+        config,
+        &data.target,
+        test,
+        taking_part,
+        (snapshot_fits, track),
+        priors.as_deref(),
+        &ProgressBar::hidden(),
+    )?;
     let fallback = data.labelled_mean();
     let place = |p: Vec3| [p.x, p.y, p.z];
-    let (mut snapshot, mut tracked) = (Vec::new(), Vec::new());
-    let mut unresolved = (0, 0);
-    let (mut offset, mut next) = (0, 0);
-    for scenario in scan_scenarios(&target.dir)? {
-        let channels = target.channels(&scenario)?;
-        let (snapshots, interval_s) = (channels[0].shape().snapshots, channels[0].snapshot_interval_s());
-        // Runs of consecutive test snapshots in this flight (flight-local indices), each with its
-        // first snapshot's place in `test`.
-        let mut runs: Vec<(usize, usize, usize)> = Vec::new();
-        while next < test.len() && test[next] < offset + snapshots {
-            let local = test[next] - offset;
-            match runs.last_mut() {
-                Some((_, end, _)) if *end == local => *end += 1,
-                _ => runs.push((local, local + 1, next)),
-            }
-            next += 1;
-        }
-        for (start, end, first) in runs {
-            let frames = scene_frames(&localizer, &slots, &channels, taking_part, config, start..end)?;
-            let run_priors = priors.as_ref().map(|p| &p[first..first + (end - start)]);
-            let found =
-                localize(&localizer, snapshot_fits, track.then_some(config.tracker), interval_s, &frames, run_priors)
-                    .map_err(|source| RunError::Physics { corpus: target.dir.clone(), source })?;
-            for fix in &found.fixes {
-                snapshot.push(fix.as_ref().map_or(fallback, |h| place(h.position)));
-                unresolved.0 += usize::from(fix.is_none());
-            }
-            for point in &found.track {
-                let position = point.as_ref().map_or(fallback, |p| place(p.position));
-                let covariance = point
-                    .as_ref()
-                    .and_then(|p| p.covariance_m2)
-                    .map_or(UNUSABLE, |c| std::array::from_fn(|i| std::array::from_fn(|j| c[(i, j)])));
-                tracked.push((position, covariance));
-                unresolved.1 += usize::from(point.is_none());
-            }
-        }
-        offset += snapshots;
-    }
-    if offset != target.snapshots() || next != test.len() {
-        return Err(RunError::CorpusChanged {
-            corpus: target.dir.clone(),
-            found: offset,
-            expected: target.snapshots(),
-        });
-    }
+    let snapshot: Vec<[f64; 3]> =
+        found.fixes.iter().map(|fix| fix.as_ref().map_or(fallback, |h| place(h.position))).collect();
+    let tracked: Vec<([f64; 3], [[f64; 3]; 3])> = found
+        .track
+        .iter()
+        .map(|point| {
+            let position = point.as_ref().map_or(fallback, |p| place(p.position));
+            let covariance = point
+                .as_ref()
+                .and_then(|p| p.covariance_m2)
+                .map_or(UNUSABLE, |c| std::array::from_fn(|i| std::array::from_fn(|j| c[(i, j)])));
+            (position, covariance)
+        })
+        .collect();
+    let unresolved =
+        (found.fixes.iter().filter(|f| f.is_none()).count(), found.track.iter().filter(|p| p.is_none()).count());
     let view = |positions, uncertainty| ViewPrediction {
         view: FUSION_VIEW.into(),
         steps: None,
@@ -121,4 +97,71 @@ pub fn physics_prediction(
         track: track.then(|| view(tracked.iter().map(|(p, _)| *p).collect(), Some(tracked))),
         unresolved,
     })
+}
+
+/// The physics localizer ([`crate::localize`], the scene of `config`) over the snapshots
+/// `snapshots` (ascending) of `corpus` with only the receivers `taking_part` (indices into its
+/// receivers) observing: each run of consecutive snapshots of one flight is localized alone,
+/// its global fits where `snapshot_fits` and its tracker where `track`, with `priors` (one per
+/// snapshot) where given. The fixes and track points come back in the order of `snapshots`
+/// (empty where not asked for); `progress` counts the snapshots done.
+pub fn localize_snapshots(
+    config: &PhysicsConfig,
+    corpus: &Corpus,
+    snapshots: &[usize],
+    taking_part: &[usize],
+    (snapshot_fits, track): (bool, bool),
+    priors: Option<&[Option<PositionPrior>]>,
+    progress: &ProgressBar,
+) -> Result<Localization, RunError> {
+    let (scene_path, scene) = physics_scene(config)?;
+    let sim = Simulator::new(&scene);
+    let slots = receiver_slots(&sim, &corpus.receivers)
+        .map_err(|missing| RunError::PhysicsReceiver { scene: scene_path.to_path_buf(), receiver: missing.0 })?;
+    let localizer = DirectLocalizer::new(&sim, config.localizer);
+    let mut all = Localization { fixes: Vec::new(), track: Vec::new() };
+    let (mut offset, mut next) = (0, 0);
+    for scenario in scan_scenarios(&corpus.dir)? {
+        let channels = corpus.channels(&scenario)?;
+        let (count, interval_s) = (channels[0].shape().snapshots, channels[0].snapshot_interval_s());
+        // Runs of consecutive snapshots in this flight (flight-local indices), each with its
+        // first snapshot's place in `snapshots`.
+        let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+        while next < snapshots.len() && snapshots[next] < offset + count {
+            let local = snapshots[next] - offset;
+            match runs.last_mut() {
+                Some((_, end, _)) if *end == local => *end += 1,
+                _ => runs.push((local, local + 1, next)),
+            }
+            next += 1;
+        }
+        for (start, end, first) in runs {
+            let frames = scene_frames(&localizer, &slots, &channels, taking_part, config, start..end)?;
+            let run_priors = priors.map(|p| &p[first..first + (end - start)]);
+            let found =
+                localize(&localizer, snapshot_fits, track.then_some(config.tracker), interval_s, &frames, run_priors)
+                    .map_err(|source| RunError::Physics { corpus: corpus.dir.clone(), source })?;
+            all.fixes.extend(found.fixes);
+            all.track.extend(found.track);
+            progress.inc((end - start) as u64);
+        }
+        offset += count;
+    }
+    if offset != corpus.snapshots() || next != snapshots.len() {
+        return Err(RunError::CorpusChanged {
+            corpus: corpus.dir.clone(),
+            found: offset,
+            expected: corpus.snapshots(),
+        });
+    }
+    Ok(all)
+}
+
+/// The scene file of `config` and the scene read from it: the model the physics localizer
+/// believes.
+pub fn physics_scene(config: &PhysicsConfig) -> Result<(&Path, Scene), RunError> {
+    let path = config.scene.as_deref().ok_or(RunError::NoPhysicsScene)?;
+    let scene = Scene::from_file(path)
+        .map_err(|source| RunError::PhysicsScene { scene: path.to_path_buf(), source: Box::new(source) })?;
+    Ok((path, scene))
 }
