@@ -17,7 +17,7 @@ use skysense_learn::atomic::write_bytes;
 use skysense_learn::Method;
 use skysense_sim::Realism;
 
-use crate::run::RunConfig;
+use crate::run::{Condition, RunConfig};
 use crate::synth::{synthesize, SynthSettings};
 
 /// Arguments of `skysense demo`.
@@ -49,6 +49,13 @@ pub struct DemoArgs {
     /// Added to the seeds of both corpora (source 7, target 1007), for a demo on other flights.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Conditions the learned methods on the physics tracker's estimates (`condition = ["csi",
+    /// "physics"]` in the run file): the tracker first runs over every snapshot of both corpora,
+    /// 30-50 ms each on 2 cores, so fewer source flights keep it short. With `--flights 16` the
+    /// demo's target gave SkySense 6.7 m against 12.0 m without (BENCHMARKS.md), in about 15
+    /// minutes.
+    #[arg(long)]
+    pub physics_condition: bool,
     /// Label fractions of the label curve.
     #[arg(long, value_delimiter = ',', default_value = "0.002,0.005,0.01,0.02")]
     pub label_curve: Vec<f64>,
@@ -120,7 +127,11 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let demo_run = crate::shipped::text(crate::shipped::Kind::Config, "demo").expect("configs/demo.toml is shipped");
     let demo_run = physics_scene_in(demo_run, &scenes)?;
     write_bytes(&run_file, demo_run.as_bytes())?;
-    let config = RunConfig::from_file(&run_file)?;
+    let mut config = RunConfig::from_file(&run_file)?;
+    if args.physics_condition {
+        config.condition = vec![Condition::Csi, Condition::Physics];
+        write_bytes(&run_file, toml::to_string(&config)?.as_bytes())?;
+    }
     let with_sim = args.out.join("run");
     println!(
         "[demo] skysense sim2real --config {} --out {} --label-curve {:?}",
@@ -139,6 +150,12 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let no_sim_file = args.out.join("run-no-sim.toml");
     write_bytes(&no_sim_file, toml::to_string(&only_skysense)?.as_bytes())?;
     let without_sim = args.out.join("run-no-sim");
+    // The target's tracked estimates are the same in both runs.
+    let tracked = with_sim.join("features/target-0.physics.json");
+    if tracked.is_file() {
+        std::fs::create_dir_all(without_sim.join("features"))?;
+        std::fs::copy(&tracked, without_sim.join("features/target-0.physics.json"))?;
+    }
     println!("[demo] skysense sim2real --config {} --out {} --no-sim", no_sim_file.display(), without_sim.display());
     let target_only = stage(&no_sim_file, &without_sim, true, Vec::new())?;
 

@@ -22,7 +22,11 @@
 //! The tracker runs as `physics-track` does, over runs of consecutive snapshots of one flight
 //! and split with every receiver: a source corpus' flights whole, a target flight's training
 //! middle and its two test ends each alone, so that no test snapshot's estimate draws on a
-//! training snapshot's echoes or the other way round. No label is used.
+//! training snapshot's echoes or the other way round. No label is used. The estimate is made
+//! with every receiver, so a view of one receiver alone (the report's per-receiver rows, a
+//! receiver subset's estimates) still carries what the others measured. What the tracker gave a
+//! corpus is kept beside its features file (`<kind>-<i>.physics.json`), so that a run opened
+//! again tracks nothing.
 
 use std::path::{Path, PathBuf};
 
