@@ -51,9 +51,9 @@ pub struct DemoArgs {
     pub seed: u64,
     /// Conditions the learned methods on the physics tracker's estimates (`condition = ["csi",
     /// "physics"]` in the run file): the tracker first runs over every snapshot of both corpora,
-    /// 30-50 ms each on 2 cores, so fewer source flights keep it short. With `--flights 16` the
-    /// demo's target gave SkySense 6.7 m against 12.0 m without (BENCHMARKS.md), in about 15
-    /// minutes.
+    /// 30-50 ms each on 2 cores, so fewer source flights keep it short. With `--flights 16`
+    /// SkySense gave 7.0 m against 10.3 m for the default demo (BENCHMARKS.md), in 21 minutes
+    /// while a build shared the cores.
     #[arg(long)]
     pub physics_condition: bool,
     /// Label fractions of the label curve.
