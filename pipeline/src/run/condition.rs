@@ -65,15 +65,21 @@ struct Estimate {
     variance_m2: Option<[f64; 3]>,
 }
 
-/// What the tracker gave a corpus, kept beside its features file (`cache` of
-/// [`with_physics_condition`]), with what it was made from: the settings, the corpus, its split
+/// What the tracker's estimates of a corpus were made from: the settings, the corpus, its split
 /// (the runs) and its features' training means (its content).
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
-struct Tracked {
+struct MadeFrom {
     physics: PhysicsConfig,
     corpus: PathBuf,
     train: Vec<bool>,
     feature_mean: Vec<f32>,
+}
+
+/// What the tracker gave a corpus, kept beside its features file (`cache` of
+/// [`with_physics_condition`]).
+#[derive(Debug, Serialize, Deserialize)]
+struct Tracked {
+    made_from: MadeFrom,
     /// One per snapshot, `None` where no track was alive.
     estimates: Vec<Option<Estimate>>,
 }
@@ -87,27 +93,26 @@ pub fn with_physics_condition(config: &PhysicsConfig, mut corpus: Corpus, cache:
     let region = &scene.flight;
     let centre = (region.min + region.max) * 0.5;
     let half = ((region.max - region.min) * 0.5).max(Vec3::splat(1.0));
-    let made_from = |estimates| Tracked {
+    let made_from = MadeFrom {
         physics: config.clone(),
         corpus: corpus.dir.clone(),
         train: corpus.frames.train.clone(),
         feature_mean: corpus.feature_mean.clone(),
-        estimates,
     };
     let kept = std::fs::read(cache)
         .ok()
         .and_then(|bytes| serde_json::from_slice::<Tracked>(&bytes).ok())
-        .filter(|kept| *kept == made_from(kept.estimates.clone()));
+        .filter(|kept| kept.made_from == made_from);
     let estimates = match kept {
         Some(kept) => {
             eprintln!("[run] physics condition: the tracker's estimates kept in {}", cache.display());
             kept.estimates
         }
         None => {
-            let estimates = track(config, &corpus)?;
-            let text = serde_json::to_vec(&made_from(estimates.clone())).expect("plain numbers and strings");
+            let tracked = Tracked { made_from, estimates: track(config, &corpus)? };
+            let text = serde_json::to_vec(&tracked).expect("plain numbers and strings");
             skysense_learn::atomic::write_bytes(cache, &text)?;
-            estimates
+            tracked.estimates
         }
     };
     let columns: Vec<f32> = estimates
