@@ -5,10 +5,15 @@
 //! horizontal place). Every learned method of the run (SkySense and the learned baselines) gets
 //! the same condition.
 //!
-//! With the physics, a snapshot's position is learned from the tracker's estimate as its origin
-//! ([`skysense_learn::Frames::with_origins`]; the flight region's centre where no track was
-//! alive): the learned methods predict the estimate's error, and one that has learned nothing
-//! is the tracker. The physics condition of a snapshot is also [`PHYSICS_CONDITION_LEN`]
+//! With the physics, a snapshot's horizontal place is learned from the tracker's estimate as its
+//! origin ([`skysense_learn::Frames::with_origins`]; the flight region's centre where no track
+//! was alive): the learned methods predict the estimate's horizontal error, and one that has
+//! learned nothing is the tracker there. The height's origin is the flight region's mid height
+//! whatever the tracker says: its heights err by modes metres apart (the bounces leave a few
+//! candidate heights, and a run can hold the wrong one throughout), and a model learns a height
+//! worse as a correction of such an estimate than from the CSI and the estimate as inputs
+//! (BENCHMARKS.md: 4.57 m with the whole estimate as origin against 3.42 m on an `ideal`
+//! target). The tracker's height still enters as an input column. The physics condition of a snapshot is also [`PHYSICS_CONDITION_LEN`]
 //! columns of order one, appended to every receiver's row
 //! ([`skysense_learn::Frames::with_snapshot_condition`]):
 //!
@@ -109,6 +114,7 @@ pub fn with_physics_condition(config: &PhysicsConfig, mut corpus: Corpus, cache:
             kept.estimates
         }
         None => {
+            eprintln!("[run] physics condition: tracking the corpus {}", corpus.dir.display());
             let tracked = Tracked { made_from, estimates: track(config, &corpus)? };
             let text = serde_json::to_vec(&tracked).expect("plain numbers and strings");
             skysense_learn::atomic::write_bytes(cache, &text)?;
@@ -119,8 +125,7 @@ pub fn with_physics_condition(config: &PhysicsConfig, mut corpus: Corpus, cache:
         .iter()
         .flat_map(|e| e.as_ref().map_or([0.0; PHYSICS_CONDITION_LEN], |e| condition_row(e, centre, half)))
         .collect();
-    let origins: Vec<[f64; 3]> =
-        estimates.iter().map(|e| e.as_ref().map_or(centre.to_array(), |e| e.position_m)).collect();
+    let origins: Vec<[f64; 3]> = estimates.iter().map(|e| origin(e.as_ref(), centre)).collect();
     corpus.frames = corpus
         .frames
         .with_snapshot_condition(&columns, PHYSICS_CONDITION_LEN)
@@ -154,6 +159,13 @@ fn track(config: &PhysicsConfig, corpus: &Corpus) -> Result<Vec<Option<Estimate>
     }
     bar.finish_and_clear();
     Ok(estimates)
+}
+
+/// The origin of a snapshot's position (m) for the tracker's `estimate` in a flight region of
+/// centre `centre` (m): the estimate's horizontal place at the region's mid height (the module
+/// docs), the centre where no track was alive.
+fn origin(estimate: Option<&Estimate>, centre: Vec3) -> [f64; 3] {
+    estimate.map_or(centre.to_array(), |e| [e.position_m[0], e.position_m[1], centre.z])
 }
 
 /// The physics condition of a snapshot the tracker placed at `estimate`, in a flight region of
@@ -202,5 +214,13 @@ mod tests {
         assert_eq!(condition_row(&singular, centre, half)[6..9], [0.0; 3], "no covariance: no spread");
         assert_eq!(log_deviation(1e-30), -2.0, "clamped");
         assert_eq!(log_deviation(f64::NAN), 0.0);
+    }
+
+    #[test]
+    fn the_origin_takes_the_estimates_horizontal_place_at_the_regions_mid_height() {
+        let centre = Vec3::new(10.0, -20.0, 40.0);
+        let estimate = Estimate { position_m: [60.0, -21.5, 12.0], velocity_mps: [0.0; 3], variance_m2: None };
+        assert_eq!(origin(Some(&estimate), centre), [60.0, -21.5, 40.0]);
+        assert_eq!(origin(None, centre), [10.0, -20.0, 40.0], "no track: the centre");
     }
 }

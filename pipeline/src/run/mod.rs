@@ -91,7 +91,6 @@ impl RunData {
         )?;
         let physics = config.conditions_on_physics();
         if physics {
-            eprintln!("[run] physics condition: tracking the target corpus {}", config.target[0].display());
             target = condition::with_physics_condition(&config.physics, target, &tracked("target", 0))?;
         }
         let mut sources = Vec::new();
@@ -104,7 +103,6 @@ impl RunData {
                 // serves stage I and stage II (its labels are all kept).
                 source.frames.train.fill(true);
                 if physics {
-                    eprintln!("[run] physics condition: tracking the source corpus {}", dir.display());
                     source = condition::with_physics_condition(&config.physics, source, &tracked("source", i))?;
                 }
                 sources.push(source);
