@@ -52,8 +52,8 @@ pub struct DemoArgs {
     /// Conditions the learned methods on the physics tracker's estimates (`condition = ["csi",
     /// "physics"]` in the run file): the tracker first runs over every snapshot of both corpora,
     /// 30-50 ms each on 2 cores, so fewer source flights keep it short. With `--flights 16`
-    /// SkySense gave 7.0 m against 10.3 m for the default demo (BENCHMARKS.md), in 21 minutes
-    /// while a build shared the cores.
+    /// SkySense gave 6.4 m against 10.3 m for the default demo (BENCHMARKS.md); the run took 21
+    /// minutes while a build shared the cores.
     #[arg(long)]
     pub physics_condition: bool,
     /// Label fractions of the label curve.

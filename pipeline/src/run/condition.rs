@@ -13,9 +13,9 @@
 //! candidate heights, and a run can hold the wrong one throughout), and a model learns a height
 //! worse as a correction of such an estimate than from the CSI and the estimate as inputs
 //! (BENCHMARKS.md: 4.57 m with the whole estimate as origin against 3.42 m on an `ideal`
-//! target). The tracker's height still enters as an input column. The physics condition of a snapshot is also [`PHYSICS_CONDITION_LEN`]
-//! columns of order one, appended to every receiver's row
-//! ([`skysense_learn::Frames::with_snapshot_condition`]):
+//! target). The tracker's height still enters as an input column. The physics condition of a
+//! snapshot is also [`PHYSICS_CONDITION_LEN`] columns of order one, appended to every
+//! receiver's row ([`skysense_learn::Frames::with_snapshot_condition`]):
 //!
 //! | columns | content |
 //! | --- | --- |
