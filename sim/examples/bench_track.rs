@@ -2,7 +2,10 @@
 //!
 //! `cargo run --release -p skysense-sim --example bench_track [-- FLIGHTS [FRAMES [DT_S]]]`
 //! (`SEED=N` draws other flights; `REFITS`, `GAIN`, `TRACKS`, `SPAWN_EVERY`, `MEMORY` override
-//! the tracker's defaults; `DEBUG=1` prints every frame's errors)
+//! the tracker's defaults; `DEBUG=1` prints every frame's errors; `DIAG=1` compares, per flight,
+//! the echoes' log-likelihood ratio at the truth with that at the smoother's estimates, both
+//! refined by 3 Gauss-Newton steps, and every 10th frame how far a fit started 0.1-2 m from the
+//! truth ends from the truth's own fit: the width of the truth's basin)
 //!
 //! Each flight is a straight 11 m/s leg at a random altitude and heading inside the flight
 //! region, clear of the buildings; every `DT_S` (default 0.01 s, the corpora's frame interval) a
@@ -15,9 +18,12 @@
 
 use std::time::{Duration, Instant};
 
+use num_complex::Complex64;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use skysense_sim::{DirectLocalizer, DpeConfig, Scene, Simulator, TargetState, Tracker, TrackerConfig, Vec3};
+use skysense_sim::{
+    log_likelihood_ratio, DirectLocalizer, DpeConfig, Scene, Simulator, TargetState, Tracker, TrackerConfig, Vec3,
+};
 
 /// Frames at the start of a flight left out of the errors (the tracker's convergence).
 const BURN_IN: usize = 10;
@@ -61,6 +67,15 @@ fn main() {
             legs.push((start, v));
         }
     }
+    // Each receiver's echo (static CFR removed) of frame `i` of flight `f` at `state`.
+    let echoes_of = |f: usize, i: usize, state: &TargetState| -> Vec<Vec<Complex64>> {
+        (0..sim.receivers().len())
+            .map(|rx| {
+                let seed = 1_000_000 * seed + 1000 * f as u64 + i as u64;
+                localizer.without_static(rx, &sim.cfr(rx, state, seed * 8 + rx as u64).data)
+            })
+            .collect()
+    };
     let (mut snapshot, mut causal, mut smooth) = (Vec::new(), Vec::new(), Vec::new());
     let mut tracking = Duration::ZERO;
     for (f, &(start, v)) in legs.iter().enumerate() {
@@ -68,12 +83,7 @@ fn main() {
         let mut truths = Vec::new();
         for i in 0..frames {
             let state = TargetState { position: start + v * (i as f64 * dt), velocity: v };
-            let echoes: Vec<_> = (0..sim.receivers().len())
-                .map(|rx| {
-                    let seed = 1_000_000 * seed + 1000 * f as u64 + i as u64;
-                    localizer.without_static(rx, &sim.cfr(rx, &state, seed * 8 + rx as u64).data)
-                })
-                .collect();
+            let echoes = echoes_of(f, i, &state);
             let clock = Instant::now();
             let track = tracker.update(dt, &echoes);
             tracking += clock.elapsed();
@@ -93,8 +103,24 @@ fn main() {
             }
             truths.push(state.position);
         }
-        for (point, truth) in tracker.smoothed().iter().zip(&truths).skip(BURN_IN) {
+        let smoothed = tracker.smoothed();
+        for (point, truth) in smoothed.iter().zip(&truths).skip(BURN_IN) {
             smooth.push(point.as_ref().map_or(f64::NAN, |p| (p.position - *truth).length()));
+        }
+        if std::env::var_os("DIAG").is_some() {
+            let (mut llr, mut dz, mut n) = (0.0, 0.0, 0);
+            for (i, (point, truth)) in smoothed.iter().zip(&truths).enumerate().skip(BURN_IN) {
+                let Some(point) = point else { continue };
+                let echoes = echoes_of(f, i, &TargetState { position: *truth, velocity: v });
+                llr += truth_against(&localizer, &echoes, *truth, point.position, i % 10 == 0);
+                dz += (point.position.z - truth.z).abs();
+                n += 1;
+            }
+            let dz = dz / n.max(1) as f64;
+            eprintln!(
+                "  flight {}: mean |dz| {dz:.2} m, log-likelihood ratio truth - estimate {llr:.1} over {n} frames",
+                f + 1
+            );
         }
         let mean = |v: &[f64]| v.iter().filter(|e| e.is_finite()).sum::<f64>() / v.len().max(1) as f64;
         let scored = frames.saturating_sub(BURN_IN);
@@ -125,4 +151,32 @@ fn main() {
         (flights * frames) as f64 / tracking.as_secs_f64(),
         rayon::current_num_threads()
     );
+}
+
+/// The echoes' log-likelihood ratio at the `truth` against that at the `estimate` (m), each
+/// refined by 3 Gauss-Newton steps; with `basin`, also prints how far fits started 0.1-2 m
+/// from the truth along each axis end from the truth's own fit (the worst of the six).
+fn truth_against(
+    localizer: &DirectLocalizer,
+    echoes: &[Vec<Complex64>],
+    truth: Vec3,
+    estimate: Vec3,
+    basin: bool,
+) -> f64 {
+    let at_truth = localizer.refine_from(echoes, truth, 3);
+    let at_estimate = localizer.refine_from(echoes, estimate, 3);
+    if basin {
+        let mut line = String::new();
+        for offset in [0.1, 0.2, 0.3, 0.5, 1.0, 2.0] {
+            let worst = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z]
+                .map(|d| (localizer.refine_from(echoes, truth + d * offset, 3).position - at_truth.position).length())
+                .into_iter()
+                .fold(0.0, f64::max);
+            line += &format!(" {offset} m: {worst:.2} m,");
+        }
+        eprintln!("    started off the truth by{line}");
+    }
+    let best = at_truth.explained.max(at_estimate.explained);
+    let entries: usize = echoes.iter().map(Vec::len).sum();
+    log_likelihood_ratio(at_truth.explained, best, entries) - log_likelihood_ratio(at_estimate.explained, best, entries)
 }
