@@ -166,15 +166,20 @@ fn truth_against(
     let at_truth = localizer.refine_from(echoes, truth, 3);
     let at_estimate = localizer.refine_from(echoes, estimate, 3);
     if basin {
+        // As many steps as the global fit's, each at most 0.1 m: far enough to cross a basin.
+        let own = localizer.refine_from(echoes, truth, 24).position;
         let mut line = String::new();
         for offset in [0.1, 0.2, 0.3, 0.5, 1.0, 2.0] {
             let worst = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z]
-                .map(|d| (localizer.refine_from(echoes, truth + d * offset, 3).position - at_truth.position).length())
+                .map(|d| (localizer.refine_from(echoes, truth + d * offset, 24).position - own).length())
                 .into_iter()
                 .fold(0.0, f64::max);
             line += &format!(" {offset} m: {worst:.2} m,");
         }
-        eprintln!("    started off the truth by{line}");
+        eprintln!(
+            "    the truth's own fit {:.2} m from it; fits started off it by{line} end so far from that",
+            (own - truth).length()
+        );
     }
     let best = at_truth.explained.max(at_estimate.explained);
     let entries: usize = echoes.iter().map(Vec::len).sum();
