@@ -2,10 +2,11 @@
 //!
 //! `cargo run --release -p skysense-sim --example bench_track [-- FLIGHTS [FRAMES [DT_S]]]`
 //! (`SEED=N` draws other flights; `REFITS`, `GAIN`, `TRACKS`, `SPAWN_EVERY`, `MEMORY` override
-//! the tracker's defaults; `DEBUG=1` prints every frame's errors; `DIAG=1` compares, per flight,
+//! the tracker's defaults, `GRID` (m), `CANDIDATES`, `HYPOTHESES`, `ITERATIONS` the global
+//! fit's; `DEBUG=1` prints every frame's errors; `DIAG=1` compares, per flight,
 //! the echoes' log-likelihood ratio at the truth with that at the smoother's estimates, both
-//! refined by 3 Gauss-Newton steps, and every 10th frame how far a fit started 0.1-2 m from the
-//! truth ends from the truth's own fit: the width of the truth's basin)
+//! refined by 3 Gauss-Newton steps, and every 10th frame how far a fit of 24 steps started
+//! 0.1-2 m from the truth ends from the truth's own fit: the width of the truth's basin)
 //!
 //! Each flight is a straight 11 m/s leg at a random altitude and heading inside the flight
 //! region, clear of the buildings; every `DT_S` (default 0.01 s, the corpora's frame interval) a
@@ -49,7 +50,15 @@ fn main() {
     };
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/ilmenau-twin.toml");
     let sim = Simulator::new(&Scene::from_file(path).unwrap_or_else(|e| panic!("{e}")));
-    let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
+    let fit = DpeConfig::default();
+    let fit = DpeConfig {
+        grid_step_m: var("GRID").unwrap_or(fit.grid_step_m),
+        candidates: var("CANDIDATES").unwrap_or(fit.candidates),
+        hypotheses: var("HYPOTHESES").unwrap_or(fit.hypotheses),
+        iterations: var("ITERATIONS").unwrap_or(fit.iterations),
+        ..fit
+    };
+    let localizer = DirectLocalizer::new(&sim, fit);
     let region = sim.flight_region().clone();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let speed = 11.0;
