@@ -76,23 +76,22 @@ fn main() {
             legs.push((start, v));
         }
     }
-    // Each receiver's echo (static CFR removed) of frame `i` of flight `f` at `state`.
-    let echoes_of = |f: usize, i: usize, state: &TargetState| -> Vec<Vec<Complex64>> {
-        (0..sim.receivers().len())
-            .map(|rx| {
-                let seed = 1_000_000 * seed + 1000 * f as u64 + i as u64;
-                localizer.without_static(rx, &sim.cfr(rx, state, seed * 8 + rx as u64).data)
-            })
-            .collect()
-    };
+    let diagnose = std::env::var_os("DIAG").is_some();
     let (mut snapshot, mut causal, mut smooth) = (Vec::new(), Vec::new(), Vec::new());
     let mut tracking = Duration::ZERO;
     for (f, &(start, v)) in legs.iter().enumerate() {
         let mut tracker = Tracker::new(&localizer, config);
         let mut truths = Vec::new();
+        // With DIAG, every frame's echoes, for the comparison at the flight's end.
+        let mut seen: Vec<Vec<Vec<Complex64>>> = Vec::new();
         for i in 0..frames {
             let state = TargetState { position: start + v * (i as f64 * dt), velocity: v };
-            let echoes = echoes_of(f, i, &state);
+            let echoes: Vec<_> = (0..sim.receivers().len())
+                .map(|rx| {
+                    let seed = 1_000_000 * seed + 1000 * f as u64 + i as u64;
+                    localizer.without_static(rx, &sim.cfr(rx, &state, seed * 8 + rx as u64).data)
+                })
+                .collect();
             let clock = Instant::now();
             let track = tracker.update(dt, &echoes);
             tracking += clock.elapsed();
@@ -111,17 +110,19 @@ fn main() {
                 causal.push(track.map_or(f64::NAN, |t| (t.position - state.position).length()));
             }
             truths.push(state.position);
+            if diagnose {
+                seen.push(echoes);
+            }
         }
         let smoothed = tracker.smoothed();
         for (point, truth) in smoothed.iter().zip(&truths).skip(BURN_IN) {
             smooth.push(point.as_ref().map_or(f64::NAN, |p| (p.position - *truth).length()));
         }
-        if std::env::var_os("DIAG").is_some() {
+        if diagnose {
             let (mut llr, mut dz, mut n) = (0.0, 0.0, 0);
-            for (i, (point, truth)) in smoothed.iter().zip(&truths).enumerate().skip(BURN_IN) {
+            for (i, ((point, truth), echoes)) in smoothed.iter().zip(&truths).zip(&seen).enumerate().skip(BURN_IN) {
                 let Some(point) = point else { continue };
-                let echoes = echoes_of(f, i, &TargetState { position: *truth, velocity: v });
-                llr += truth_against(&localizer, &echoes, *truth, point.position, i % 10 == 0);
+                llr += truth_against(&localizer, echoes, *truth, point.position, i % 10 == 0);
                 dz += (point.position.z - truth.z).abs();
                 n += 1;
             }

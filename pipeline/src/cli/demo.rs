@@ -17,7 +17,7 @@ use skysense_learn::atomic::write_bytes;
 use skysense_learn::Method;
 use skysense_sim::Realism;
 
-use crate::run::{Condition, RunConfig};
+use crate::run::{tracked_estimates_file, Condition, RunConfig};
 use crate::synth::{synthesize, SynthSettings};
 
 /// Arguments of `skysense demo`.
@@ -151,10 +151,11 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     write_bytes(&no_sim_file, toml::to_string(&only_skysense)?.as_bytes())?;
     let without_sim = args.out.join("run-no-sim");
     // The target's tracked estimates are the same in both runs.
-    let tracked = with_sim.join("features/target-0.physics.json");
+    let (tracked, copy) =
+        (tracked_estimates_file(&with_sim, "target", 0), tracked_estimates_file(&without_sim, "target", 0));
     if tracked.is_file() {
-        std::fs::create_dir_all(without_sim.join("features"))?;
-        std::fs::copy(&tracked, without_sim.join("features/target-0.physics.json"))?;
+        std::fs::create_dir_all(copy.parent().expect("a file in the run's features folder"))?;
+        std::fs::copy(&tracked, &copy)?;
     }
     println!("[demo] skysense sim2real --config {} --out {} --no-sim", no_sim_file.display(), without_sim.display());
     let target_only = stage(&no_sim_file, &without_sim, true, Vec::new())?;

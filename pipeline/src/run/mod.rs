@@ -55,6 +55,12 @@ fn write_text(path: &Path, text: &str) -> Result<(), RunError> {
     Ok(skysense_learn::atomic::write_bytes(path, text.as_bytes())?)
 }
 
+/// The file of run folder `out` that keeps the physics tracker's estimates of its `kind`
+/// (`"source"` or `"target"`) corpus number `i` (`condition = ["csi", "physics"]`).
+pub fn tracked_estimates_file(out: &Path, kind: &str, i: usize) -> PathBuf {
+    out.join("features").join(format!("{kind}-{i}.physics.json"))
+}
+
 /// The data of a run, loaded and checked before any training.
 #[derive(Debug)]
 pub struct RunData {
@@ -75,7 +81,6 @@ impl RunData {
     fn load(config: &RunConfig, out: &Path, use_sources: bool) -> Result<Self, RunError> {
         let features_dir = out.join("features");
         let file = |kind: &str, i: usize| features_dir.join(format!("{kind}-{i}.h5"));
-        let tracked = |kind: &str, i: usize| features_dir.join(format!("{kind}-{i}.physics.json"));
         if config.target.len() != 1 {
             return Err(RunError::TargetCount { run: out.into(), count: config.target.len() });
         }
@@ -91,7 +96,8 @@ impl RunData {
         )?;
         let physics = config.conditions_on_physics();
         if physics {
-            target = condition::with_physics_condition(&config.physics, target, &tracked("target", 0))?;
+            target =
+                condition::with_physics_condition(&config.physics, target, &tracked_estimates_file(out, "target", 0))?;
         }
         let mut sources = Vec::new();
         if use_sources {
@@ -103,7 +109,11 @@ impl RunData {
                 // serves stage I and stage II (its labels are all kept).
                 source.frames.train.fill(true);
                 if physics {
-                    source = condition::with_physics_condition(&config.physics, source, &tracked("source", i))?;
+                    source = condition::with_physics_condition(
+                        &config.physics,
+                        source,
+                        &tracked_estimates_file(out, "source", i),
+                    )?;
                 }
                 sources.push(source);
             }
