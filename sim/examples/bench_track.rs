@@ -1,7 +1,7 @@
 //! The tracker over straight flights on ilmenau-twin: its error against the single-snapshot fixes.
 //!
 //! `cargo run --release -p skysense-sim --example bench_track [-- FLIGHTS [FRAMES [DT_S]]]`
-//! (`SEED=N` draws other flights; `REFITS`, `GAIN`, `TRACKS`, `SPAWN_EVERY`, `MEMORY` override
+//! (`SEED=N` draws other flights; `REFITS`, `ACCELERATION` (m/s^2), `TRACKS`, `SPAWN_EVERY`, `MEMORY` override
 //! the tracker's defaults, `GRID` (m), `CANDIDATES`, `HYPOTHESES`, `ITERATIONS` the global
 //! fit's; `DEBUG=1` prints every frame's errors; `DIAG=1` compares, per flight,
 //! the echoes' log-likelihood ratio at the truth with that at the smoother's estimates, both
@@ -42,7 +42,7 @@ fn main() {
     let defaults = TrackerConfig::default();
     let config = TrackerConfig {
         refits: var("REFITS").unwrap_or(defaults.refits),
-        velocity_gain: var("GAIN").unwrap_or(defaults.velocity_gain),
+        acceleration_mps2: var("ACCELERATION").unwrap_or(defaults.acceleration_mps2),
         tracks: var("TRACKS").unwrap_or(defaults.tracks),
         spawn_every: var("SPAWN_EVERY").unwrap_or(defaults.spawn_every),
         memory_frames: var("MEMORY").unwrap_or(defaults.memory_frames),

@@ -2,17 +2,21 @@
 //! on the ring and the interference fringes that one snapshot cannot tell apart are carried as
 //! separate tracks until the fits over many frames decide.
 //!
-//! Each track has a position and a velocity (m, m/s). At every frame it is predicted with its
-//! velocity and refitted locally to the frame's echoes ([`DirectLocalizer::refine_from`], a few
-//! Gauss-Newton steps from the prediction); its velocity follows its moves (an alpha-beta filter
-//! with gain `velocity_gain`). Every `spawn_every` frames (and whenever no track is left) the
-//! global fit ([`DirectLocalizer::locate`]) adds its hypotheses as new tracks. Tracks are
-//! ranked by their fits: with `e` a track's explained share of the echo energy, `e*` the best of
-//! the frame's and `n` the CFR entries, the frame's concentrated log-likelihood ratio is
-//! `n (e - e*) / (1 - e*)` (the noise variance estimated from the best fit's residual). A
-//! track's score
-//! sums these with the weight `exp(-age / memory_frames)`; a new track inherits the worst
-//! score of the tracks it joins, so that it must outfit them to lead.
+//! Each track is a constant-velocity Kalman filter over position and velocity (m, m/s), its process
+//! noise a white acceleration of standard deviation `acceleration_mps2` per axis. At every frame it
+//! is predicted and refitted locally to the frame's echoes ([`DirectLocalizer::refine_from`], a few
+//! Gauss-Newton steps from the prediction); the fit's position, with the fit's covariance, is the
+//! filter's measurement. The fit pins the UAV where the echoes do (the ranges, the fringes) and
+//! hardly at all along the ring the ranges leave, so there the track keeps its course instead of
+//! drifting with each frame's noise. Every `spawn_every` frames (and whenever no track is left) the
+//! global fit ([`DirectLocalizer::locate`]) adds its hypotheses as new tracks, moving with the
+//! leading track's velocity: a new track at rest lags the UAV by a frame's flight, more than the
+//! width of a fringe, and its fits then slide along the ring to keep the ranges. Tracks are ranked
+//! by their fits: with `e` a track's explained share of the echo energy, `e*` the best of the
+//! frame's and `n` the CFR entries, the frame's concentrated log-likelihood ratio is `n (e - e*) /
+//! (1 - e*)` (the noise variance estimated from the best fit's residual). A track's score sums
+//! these with the weight `exp(-age / memory_frames)`; a new track inherits the worst score of the
+//! tracks it joins, so that it must outfit them to lead.
 //!
 //! A frame may come with a [`PositionPrior`], a Gaussian belief from outside the echoes (a
 //! learned posterior). Then every global fit also gets the hypothesis refined from the prior's
@@ -27,7 +31,7 @@
 //! memory_frames)` over the past and the future, are best; frames a track was not alive count at
 //! the frame's worst ratio).
 
-use nalgebra::Matrix3;
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 use num_complex::Complex64;
 use rayon::prelude::*;
 
@@ -46,8 +50,8 @@ pub struct TrackerConfig {
     pub spawn_every: usize,
     /// Memory of a track's score (frames).
     pub memory_frames: f64,
-    /// Gain of the velocity update from a track's latest move (0..=1).
-    pub velocity_gain: f64,
+    /// Standard deviation of the UAV's acceleration per axis, the filter's process noise (m/s^2).
+    pub acceleration_mps2: f64,
     /// Largest speed a track may take (m/s).
     pub max_speed_mps: f64,
     /// Two tracks closer than this merge into the better-scored one (m).
@@ -64,7 +68,7 @@ impl Default for TrackerConfig {
             refits: 3,
             spawn_every: 10,
             memory_frames: 20.0,
-            velocity_gain: 0.3,
+            acceleration_mps2: 3.0,
             max_speed_mps: 25.0,
             separation_m: 0.3,
             prior_weight: 1.0,
@@ -79,7 +83,8 @@ pub struct TrackPoint {
     pub position: Vec3,
     /// Velocity (m/s).
     pub velocity: Vec3,
-    /// Covariance of the frame's fit (m^2), `None` where its normal matrix is singular.
+    /// Covariance of the frame's fit (m^2), `None` where its normal matrix is singular (the
+    /// filter's own covariance, smoother and narrower, is kept inside the tracker).
     pub covariance_m2: Option<Matrix3<f64>>,
     /// Share of the frame's echo energy the fit explains.
     pub explained: f64,
@@ -112,7 +117,7 @@ impl PositionPrior {
 
     /// The squared Mahalanobis distance of `p` (m) from the mean.
     pub fn distance_squared(&self, p: Vec3) -> f64 {
-        let r = nalgebra::Vector3::new(p.x - self.mean.x, p.y - self.mean.y, p.z - self.mean.z);
+        let r = Vector3::new(p.x - self.mean.x, p.y - self.mean.y, p.z - self.mean.z);
         r.dot(&(self.precision * r))
     }
 }
@@ -122,8 +127,13 @@ impl PositionPrior {
 struct Track {
     id: usize,
     point: TrackPoint,
+    /// The filter's covariance of (position, velocity) (m^2, m^2/s, m^2/s^2).
+    state: Matrix6<f64>,
     score: f64,
 }
+
+/// Position variance of a track born from a fit without covariance (m^2).
+const UNKNOWN_POSITION_M2: f64 = 1.0;
 
 /// What the smoother keeps of a track: its first frame, then per frame its point and
 /// log-likelihood ratio (a track lives over consecutive frames).
@@ -169,18 +179,7 @@ impl<'a> Tracker<'a> {
             return Err(error);
         }
         let config = self.config;
-        let refitted: Vec<Track> = self
-            .tracks
-            .par_iter()
-            .map(|track| {
-                let predicted = track.point.position + track.point.velocity * dt_s;
-                let fit = self.localizer.refine_from(echoes, predicted, config.refits);
-                let moved = if dt_s > 0.0 { (fit.position - track.point.position) / dt_s } else { Vec3::ZERO };
-                let velocity = track.point.velocity + (moved - track.point.velocity) * config.velocity_gain;
-                let point = self.point(fit, velocity);
-                Track { id: track.id, point, score: track.score }
-            })
-            .collect();
+        let refitted: Vec<Track> = self.tracks.par_iter().map(|track| self.filtered(track, dt_s, echoes)).collect();
         let frame = self.worst.len();
         let mut born = Vec::new();
         if refitted.is_empty() || frame.is_multiple_of(config.spawn_every.max(1)) {
@@ -191,15 +190,21 @@ impl<'a> Tracker<'a> {
             if let Some(prior) = prior {
                 hypotheses.push(self.localizer.refine_from(echoes, prior.mean(), REFINE_FROM_PRIOR));
             }
-            let mut spawned: Vec<Vec3> = Vec::new();
+            let mut spawned: Vec<Hypothesis> = Vec::new();
             for hypothesis in hypotheses.into_iter().filter(far) {
-                if spawned.iter().any(|p| (*p - hypothesis.position).length() < config.separation_m) {
-                    continue;
+                if spawned.iter().all(|h| (h.position - hypothesis.position).length() >= config.separation_m) {
+                    spawned.push(hypothesis);
                 }
-                spawned.push(hypothesis.position);
-                born.push(Track { id: self.lives.len(), point: self.point(hypothesis, Vec3::ZERO), score: 0.0 });
-                self.lives.push(Life { start: frame, points: Vec::new() });
             }
+            // The leader's velocity: the best guess of the UAV's, where a new track at rest would
+            // lag it and slide along the ring to keep the ranges.
+            let leader =
+                refitted.iter().max_by(|a, b| a.score.total_cmp(&b.score)).map_or(Vec3::ZERO, |t| t.point.velocity);
+            born = spawned.into_iter().map(|h| self.born(h, leader)).collect();
+            for (i, track) in born.iter_mut().enumerate() {
+                track.id = self.lives.len() + i;
+            }
+            self.lives.extend(born.iter().map(|_| Life { start: frame, points: Vec::new() }));
         }
         if refitted.is_empty() && born.is_empty() {
             self.coast(dt_s);
@@ -247,19 +252,64 @@ impl<'a> Tracker<'a> {
 
     /// The tracks carried on, with no fit, over a frame without data.
     fn coast(&mut self, dt_s: f64) {
-        for track in &mut self.tracks {
-            track.point.position += track.point.velocity * dt_s;
+        for i in 0..self.tracks.len() {
+            let (x, state) = self.predicted(&self.tracks[i], dt_s);
+            let track = &mut self.tracks[i];
+            track.point.position = Vec3::new(x[0], x[1], x[2]);
+            track.state = state;
             self.lives[track.id].points.push((track.point.clone(), 0.0));
         }
         self.worst.push(0.0);
     }
 
-    /// A track's point from its frame's fit, with the velocity bounded by the largest speed.
-    fn point(&self, fit: Hypothesis, velocity: Vec3) -> TrackPoint {
+    /// A new track at `fit` moving with `velocity` (m/s; its id set by the caller), the
+    /// velocity's spread that of the largest speed.
+    fn born(&self, fit: Hypothesis, velocity: Vec3) -> Track {
+        let position = fit.covariance_m2.unwrap_or_else(|| Matrix3::identity() * UNKNOWN_POSITION_M2);
+        let mut state = Matrix6::zeros();
+        state.fixed_view_mut::<3, 3>(0, 0).copy_from(&position);
+        state.fixed_view_mut::<3, 3>(3, 3).copy_from(&(Matrix3::identity() * self.config.max_speed_mps.powi(2)));
+        let point = TrackPoint {
+            position: fit.position,
+            velocity: self.bounded(velocity),
+            covariance_m2: fit.covariance_m2,
+            explained: fit.explained,
+        };
+        Track { id: 0, point, state, score: 0.0 }
+    }
+
+    /// `velocity` (m/s) scaled down to the largest speed where it is faster.
+    fn bounded(&self, velocity: Vec3) -> Vec3 {
         let speed = velocity.length();
-        let velocity =
-            if speed > self.config.max_speed_mps { velocity * (self.config.max_speed_mps / speed) } else { velocity };
-        TrackPoint { position: fit.position, velocity, covariance_m2: fit.covariance_m2, explained: fit.explained }
+        if speed > self.config.max_speed_mps {
+            velocity * (self.config.max_speed_mps / speed)
+        } else {
+            velocity
+        }
+    }
+
+    /// `track`'s state (position, velocity) and its covariance `dt_s` seconds on.
+    fn predicted(&self, track: &Track, dt_s: f64) -> (Vector6<f64>, Matrix6<f64>) {
+        let (p, v) = (track.point.position, track.point.velocity);
+        predict(Vector6::new(p.x, p.y, p.z, v.x, v.y, v.z), &track.state, dt_s, self.config.acceleration_mps2)
+    }
+
+    /// `track` predicted `dt_s` on, refitted to `echoes` from the prediction and updated with the
+    /// fit (where its covariance is regular; else the prediction stands); the velocity bounded
+    /// by the largest speed.
+    fn filtered(&self, track: &Track, dt_s: f64, echoes: &[Vec<Complex64>]) -> Track {
+        let (mut x, mut state) = self.predicted(track, dt_s);
+        let fit = self.localizer.refine_from(echoes, Vec3::new(x[0], x[1], x[2]), self.config.refits);
+        if let Some((updated, covariance)) = fit.covariance_m2.and_then(|r| update(&x, &state, fit.position, &r)) {
+            (x, state) = (updated, covariance);
+        }
+        let point = TrackPoint {
+            position: Vec3::new(x[0], x[1], x[2]),
+            velocity: self.bounded(Vec3::new(x[3], x[4], x[5])),
+            covariance_m2: fit.covariance_m2,
+            explained: fit.explained,
+        };
+        Track { id: track.id, point, state, score: track.score }
     }
 
     /// The offline estimate of every frame so far (see the module docs); a frame without data
@@ -301,6 +351,43 @@ impl<'a> Tracker<'a> {
     }
 }
 
+/// The constant-velocity prediction `dt_s` seconds on of the state `x` (position m, velocity
+/// m/s) with covariance `covariance`, the process noise a white acceleration of standard
+/// deviation `acceleration_mps2` per axis: `F x` and `F P F^T + Q`, with `Q` per axis `q dt^4/4`,
+/// `q dt^3/2` and `q dt^2` (position, cross, velocity; `q` the acceleration's variance).
+fn predict(
+    x: Vector6<f64>,
+    covariance: &Matrix6<f64>,
+    dt_s: f64,
+    acceleration_mps2: f64,
+) -> (Vector6<f64>, Matrix6<f64>) {
+    let transition = Matrix6::identity() + Matrix6::from_fn(|i, j| if j == i + 3 { dt_s } else { 0.0 });
+    let q = acceleration_mps2.powi(2);
+    let noise = Matrix6::from_fn(|i, j| match (i % 3 == j % 3, i < 3, j < 3) {
+        (false, ..) => 0.0,
+        (true, true, true) => q * dt_s.powi(4) / 4.0,
+        (true, false, false) => q * dt_s.powi(2),
+        _ => q * dt_s.powi(3) / 2.0,
+    });
+    (transition * x, transition * covariance * transition.transpose() + noise)
+}
+
+/// The Kalman update of the state `x` with covariance `covariance` by a measured position
+/// `measured` (m) of covariance `r` (m^2, symmetrised): the state and covariance after it, `None`
+/// where the innovation's covariance is singular.
+fn update(
+    x: &Vector6<f64>,
+    covariance: &Matrix6<f64>,
+    measured: Vec3,
+    r: &Matrix3<f64>,
+) -> Option<(Vector6<f64>, Matrix6<f64>)> {
+    let innovation_covariance = covariance.fixed_view::<3, 3>(0, 0) + (r + r.transpose()) * 0.5;
+    let gain = covariance.fixed_view::<6, 3>(0, 0) * innovation_covariance.try_inverse()?;
+    let innovation = Vector3::new(measured.x - x[0], measured.y - x[1], measured.z - x[2]);
+    let updated = covariance - gain * covariance.fixed_view::<3, 6>(0, 0);
+    Some((x + gain * innovation, (updated + updated.transpose()) * 0.5))
+}
+
 /// The concentrated log-likelihood ratio of a fit explaining `explained` of the echo energy
 /// against the frame's best fit `best`, over `entries` CFR entries (see the module docs); 0
 /// where the best fit leaves no residual to estimate the noise from.
@@ -310,5 +397,55 @@ pub fn log_likelihood_ratio(explained: f64, best: f64, entries: usize) -> f64 {
         entries as f64 * (explained - best) / residual
     } else {
         0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_prediction_moves_the_state_and_grows_its_covariance_as_in_closed_form() {
+        // Per axis, from P = diag(p, w) with p = 0.5 m^2 and w = 4 m^2/s^2 over dt = 0.1 s with
+        // q = 9 m^2/s^4: p + dt^2 w + q dt^4/4, dt w + q dt^3/2 and w + q dt^2.
+        let (dt, q, p, w): (f64, f64, f64, f64) = (0.1, 9.0, 0.5, 4.0);
+        let mut covariance = Matrix6::zeros();
+        for a in 0..3 {
+            covariance[(a, a)] = p;
+            covariance[(a + 3, a + 3)] = w;
+        }
+        let (x, predicted) = predict(Vector6::new(1.0, 2.0, 3.0, 10.0, -5.0, 0.5), &covariance, dt, q.sqrt());
+        assert!((x - Vector6::new(2.0, 1.5, 3.05, 10.0, -5.0, 0.5)).norm() < 1e-12);
+        for a in 0..3 {
+            assert!((predicted[(a, a)] - (p + dt * dt * w + q * dt.powi(4) / 4.0)).abs() < 1e-12);
+            assert!((predicted[(a, a + 3)] - (dt * w + q * dt.powi(3) / 2.0)).abs() < 1e-12);
+            assert!((predicted[(a + 3, a)] - predicted[(a, a + 3)]).abs() < 1e-12);
+            assert!((predicted[(a + 3, a + 3)] - (w + q * dt * dt)).abs() < 1e-12);
+        }
+        assert_eq!(predicted[(0, 1)], 0.0, "the axes stay apart");
+    }
+
+    #[test]
+    fn the_update_weighs_the_measurement_as_the_scalar_kalman_filter_does() {
+        // Axis x: position variance p = 3, cross covariance c = 1.5 with its velocity, measured
+        // with variance r = 1 at 4 m from the prediction: the position moves by p / (p + r) of
+        // the innovation, the velocity by c / (p + r), and the variances become p r / (p + r)
+        // and w - c^2 / (p + r). Axis y is measured exactly where predicted; axis z's measurement
+        // is so poor (r = 1e12) that it barely moves.
+        let (p, c, w, r) = (3.0, 1.5, 2.0, 1.0);
+        let mut covariance = Matrix6::identity();
+        covariance[(0, 0)] = p;
+        covariance[(0, 3)] = c;
+        covariance[(3, 0)] = c;
+        covariance[(3, 3)] = w;
+        let x = Vector6::new(0.0, 1.0, 2.0, 5.0, 0.0, 0.0);
+        let noise = Matrix3::from_diagonal(&Vector3::new(r, 1.0, 1e12));
+        let (updated, after) = update(&x, &covariance, Vec3::new(4.0, 1.0, 7.0), &noise).expect("regular");
+        assert!((updated[0] - 4.0 * p / (p + r)).abs() < 1e-12);
+        assert!((updated[3] - (5.0 + 4.0 * c / (p + r))).abs() < 1e-12);
+        assert!((after[(0, 0)] - p * r / (p + r)).abs() < 1e-12);
+        assert!((after[(3, 3)] - (w - c * c / (p + r))).abs() < 1e-12);
+        assert!((updated[1] - 1.0).abs() < 1e-12 && (updated[2] - 2.0).abs() < 1e-9);
+        assert!(update(&x, &Matrix6::zeros(), Vec3::ZERO, &Matrix3::zeros()).is_none(), "singular");
     }
 }

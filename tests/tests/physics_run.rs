@@ -84,7 +84,7 @@ fn the_physics_methods_localize_with_the_scene_model() {
     let (snapshot, track) = (mean_cm(Method::Physics), mean_cm(Method::PhysicsTrack));
     record("physics-run", &[("physics_cm", snapshot), ("physics_track_cm", track), ("mean_position_cm", reference)]);
     // Measured over SKYSENSE_TEST_SEED 0..4: physics 0.21-0.56 of the mean position's error,
-    // physics-track 0.13-0.73 (2.9-15.9 m; where the tracker keeps a wrong place on the ring
+    // physics-track 0.20-0.74 (4.3-16.2 m; where the tracker keeps a wrong place on the ring
     // it is worse than the snapshot fits).
     assert!(track < 0.9 * reference, "physics-track {track} cm against the mean position's {reference} cm");
     assert!(snapshot < 0.75 * reference, "physics {snapshot} cm against the mean position's {reference} cm");
@@ -141,7 +141,7 @@ fn physics_guided_takes_skysense_posterior_as_its_prior() {
         &[("skysense_cm", s), ("physics_track_cm", t), ("physics_guided_cm", g), ("mean_position_cm", reference)],
     );
     // Measured over SKYSENSE_TEST_SEED 0..4: SkySense 0.60-0.84 of the mean position's error,
-    // physics-track 0.27-0.44, physics-guided 0.17-0.36 and 0.63-0.81 of physics-track's.
+    // physics-track 0.21-0.42, physics-guided 0.17-0.33 and 0.51-0.87 of physics-track's.
     assert!(g < 0.6 * reference, "physics-guided {g} cm against the mean position's {reference} cm");
     assert!(g < t, "physics-guided {g} cm against physics-track's {t} cm");
 }

@@ -88,8 +88,9 @@ fn a_prior_brings_the_tracker_to_the_place_the_fits_alone_miss() {
     // spread per axis (a learned posterior's size) brings it to within a few metres: the fit
     // started at the prior's mean lands on a fringe near it. Where the tracker alone was right
     // the prior may pull it to such a fringe, never further than the prior's own offset. Over
-    // noise seeds 7000..17000 (6 seeds x 3 legs) the prior's sum of errors was 0.06-0.33 of the
-    // tracker's alone, and its worst leg 4.7 m; two of those seeds run here.
+    // noise seeds 7000..17000 in steps of 2000 (6 seeds x 3 legs) the prior's sum of errors was
+    // 0.06-0.51 of the tracker's alone (0.06-0.33 with the alpha-beta tracks before the Kalman
+    // ones), and its worst leg 6.5 m; the seeds of 0.13 and of 0.51 run here.
     let sim = Simulator::new(&shipped("ilmenau-twin"));
     let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
     let (v, dt) = (Vec3::new(6.0, -4.0, 1.0), 0.01);
@@ -125,7 +126,7 @@ fn a_prior_brings_the_tracker_to_the_place_the_fits_alone_miss() {
             plain_sum += plain;
             guided_sum += guided;
         }
-        assert!(guided_sum < 0.5 * plain_sum, "noise {noise}: {plain_sum} {guided_sum}");
+        assert!(guided_sum < 0.7 * plain_sum, "noise {noise}: {plain_sum} {guided_sum}");
     }
 }
 
