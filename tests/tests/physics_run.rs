@@ -216,11 +216,12 @@ fn conditioning_on_the_physics_lowers_the_learned_methods_error() {
             ("physics_track_cm", t0),
         ],
     );
-    // Measured over SKYSENSE_TEST_SEED 0..4 (the horizontal origins): with the physics SkySense
-    // 0.20-0.60 of its error without, the discriminative baseline 0.17-0.37, SkySense 0.47-1.31
-    // of physics-track's (2.8-9.8 m); columns alone, without the origins, gave 0.91-0.93 and
-    // 0.71-0.85 (seeds 0, 1).
+    // Measured over SKYSENSE_TEST_SEED 0..4 (the horizontal origins, the Kalman tracks): with
+    // the physics SkySense 0.18-0.52 of its error without, the discriminative baseline
+    // 0.14-0.34, SkySense 0.44-0.98 of physics-track's (3.5-11.1 m); with the alpha-beta tracks
+    // before, 0.20-0.60, 0.17-0.37 and 0.47-1.31. Columns alone, without the origins, gave
+    // 0.91-0.93 and 0.71-0.85 (seeds 0, 1).
     assert!(s1 < 0.7 * s0, "SkySense: {s1} cm with the physics against {s0} cm without");
     assert!(d1 < 0.6 * d0, "discriminative: {d1} cm with the physics against {d0} cm without");
-    assert!(s1 < 1.6 * t1, "SkySense with the physics {s1} cm against physics-track's {t1} cm");
+    assert!(s1 < 1.3 * t1, "SkySense with the physics {s1} cm against physics-track's {t1} cm");
 }
