@@ -132,6 +132,15 @@ struct Track {
     score: f64,
 }
 
+impl Track {
+    /// The state (position, velocity) and its covariance `dt_s` seconds on, the process noise a
+    /// white acceleration of standard deviation `acceleration_mps2` ([`predict`]).
+    fn predicted(&self, dt_s: f64, acceleration_mps2: f64) -> (Vector6<f64>, Matrix6<f64>) {
+        let (p, v) = (self.point.position, self.point.velocity);
+        predict(Vector6::new(p.x, p.y, p.z, v.x, v.y, v.z), &self.state, dt_s, acceleration_mps2)
+    }
+}
+
 /// Position variance of a track born from a fit without covariance (m^2).
 const UNKNOWN_POSITION_M2: f64 = 1.0;
 
@@ -196,15 +205,13 @@ impl<'a> Tracker<'a> {
                     spawned.push(hypothesis);
                 }
             }
-            // The leader's velocity: the best guess of the UAV's, where a new track at rest would
-            // lag it and slide along the ring to keep the ranges.
-            let leader =
-                refitted.iter().max_by(|a, b| a.score.total_cmp(&b.score)).map_or(Vec3::ZERO, |t| t.point.velocity);
-            born = spawned.into_iter().map(|h| self.born(h, leader)).collect();
-            for (i, track) in born.iter_mut().enumerate() {
-                track.id = self.lives.len() + i;
+            // The leader's velocity (the tracks are kept best first): the best guess of the UAV's,
+            // where a new track at rest would lag it and slide along the ring to keep the ranges.
+            let leader = refitted.first().map_or(Vec3::ZERO, |t| t.point.velocity);
+            for hypothesis in spawned {
+                born.push(self.born(self.lives.len(), hypothesis, leader));
+                self.lives.push(Life { start: frame, points: Vec::new() });
             }
-            self.lives.extend(born.iter().map(|_| Life { start: frame, points: Vec::new() }));
         }
         if refitted.is_empty() && born.is_empty() {
             self.coast(dt_s);
@@ -252,9 +259,8 @@ impl<'a> Tracker<'a> {
 
     /// The tracks carried on, with no fit, over a frame without data.
     fn coast(&mut self, dt_s: f64) {
-        for i in 0..self.tracks.len() {
-            let (x, state) = self.predicted(&self.tracks[i], dt_s);
-            let track = &mut self.tracks[i];
+        for track in &mut self.tracks {
+            let (x, state) = track.predicted(dt_s, self.config.acceleration_mps2);
             track.point.position = Vec3::new(x[0], x[1], x[2]);
             track.state = state;
             self.lives[track.id].points.push((track.point.clone(), 0.0));
@@ -262,9 +268,9 @@ impl<'a> Tracker<'a> {
         self.worst.push(0.0);
     }
 
-    /// A new track at `fit` moving with `velocity` (m/s; its id set by the caller), the
-    /// velocity's spread that of the largest speed.
-    fn born(&self, fit: Hypothesis, velocity: Vec3) -> Track {
+    /// New track `id` at `fit` moving with `velocity` (m/s), the velocity's spread that of the
+    /// largest speed.
+    fn born(&self, id: usize, fit: Hypothesis, velocity: Vec3) -> Track {
         let position = fit.covariance_m2.unwrap_or_else(|| Matrix3::identity() * UNKNOWN_POSITION_M2);
         let mut state = Matrix6::zeros();
         state.fixed_view_mut::<3, 3>(0, 0).copy_from(&position);
@@ -275,7 +281,7 @@ impl<'a> Tracker<'a> {
             covariance_m2: fit.covariance_m2,
             explained: fit.explained,
         };
-        Track { id: 0, point, state, score: 0.0 }
+        Track { id, point, state, score: 0.0 }
     }
 
     /// `velocity` (m/s) scaled down to the largest speed where it is faster.
@@ -288,17 +294,11 @@ impl<'a> Tracker<'a> {
         }
     }
 
-    /// `track`'s state (position, velocity) and its covariance `dt_s` seconds on.
-    fn predicted(&self, track: &Track, dt_s: f64) -> (Vector6<f64>, Matrix6<f64>) {
-        let (p, v) = (track.point.position, track.point.velocity);
-        predict(Vector6::new(p.x, p.y, p.z, v.x, v.y, v.z), &track.state, dt_s, self.config.acceleration_mps2)
-    }
-
     /// `track` predicted `dt_s` on, refitted to `echoes` from the prediction and updated with the
     /// fit (where its covariance is regular; else the prediction stands); the velocity bounded
     /// by the largest speed.
     fn filtered(&self, track: &Track, dt_s: f64, echoes: &[Vec<Complex64>]) -> Track {
-        let (mut x, mut state) = self.predicted(track, dt_s);
+        let (mut x, mut state) = track.predicted(dt_s, self.config.acceleration_mps2);
         let fit = self.localizer.refine_from(echoes, Vec3::new(x[0], x[1], x[2]), self.config.refits);
         if let Some((updated, covariance)) = fit.covariance_m2.and_then(|r| update(&x, &state, fit.position, &r)) {
             (x, state) = (updated, covariance);
