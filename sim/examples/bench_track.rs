@@ -1,7 +1,8 @@
 //! The tracker over straight flights on ilmenau-twin: its error against the single-snapshot fixes.
 //!
 //! `cargo run --release -p skysense-sim --example bench_track [-- FLIGHTS [FRAMES [DT_S]]]`
-//! (`SEED=N` draws other flights; `REFITS`, `ACCELERATION` (m/s^2), `TRACKS`, `SPAWN_EVERY`, `MEMORY` override
+//! (`SEED=N` draws other flights; `REFITS`, `ACCELERATION` and `VERTICAL_ACCELERATION` (m/s^2), `CLIMB`
+//! (m/s), `TRACKS`, `SPAWN_EVERY`, `MEMORY`, `DOPPLER` (`true`/`false`) override
 //! the tracker's defaults, `GRID` (m), `CANDIDATES`, `HYPOTHESES`, `ITERATIONS` the global
 //! fit's; `DEBUG=1` prints every frame's errors; `DIAG=1` compares, per flight,
 //! the echoes' log-likelihood ratio at the truth with that at the smoother's estimates, both
@@ -46,6 +47,9 @@ fn main() {
         tracks: var("TRACKS").unwrap_or(defaults.tracks),
         spawn_every: var("SPAWN_EVERY").unwrap_or(defaults.spawn_every),
         memory_frames: var("MEMORY").unwrap_or(defaults.memory_frames),
+        doppler: var("DOPPLER").unwrap_or(defaults.doppler),
+        vertical_acceleration_mps2: var("VERTICAL_ACCELERATION").unwrap_or(defaults.vertical_acceleration_mps2),
+        climb_mps: var("CLIMB").unwrap_or(defaults.climb_mps),
         ..defaults
     };
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/ilmenau-twin.toml");

@@ -35,6 +35,7 @@ use crate::bound::multipath::echo_columns;
 use crate::bound::EchoTerms;
 use crate::math::{Vec3, SPEED_OF_LIGHT};
 use crate::paths::target::TargetState;
+use crate::paths::Path;
 use crate::simulator::Simulator;
 
 /// Settings of the direct localizer.
@@ -71,6 +72,20 @@ pub struct Hypothesis {
     pub explained: f64,
     /// Covariance of the fit (m^2), `None` where its normal matrix is singular.
     pub covariance_m2: Option<Matrix3<f64>>,
+}
+
+/// One receiver's echo phase turn between two frames `dt` apart, against the motion a track
+/// believes ([`DirectLocalizer::phase_turns`]): the Doppler as a measurement of the velocity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PhaseTurn {
+    /// `arg((g(p)^H y_now) conj(g(p - v dt)^H y_before))` wrapped into (-pi, pi] (rad), with g the
+    /// scene's echo CFR: 0 where the believed velocity v moves the echo's phase as the data do.
+    pub phase_rad: f64,
+    /// Its derivative with respect to v (rad per m/s).
+    pub gradient: Vector3<f64>,
+    /// Its variance from the noise (rad^2), the noise variance per entry estimated from each
+    /// frame's residual.
+    pub variance_rad2: f64,
 }
 
 /// Why no fix was made.
@@ -281,6 +296,57 @@ impl<'a> DirectLocalizer<'a> {
         explained / energy
     }
 
+    /// Per receiver that sees the UAV at both frames, the echo's [`PhaseTurn`] between `before`
+    /// and `now` (echo CFRs as for [`DirectLocalizer::locate`], `dt_s` apart) for a UAV at
+    /// `position` (m, at `now`) moving with `velocity` (m/s). The amplitude of each receiver's
+    /// echo is taken as the same at both frames (coherent over `dt_s`), so the turn measures
+    /// how its paths' lengths changed: the velocity along the bistatic range's gradient, where
+    /// the position fit of one frame pins it hardly at all. Unambiguous while the velocity's
+    /// error moves the range by less than half a wavelength in `dt_s`.
+    pub fn phase_turns(
+        &self,
+        before: &[Vec<Complex64>],
+        now: &[Vec<Complex64>],
+        position: Vec3,
+        velocity: Vec3,
+        dt_s: f64,
+    ) -> Vec<PhaseTurn> {
+        let at = |p: Vec3| {
+            let state = TargetState { position: p, velocity: Vec3::ZERO };
+            let paths = self.sim.target_paths_of_all(&state);
+            (state, paths)
+        };
+        let (now_state, now_paths) = at(position);
+        let (then_state, then_paths) = at(position - velocity * dt_s);
+        let mut turns = Vec::new();
+        for rx in 0..self.sim.receivers().len() {
+            let columns =
+                |state: &TargetState, paths: &[Path]| echo_columns(self.sim, rx, state, paths, EchoTerms::Scene);
+            let (Some((g, _)), Some((g_then, derivative))) =
+                (columns(&now_state, &now_paths[rx]), columns(&then_state, &then_paths[rx]))
+            else {
+                continue;
+            };
+            let (Some(a), Some(b)) = (projection(g.as_slice(), &now[rx]), projection(g_then.as_slice(), &before[rx]))
+            else {
+                continue;
+            };
+            // g(p - v' dt) = g(p - v dt) - dt D (v' - v) to first order, so the turn's phase
+            // moves by dt Im(D^H y_before / b) per m/s of v'.
+            let column = |axis: usize| &derivative.as_slice()[axis * g_then.len()..(axis + 1) * g_then.len()];
+            let gradient = Vector3::from_fn(|axis, _| {
+                let c: Complex64 = column(axis).iter().zip(&before[rx]).map(|(d, y)| d.conj() * y).sum();
+                dt_s * (c / b.dot).im
+            });
+            turns.push(PhaseTurn {
+                phase_rad: (a.dot * b.dot.conj()).arg(),
+                gradient,
+                variance_rad2: a.phase_variance() + b.phase_variance(),
+            });
+        }
+        turns
+    }
+
     /// [`DirectLocalizer::locate`]'s refinement alone, from `start` (m), with at most
     /// `iterations` Gauss-Newton steps (a tracker's local fit around its prediction).
     pub fn refine_from(&self, echoes: &[Vec<Complex64>], start: Vec3, iterations: usize) -> Hypothesis {
@@ -365,6 +431,35 @@ struct Fit {
     explained: f64,
     /// `Re(J^H J)` and `Re(J^H r)`.
     normal: Option<(Matrix3<f64>, Vector3<f64>)>,
+}
+
+/// A CFR's projection on a model column ([`projection`]).
+struct Projection {
+    /// `g^H y`.
+    dot: Complex64,
+    /// `|g|^2`.
+    norm: f64,
+    /// The residual's variance per entry, `(|y|^2 - |g^H y|^2 / |g|^2) / entries`.
+    noise: f64,
+}
+
+impl Projection {
+    /// The variance of `arg(g^H y)` (rad^2): the noise `g^H w` has variance `noise |g|^2`, half
+    /// of it across the phasor `g^H y`.
+    fn phase_variance(&self) -> f64 {
+        self.noise * self.norm / (2.0 * self.dot.norm_sqr())
+    }
+}
+
+/// `y` projected on the model column `g` (entries alike), `None` where either is zero.
+fn projection(g: &[Complex64], y: &[Complex64]) -> Option<Projection> {
+    let norm: f64 = g.iter().map(Complex64::norm_sqr).sum();
+    let dot: Complex64 = g.iter().zip(y).map(|(g, y)| g.conj() * y).sum();
+    if norm <= 0.0 || dot.norm_sqr() <= 0.0 {
+        return None;
+    }
+    let energy: f64 = y.iter().map(Complex64::norm_sqr).sum();
+    Some(Projection { dot, norm, noise: (energy - dot.norm_sqr() / norm).max(0.0) / y.len() as f64 })
 }
 
 /// The longest Gauss-Newton step (m): a fraction of the interference fringes' spacing, so that a

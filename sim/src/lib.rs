@@ -97,7 +97,7 @@ pub use bound::{
     echo_crb, position_crb, simulator_crb, window_crb, Axes, BoundError, BoundReceiver, CrbOutcome, EchoTerms, Motion,
     PositionBound, Window,
 };
-pub use dpe::{DirectLocalizer, DpeConfig, DpeError, Hypothesis};
+pub use dpe::{DirectLocalizer, DpeConfig, DpeError, Hypothesis, PhaseTurn};
 pub use flight::{Flight, FlightError, FlightPlan, Kinematics, PlannedFlight, Sampling};
 pub use material::Material;
 pub use math::Vec3;

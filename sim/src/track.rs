@@ -3,15 +3,21 @@
 //! separate tracks until the fits over many frames decide.
 //!
 //! Each track is a constant-velocity Kalman filter over position and velocity (m, m/s), its process
-//! noise a white acceleration of standard deviation `acceleration_mps2` per axis. At every frame it
-//! is predicted and refitted locally to the frame's echoes ([`DirectLocalizer::refine_from`], a few
-//! Gauss-Newton steps from the prediction); the fit's position, with the fit's covariance, is the
-//! filter's measurement. The fit pins the UAV where the echoes do (the ranges, the fringes) and
-//! hardly at all along the ring the ranges leave, so there the track keeps its course instead of
-//! drifting with each frame's noise. Every `spawn_every` frames (and whenever no track is left) the
-//! global fit ([`DirectLocalizer::locate`]) adds its hypotheses as new tracks, moving with the
-//! leading track's velocity: a new track at rest lags the UAV by a frame's flight, more than the
-//! width of a fringe, and its fits then slide along the ring to keep the ranges. Tracks are ranked
+//! noise a white acceleration of standard deviation `acceleration_mps2` along x and y and
+//! `vertical_acceleration_mps2` along z (UAVs of the testbed fly level legs; the ring the ranges
+//! leave runs mostly in height). At every frame it is predicted and refitted locally to the
+//! frame's echoes ([`DirectLocalizer::refine_from`], a few Gauss-Newton steps from the
+//! prediction); the fit's position, with the fit's covariance, is the filter's measurement. The fit
+//! pins the UAV where the echoes do (the ranges, the fringes) and hardly at all along the ring, so
+//! there the track keeps its course instead of drifting with each frame's noise. Where the frame
+//! before had data, each receiver's phase turn of the echo since then (the Doppler,
+//! [`DirectLocalizer::phase_turns`]) then measures the velocity along its bistatic range's
+//! gradient, taken only where the track's prediction of it is within a third of pi (a turn is
+//! known modulo 2 pi). Every `spawn_every` frames (and whenever no track is left) the global fit
+//! ([`DirectLocalizer::locate`]) adds its hypotheses as new tracks, moving with the leading track's
+//! velocity (vertically within `climb_mps` of it) and updated by the same place fitted to the frame
+//! before: a new track at rest lags the UAV by a frame's flight, more than the width of a fringe,
+//! and its fits then slide along the ring to keep the ranges. Tracks are ranked
 //! by their fits: with `e` a track's explained share of the echo energy, `e*` the best of the
 //! frame's and `n` the CFR entries, the frame's concentrated log-likelihood ratio is `n (e - e*) /
 //! (1 - e*)` (the noise variance estimated from the best fit's residual). A track's score sums
@@ -31,11 +37,11 @@
 //! memory_frames)` over the past and the future, are best; frames a track was not alive count at
 //! the frame's worst ratio).
 
-use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix3x6, Matrix6, Vector3, Vector6};
 use num_complex::Complex64;
 use rayon::prelude::*;
 
-use crate::dpe::{DirectLocalizer, DpeError, Hypothesis};
+use crate::dpe::{DirectLocalizer, DpeError, Hypothesis, PhaseTurn};
 use crate::math::Vec3;
 
 /// Settings of the tracker.
@@ -50,8 +56,16 @@ pub struct TrackerConfig {
     pub spawn_every: usize,
     /// Memory of a track's score (frames).
     pub memory_frames: f64,
-    /// Standard deviation of the UAV's acceleration per axis, the filter's process noise (m/s^2).
+    /// Standard deviation of the UAV's horizontal acceleration per axis, the filter's process
+    /// noise along x and y (m/s^2).
     pub acceleration_mps2: f64,
+    /// Standard deviation of its vertical acceleration, the process noise along z (m/s^2); small,
+    /// as the flights are level legs, so that a track keeps its height where the fits slide
+    /// along the ring (the default chosen on a source corpus, BENCHMARKS.md).
+    pub vertical_acceleration_mps2: f64,
+    /// Standard deviation of a new track's vertical speed about the leader's (m/s); its
+    /// horizontal speed's is `max_speed_mps`.
+    pub climb_mps: f64,
     /// Largest speed a track may take (m/s).
     pub max_speed_mps: f64,
     /// Two tracks closer than this merge into the better-scored one (m).
@@ -59,6 +73,17 @@ pub struct TrackerConfig {
     /// Weight of a frame's [`PositionPrior`] log density in its tracks' scores (0: the prior
     /// only seeds a hypothesis).
     pub prior_weight: f64,
+    /// Whether each track's velocity is also updated by the echoes' phase turns since the frame
+    /// before ([`DirectLocalizer::phase_turns`], the Doppler), at every frame that follows one
+    /// with data.
+    pub doppler: bool,
+}
+
+impl TrackerConfig {
+    /// The process noise's standard deviation per axis (m/s^2).
+    fn acceleration(&self) -> Vector3<f64> {
+        Vector3::new(self.acceleration_mps2, self.acceleration_mps2, self.vertical_acceleration_mps2)
+    }
 }
 
 impl Default for TrackerConfig {
@@ -69,9 +94,12 @@ impl Default for TrackerConfig {
             spawn_every: 10,
             memory_frames: 20.0,
             acceleration_mps2: 3.0,
+            vertical_acceleration_mps2: 0.5,
+            climb_mps: 1.0,
             max_speed_mps: 25.0,
             separation_m: 0.3,
             prior_weight: 1.0,
+            doppler: true,
         }
     }
 }
@@ -134,12 +162,16 @@ struct Track {
 
 impl Track {
     /// The state (position, velocity) and its covariance `dt_s` seconds on, the process noise a
-    /// white acceleration of standard deviation `acceleration_mps2` ([`predict`]).
-    fn predicted(&self, dt_s: f64, acceleration_mps2: f64) -> (Vector6<f64>, Matrix6<f64>) {
+    /// white acceleration of standard deviation `acceleration_mps2` along x, y, z ([`predict`]).
+    fn predicted(&self, dt_s: f64, acceleration_mps2: Vector3<f64>) -> (Vector6<f64>, Matrix6<f64>) {
         let (p, v) = (self.point.position, self.point.velocity);
         predict(Vector6::new(p.x, p.y, p.z, v.x, v.y, v.z), &self.state, dt_s, acceleration_mps2)
     }
 }
+
+/// The largest standard deviation of a phase turn's innovation that the tracker takes it with
+/// (rad): three of them within pi, so that the turn's wrap is the right one.
+const UNAMBIGUOUS_RAD: f64 = std::f64::consts::PI / 3.0;
 
 /// Position variance of a track born from a fit without covariance (m^2).
 const UNKNOWN_POSITION_M2: f64 = 1.0;
@@ -161,12 +193,14 @@ pub struct Tracker<'a> {
     lives: Vec<Life>,
     /// Per frame, the worst log-likelihood ratio of its tracks (0 for a frame without data).
     worst: Vec<f64>,
+    /// The echoes of the frame before, where it had data.
+    before: Option<Vec<Vec<Complex64>>>,
 }
 
 impl<'a> Tracker<'a> {
     /// A tracker fitting with `localizer` (the scene it believes), with `config`.
     pub fn new(localizer: &'a DirectLocalizer<'a>, config: TrackerConfig) -> Self {
-        Tracker { localizer, config, tracks: Vec::new(), lives: Vec::new(), worst: Vec::new() }
+        Tracker { localizer, config, tracks: Vec::new(), lives: Vec::new(), worst: Vec::new(), before: None }
     }
 
     /// Takes the next frame's echo CFRs (as for [`DirectLocalizer::locate`]), `dt_s` seconds
@@ -209,7 +243,7 @@ impl<'a> Tracker<'a> {
             // where a new track at rest would lag it and slide along the ring to keep the ranges.
             let leader = refitted.first().map_or(Vec3::ZERO, |t| t.point.velocity);
             for hypothesis in spawned {
-                born.push(self.born(self.lives.len(), hypothesis, leader));
+                born.push(self.born(self.lives.len(), hypothesis, leader, dt_s, echoes));
                 self.lives.push(Life { start: frame, points: Vec::new() });
             }
         }
@@ -249,6 +283,7 @@ impl<'a> Tracker<'a> {
         }
         self.worst.push(kept.iter().map(|t| ratio(&t.point)).fold(0.0, f64::min));
         self.tracks = kept;
+        self.before = Some(echoes.to_vec());
         Ok(self.tracks[0].point.clone())
     }
 
@@ -260,28 +295,63 @@ impl<'a> Tracker<'a> {
     /// The tracks carried on, with no fit, over a frame without data.
     fn coast(&mut self, dt_s: f64) {
         for track in &mut self.tracks {
-            let (x, state) = track.predicted(dt_s, self.config.acceleration_mps2);
+            let (x, state) = track.predicted(dt_s, self.config.acceleration());
             track.point.position = Vec3::new(x[0], x[1], x[2]);
             track.state = state;
             self.lives[track.id].points.push((track.point.clone(), 0.0));
         }
         self.worst.push(0.0);
+        self.before = None;
     }
 
     /// New track `id` at `fit` moving with `velocity` (m/s), the velocity's spread that of the
-    /// largest speed.
-    fn born(&self, id: usize, fit: Hypothesis, velocity: Vec3) -> Track {
+    /// largest speed, and turned by the phase of `echoes` since the frame before
+    /// ([`Tracker::turned`], `dt_s` on).
+    fn born(&self, id: usize, fit: Hypothesis, velocity: Vec3, dt_s: f64, echoes: &[Vec<Complex64>]) -> Track {
         let position = fit.covariance_m2.unwrap_or_else(|| Matrix3::identity() * UNKNOWN_POSITION_M2);
         let mut state = Matrix6::zeros();
         state.fixed_view_mut::<3, 3>(0, 0).copy_from(&position);
-        state.fixed_view_mut::<3, 3>(3, 3).copy_from(&(Matrix3::identity() * self.config.max_speed_mps.powi(2)));
+        let speed = Vector3::new(self.config.max_speed_mps, self.config.max_speed_mps, self.config.climb_mps);
+        state.fixed_view_mut::<3, 3>(3, 3).copy_from(&Matrix3::from_diagonal(&speed.component_mul(&speed)));
+        let (p, v) = (fit.position, self.bounded(velocity));
+        let mut x = Vector6::new(p.x, p.y, p.z, v.x, v.y, v.z);
+        if let Some(before) = self.before.as_ref() {
+            // The same place fitted to the frame before: where the track was, so how it moves
+            // (along the ranges, which the fits pin down).
+            let then = self.localizer.refine_from(before, p - v * dt_s, self.config.refits);
+            let earlier = then.covariance_m2.and_then(|r| update(&x, &state, &position_at(-dt_s), then.position, &r));
+            if let Some(updated) = earlier {
+                (x, state) = updated;
+            }
+        }
+        let (x, state) = self.turned(x, state, dt_s, echoes);
         let point = TrackPoint {
-            position: fit.position,
-            velocity: self.bounded(velocity),
+            position: Vec3::new(x[0], x[1], x[2]),
+            velocity: self.bounded(Vec3::new(x[3], x[4], x[5])),
             covariance_m2: fit.covariance_m2,
             explained: fit.explained,
         };
         Track { id, point, state, score: 0.0 }
+    }
+
+    /// The state `x` (position m, velocity m/s) with covariance `state` updated, where the
+    /// tracker takes the Doppler and the frame before had data, by each receiver's phase turn
+    /// of the echoes since then, `dt_s` ago ([`DirectLocalizer::phase_turns`], [`update_turn`]).
+    fn turned(
+        &self,
+        mut x: Vector6<f64>,
+        mut state: Matrix6<f64>,
+        dt_s: f64,
+        echoes: &[Vec<Complex64>],
+    ) -> (Vector6<f64>, Matrix6<f64>) {
+        let Some(before) = self.before.as_ref().filter(|_| self.config.doppler) else { return (x, state) };
+        let (p, v) = (Vec3::new(x[0], x[1], x[2]), Vec3::new(x[3], x[4], x[5]));
+        for turn in self.localizer.phase_turns(before, echoes, p, v, dt_s) {
+            if let Some((updated, covariance)) = update_turn(&x, &state, &turn) {
+                (x, state) = (updated, covariance);
+            }
+        }
+        (x, state)
     }
 
     /// `velocity` (m/s) scaled down to the largest speed where it is faster.
@@ -298,11 +368,14 @@ impl<'a> Tracker<'a> {
     /// fit (where its covariance is regular; else the prediction stands); the velocity bounded
     /// by the largest speed.
     fn filtered(&self, track: &Track, dt_s: f64, echoes: &[Vec<Complex64>]) -> Track {
-        let (mut x, mut state) = track.predicted(dt_s, self.config.acceleration_mps2);
+        let (mut x, mut state) = track.predicted(dt_s, self.config.acceleration());
         let fit = self.localizer.refine_from(echoes, Vec3::new(x[0], x[1], x[2]), self.config.refits);
-        if let Some((updated, covariance)) = fit.covariance_m2.and_then(|r| update(&x, &state, fit.position, &r)) {
+        if let Some((updated, covariance)) =
+            fit.covariance_m2.and_then(|r| update(&x, &state, &position_at(0.0), fit.position, &r))
+        {
             (x, state) = (updated, covariance);
         }
+        (x, state) = self.turned(x, state, dt_s, echoes);
         let point = TrackPoint {
             position: Vec3::new(x[0], x[1], x[2]),
             velocity: self.bounded(Vec3::new(x[3], x[4], x[5])),
@@ -353,39 +426,77 @@ impl<'a> Tracker<'a> {
 
 /// The constant-velocity prediction `dt_s` seconds on of the state `x` (position m, velocity
 /// m/s) with covariance `covariance`, the process noise a white acceleration of standard
-/// deviation `acceleration_mps2` per axis: `F x` and `F P F^T + Q`, with `Q` per axis `q dt^4/4`,
-/// `q dt^3/2` and `q dt^2` (position, cross, velocity; `q` the acceleration's variance).
+/// deviation `acceleration_mps2[a]` along axis a: `F x` and `F P F^T + Q`, with `Q` per axis `q
+/// dt^4/4`, `q dt^3/2` and `q dt^2` (position, cross, velocity; `q` that axis' acceleration's
+/// variance).
 fn predict(
     x: Vector6<f64>,
     covariance: &Matrix6<f64>,
     dt_s: f64,
-    acceleration_mps2: f64,
+    acceleration_mps2: Vector3<f64>,
 ) -> (Vector6<f64>, Matrix6<f64>) {
     let transition = Matrix6::identity() + Matrix6::from_fn(|i, j| if j == i + 3 { dt_s } else { 0.0 });
-    let q = acceleration_mps2.powi(2);
-    let noise = Matrix6::from_fn(|i, j| match (i % 3 == j % 3, i < 3, j < 3) {
-        (false, ..) => 0.0,
-        (true, true, true) => q * dt_s.powi(4) / 4.0,
-        (true, false, false) => q * dt_s.powi(2),
-        _ => q * dt_s.powi(3) / 2.0,
+    let noise = Matrix6::from_fn(|i, j| {
+        let q = acceleration_mps2[i % 3].powi(2);
+        match (i % 3 == j % 3, i < 3, j < 3) {
+            (false, ..) => 0.0,
+            (true, true, true) => q * dt_s.powi(4) / 4.0,
+            (true, false, false) => q * dt_s.powi(2),
+            _ => q * dt_s.powi(3) / 2.0,
+        }
     });
     (transition * x, transition * covariance * transition.transpose() + noise)
 }
 
-/// The Kalman update of the state `x` with covariance `covariance` by a measured position
-/// `measured` (m) of covariance `r` (m^2, symmetrised): the state and covariance after it, `None`
-/// where the innovation's covariance is singular.
+/// The Kalman update of the state `x` (position m, velocity m/s) with covariance `covariance` by
+/// a measured position `measured` (m) of covariance `r` (m^2, symmetrised), the position being
+/// `observation x` (`[I 0]`: now; `[I -dt I]`: `dt` seconds before): the state and covariance
+/// after it, `None` where the innovation's covariance is singular.
 fn update(
     x: &Vector6<f64>,
     covariance: &Matrix6<f64>,
+    observation: &Matrix3x6<f64>,
     measured: Vec3,
     r: &Matrix3<f64>,
 ) -> Option<(Vector6<f64>, Matrix6<f64>)> {
-    let innovation_covariance = covariance.fixed_view::<3, 3>(0, 0) + (r + r.transpose()) * 0.5;
-    let gain = covariance.fixed_view::<6, 3>(0, 0) * innovation_covariance.try_inverse()?;
-    let innovation = Vector3::new(measured.x - x[0], measured.y - x[1], measured.z - x[2]);
-    let updated = covariance - gain * covariance.fixed_view::<3, 6>(0, 0);
+    let spread = covariance * observation.transpose();
+    let innovation_covariance = observation * spread + (r + r.transpose()) * 0.5;
+    let gain = spread * innovation_covariance.try_inverse()?;
+    let innovation = Vector3::new(measured.x, measured.y, measured.z) - observation * x;
+    let updated = covariance - gain * spread.transpose();
     Some((x + gain * innovation, (updated + updated.transpose()) * 0.5))
+}
+
+/// The observation of the position `dt_s` seconds from now under constant velocity, `[I dt I]`.
+fn position_at(dt_s: f64) -> Matrix3x6<f64> {
+    Matrix3x6::from_fn(|i, j| {
+        if j == i {
+            1.0
+        } else if j == i + 3 {
+            dt_s
+        } else {
+            0.0
+        }
+    })
+}
+
+/// The Kalman update of the state `x` (position m, velocity m/s) with covariance `covariance` by
+/// one receiver's phase turn `turn`, linear in the velocity: the measured turn is 0 (the data's
+/// own), the predicted one `turn.phase_rad + turn.gradient . (v' - v)`. `None` where the
+/// innovation's variance is not positive, or where its standard deviation exceeds
+/// [`UNAMBIGUOUS_RAD`]: a turn is known only modulo 2 pi, and a state that uncertain could be
+/// pulled to the wrong turn (with the receivers' gradients nearly parallel, all three can agree
+/// on it).
+fn update_turn(x: &Vector6<f64>, covariance: &Matrix6<f64>, turn: &PhaseTurn) -> Option<(Vector6<f64>, Matrix6<f64>)> {
+    let h = Vector6::new(0.0, 0.0, 0.0, turn.gradient.x, turn.gradient.y, turn.gradient.z);
+    let spread = covariance * h;
+    let variance = h.dot(&spread) + turn.variance_rad2;
+    if !(variance > 0.0 && variance <= UNAMBIGUOUS_RAD.powi(2)) {
+        return None;
+    }
+    let gain = spread / variance;
+    let updated = covariance - gain * spread.transpose();
+    Some((x - gain * turn.phase_rad, (updated + updated.transpose()) * 0.5))
 }
 
 /// The concentrated log-likelihood ratio of a fit explaining `explained` of the echo energy
@@ -414,7 +525,8 @@ mod tests {
             covariance[(a, a)] = p;
             covariance[(a + 3, a + 3)] = w;
         }
-        let (x, predicted) = predict(Vector6::new(1.0, 2.0, 3.0, 10.0, -5.0, 0.5), &covariance, dt, q.sqrt());
+        let (x, predicted) =
+            predict(Vector6::new(1.0, 2.0, 3.0, 10.0, -5.0, 0.5), &covariance, dt, Vector3::repeat(q.sqrt()));
         assert!((x - Vector6::new(2.0, 1.5, 3.05, 10.0, -5.0, 0.5)).norm() < 1e-12);
         for a in 0..3 {
             assert!((predicted[(a, a)] - (p + dt * dt * w + q * dt.powi(4) / 4.0)).abs() < 1e-12);
@@ -440,12 +552,51 @@ mod tests {
         covariance[(3, 3)] = w;
         let x = Vector6::new(0.0, 1.0, 2.0, 5.0, 0.0, 0.0);
         let noise = Matrix3::from_diagonal(&Vector3::new(r, 1.0, 1e12));
-        let (updated, after) = update(&x, &covariance, Vec3::new(4.0, 1.0, 7.0), &noise).expect("regular");
+        let (updated, after) =
+            update(&x, &covariance, &position_at(0.0), Vec3::new(4.0, 1.0, 7.0), &noise).expect("regular");
         assert!((updated[0] - 4.0 * p / (p + r)).abs() < 1e-12);
         assert!((updated[3] - (5.0 + 4.0 * c / (p + r))).abs() < 1e-12);
         assert!((after[(0, 0)] - p * r / (p + r)).abs() < 1e-12);
         assert!((after[(3, 3)] - (w - c * c / (p + r))).abs() < 1e-12);
         assert!((updated[1] - 1.0).abs() < 1e-12 && (updated[2] - 2.0).abs() < 1e-9);
-        assert!(update(&x, &Matrix6::zeros(), Vec3::ZERO, &Matrix3::zeros()).is_none(), "singular");
+        assert!(update(&x, &Matrix6::zeros(), &position_at(0.0), Vec3::ZERO, &Matrix3::zeros()).is_none(), "singular");
+    }
+
+    #[test]
+    fn an_earlier_position_measures_the_velocity_as_a_difference_quotient() {
+        // At rest with a velocity spread w = 100 m^2/s^2 and a position known exactly, a position
+        // 0.1 s before measured 1.2 m behind along x with variance r = 1e-4 m^2: the velocity
+        // becomes 12 m/s times w dt^2 / (w dt^2 + r), its variance w r / (w dt^2 + r).
+        let (w, dt, r) = (100.0, 0.1, 1e-4);
+        let mut covariance = Matrix6::zeros();
+        for a in 3..6 {
+            covariance[(a, a)] = w;
+        }
+        let x = Vector6::new(5.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let noise = Matrix3::identity() * r;
+        let (updated, after) =
+            update(&x, &covariance, &position_at(-dt), Vec3::new(3.8, 0.0, 0.0), &noise).expect("regular");
+        let share = w * dt * dt / (w * dt * dt + r);
+        assert!((updated[3] - 12.0 * share).abs() < 1e-9, "{updated}");
+        assert!((after[(3, 3)] - w * r / (w * dt * dt + r)).abs() < 1e-9);
+        assert!(updated[0] == 5.0 && updated[4] == 0.0, "the position was known; y did not move: {updated}");
+    }
+
+    #[test]
+    fn a_phase_turn_moves_the_velocity_along_its_gradient_and_not_when_ambiguous() {
+        // Velocity spread w = 0.1 m^2/s^2 per axis, a turn of 0.3 rad with gradient (0, 1.5, 0)
+        // rad per m/s and variance v = 0.01 rad^2: the innovation's variance is 1.5^2 w + v, y's
+        // velocity moves by -0.3 x 1.5 w over it; x and z do not. With w = 25 the innovation's
+        // spread is beyond a third of pi and the turn is not taken.
+        let turn = PhaseTurn { phase_rad: 0.3, gradient: Vector3::new(0.0, 1.5, 0.0), variance_rad2: 0.01 };
+        let x = Vector6::new(0.0, 0.0, 0.0, 1.0, 2.0, 3.0);
+        let spread = |w: f64| Matrix6::from_diagonal(&Vector6::new(1.0, 1.0, 1.0, w, w, w));
+        let w = 0.1;
+        let (updated, after) = update_turn(&x, &spread(w), &turn).expect("unambiguous");
+        let innovation = 1.5 * 1.5 * w + 0.01;
+        assert!((updated[4] - (2.0 - 0.3 * 1.5 * w / innovation)).abs() < 1e-12, "{updated}");
+        assert!((after[(4, 4)] - (w - (1.5 * w).powi(2) / innovation)).abs() < 1e-12);
+        assert!(updated[3] == 1.0 && updated[5] == 3.0 && updated[1] == 0.0, "{updated}");
+        assert!(update_turn(&x, &spread(25.0), &turn).is_none(), "ambiguous");
     }
 }

@@ -131,3 +131,40 @@ fn the_local_fit_reaches_the_bound_with_bounce_terms_at_high_snr() {
         assert!((0.8..=1.25).contains(&(rmse / bound)), "RMSE {rmse} m against the bound {bound} m");
     }
 }
+
+#[test]
+fn the_phase_turn_vanishes_at_the_true_motion_and_moves_as_its_gradient_says() {
+    // Noiseless echoes 10 ms apart of a UAV at 11 m/s: at the true velocity every receiver's
+    // turn is 0; 0.2 m/s off (a tenth of a wavelength of range in the interval) it is the
+    // gradient's prediction, checked against the turns themselves at the believed velocity.
+    let sim = Simulator::new(&shipped("ilmenau-twin"));
+    let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
+    let dt = 0.01;
+    for (p, v) in [
+        (Vec3::new(30.0, 60.0, 30.0), Vec3::new(8.0, -7.0, 1.0)),
+        (Vec3::new(5.0, 45.0, 18.0), Vec3::new(-3.0, 10.0, -2.0)),
+    ] {
+        let (before, now) = (echoes(&sim, &localizer, p - v * dt), echoes(&sim, &localizer, p));
+        let truth = localizer.phase_turns(&before, &now, p, v, dt);
+        assert_eq!(truth.len(), sim.receivers().len());
+        for turn in &truth {
+            assert!(turn.phase_rad.abs() < 1e-6, "{p}: {turn:?}");
+            assert!(turn.variance_rad2.abs() < 1e-12, "noiseless: {turn:?}");
+        }
+        for offset in [Vec3::new(0.2, 0.0, 0.0), Vec3::new(0.0, -0.2, 0.0), Vec3::new(0.0, 0.0, 0.2)] {
+            let offset_v = nalgebra::Vector3::new(offset.x, offset.y, offset.z);
+            for (turn, at_truth) in localizer.phase_turns(&before, &now, p, v + offset, dt).iter().zip(&truth) {
+                let predicted = at_truth.gradient.dot(&offset_v);
+                assert!((turn.phase_rad - predicted).abs() < 0.05 * predicted.abs() + 1e-4, "{p} {offset}: {turn:?}");
+                // From the believed velocity: the truth lies -offset away, where the turn is 0.
+                let back = turn.phase_rad - turn.gradient.dot(&offset_v);
+                assert!(back.abs() < 0.05 * predicted.abs() + 1e-4, "{p} {offset}: {turn:?}");
+            }
+        }
+        // Along y, the bistatic range's gradient's main direction here, 0.2 m/s turns every receiver's echo
+        // by about 78.5 rad/m x 0.01 s x 1.9 x 0.2 m/s = 0.3 rad.
+        for turn in localizer.phase_turns(&before, &now, p, v + Vec3::new(0.0, 0.2, 0.0), dt) {
+            assert!(turn.phase_rad.abs() > 0.1, "{p}: {turn:?}");
+        }
+    }
+}
