@@ -535,6 +535,10 @@ mod tests {
             assert!((predicted[(a + 3, a + 3)] - (w + q * dt * dt)).abs() < 1e-12);
         }
         assert_eq!(predicted[(0, 1)], 0.0, "the axes stay apart");
+        // Each axis with its own acceleration: z's velocity variance grows by its own q dt^2.
+        let (_, anisotropic) = predict(Vector6::zeros(), &covariance, dt, Vector3::new(3.0, 3.0, 0.5));
+        assert!((anisotropic[(5, 5)] - (w + 0.25 * dt * dt)).abs() < 1e-12);
+        assert!((anisotropic[(3, 3)] - predicted[(3, 3)]).abs() < 1e-12);
     }
 
     #[test]
