@@ -300,9 +300,9 @@ impl<'a> DirectLocalizer<'a> {
     /// and `now` (echo CFRs as for [`DirectLocalizer::locate`], `dt_s` apart) for a UAV at
     /// `position` (m, at `now`) moving with `velocity` (m/s). The amplitude of each receiver's
     /// echo is taken as the same at both frames (coherent over `dt_s`), so the turn measures
-    /// how its paths' lengths changed: the velocity along the bistatic range's gradient, where
-    /// the position fit of one frame pins it hardly at all. Unambiguous while the velocity's
-    /// error moves the range by less than half a wavelength in `dt_s`.
+    /// how its paths' lengths changed: the velocity along the bistatic range's gradient, which
+    /// one frame's position fit does not see. Unambiguous while the velocity's error moves the
+    /// range by less than half a wavelength in `dt_s`.
     pub fn phase_turns(
         &self,
         before: &[Vec<Complex64>],

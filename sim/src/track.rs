@@ -304,9 +304,10 @@ impl<'a> Tracker<'a> {
         self.before = None;
     }
 
-    /// New track `id` at `fit` moving with `velocity` (m/s), the velocity's spread that of the
-    /// largest speed, and turned by the phase of `echoes` since the frame before
-    /// ([`Tracker::turned`], `dt_s` on).
+    /// New track `id` at `fit` moving with `velocity` (m/s), its spread the largest speed
+    /// horizontally and `climb_mps` vertically; then updated, where the frame before (`dt_s`
+    /// ago) had data, by the same place fitted to that frame's echoes and by the phase turns
+    /// since then of `echoes` ([`Tracker::turned`]).
     fn born(&self, id: usize, fit: Hypothesis, velocity: Vec3, dt_s: f64, echoes: &[Vec<Complex64>]) -> Track {
         let position = fit.covariance_m2.unwrap_or_else(|| Matrix3::identity() * UNKNOWN_POSITION_M2);
         let mut state = Matrix6::zeros();
@@ -365,8 +366,9 @@ impl<'a> Tracker<'a> {
     }
 
     /// `track` predicted `dt_s` on, refitted to `echoes` from the prediction and updated with the
-    /// fit (where its covariance is regular; else the prediction stands); the velocity bounded
-    /// by the largest speed.
+    /// fit (where its covariance is regular; else the prediction stands) and with the phase
+    /// turns since the frame before ([`Tracker::turned`]); the velocity bounded by the largest
+    /// speed.
     fn filtered(&self, track: &Track, dt_s: f64, echoes: &[Vec<Complex64>]) -> Track {
         let (mut x, mut state) = track.predicted(dt_s, self.config.acceleration());
         let fit = self.localizer.refine_from(echoes, Vec3::new(x[0], x[1], x[2]), self.config.refits);

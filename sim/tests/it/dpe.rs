@@ -134,9 +134,9 @@ fn the_local_fit_reaches_the_bound_with_bounce_terms_at_high_snr() {
 
 #[test]
 fn the_phase_turn_vanishes_at_the_true_motion_and_moves_as_its_gradient_says() {
-    // Noiseless echoes 10 ms apart of a UAV at 11 m/s: at the true velocity every receiver's
-    // turn is 0; 0.2 m/s off (a tenth of a wavelength of range in the interval) it is the
-    // gradient's prediction, checked against the turns themselves at the believed velocity.
+    // Noiseless echoes 10 ms apart of a UAV at about 11 m/s: at the true velocity every receiver's
+    // turn is 0; 0.2 m/s off (4 mm of range in the interval, a twentieth of a wavelength) it is
+    // the gradient's prediction, checked against the turns themselves at the believed velocity.
     let sim = Simulator::new(&shipped("ilmenau-twin"));
     let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
     let dt = 0.01;
@@ -161,8 +161,8 @@ fn the_phase_turn_vanishes_at_the_true_motion_and_moves_as_its_gradient_says() {
                 assert!(back.abs() < 0.05 * predicted.abs() + 1e-4, "{p} {offset}: {turn:?}");
             }
         }
-        // Along y, the bistatic range's gradient's main direction here, 0.2 m/s turns every receiver's echo
-        // by about 78.5 rad/m x 0.01 s x 1.9 x 0.2 m/s = 0.3 rad.
+        // Along y, the main direction of the bistatic range's gradient here, 0.2 m/s turns every
+        // receiver's echo by about 78.5 rad/m x 0.01 s x 1.9 x 0.2 m/s = 0.3 rad.
         for turn in localizer.phase_turns(&before, &now, p, v + Vec3::new(0.0, 0.2, 0.0), dt) {
             assert!(turn.phase_rad.abs() > 0.1, "{p}: {turn:?}");
         }
