@@ -398,11 +398,10 @@ impl<'a> DirectLocalizer<'a> {
             // One model column g: the projection's coefficients are (g^H D) / |g|^2, and the
             // normal equations are sums over the entries, taken in one pass without temporaries.
             let g = g.as_slice();
-            let norm: f64 = g.iter().map(Complex64::norm_sqr).sum();
+            let (dot, norm) = matched(g, y);
             if norm <= 0.0 {
                 continue;
             }
-            let dot: Complex64 = g.iter().zip(y).map(|(g, y)| g.conj() * y).sum();
             explained += dot.norm_sqr() / norm;
             let alpha = dot / norm;
             // The derivative D (entries x 3) is stored column by column.
@@ -451,10 +450,15 @@ impl Projection {
     }
 }
 
+/// `g^H y` and `|g|^2` of the model column `g` and the CFR `y` (entries alike).
+fn matched(g: &[Complex64], y: &[Complex64]) -> (Complex64, f64) {
+    let norm: f64 = g.iter().map(Complex64::norm_sqr).sum();
+    (g.iter().zip(y).map(|(g, y)| g.conj() * y).sum(), norm)
+}
+
 /// `y` projected on the model column `g` (entries alike), `None` where either is zero.
 fn projection(g: &[Complex64], y: &[Complex64]) -> Option<Projection> {
-    let norm: f64 = g.iter().map(Complex64::norm_sqr).sum();
-    let dot: Complex64 = g.iter().zip(y).map(|(g, y)| g.conj() * y).sum();
+    let (dot, norm) = matched(g, y);
     if norm <= 0.0 || dot.norm_sqr() <= 0.0 {
         return None;
     }

@@ -164,8 +164,7 @@ impl Track {
     /// The state (position, velocity) and its covariance `dt_s` seconds on, the process noise a
     /// white acceleration of standard deviation `acceleration_mps2` along x, y, z ([`predict`]).
     fn predicted(&self, dt_s: f64, acceleration_mps2: Vector3<f64>) -> (Vector6<f64>, Matrix6<f64>) {
-        let (p, v) = (self.point.position, self.point.velocity);
-        predict(Vector6::new(p.x, p.y, p.z, v.x, v.y, v.z), &self.state, dt_s, acceleration_mps2)
+        predict(state_vector(self.point.position, self.point.velocity), &self.state, dt_s, acceleration_mps2)
     }
 }
 
@@ -296,7 +295,7 @@ impl<'a> Tracker<'a> {
     fn coast(&mut self, dt_s: f64) {
         for track in &mut self.tracks {
             let (x, state) = track.predicted(dt_s, self.config.acceleration());
-            track.point.position = Vec3::new(x[0], x[1], x[2]);
+            track.point.position = position_of(&x);
             track.state = state;
             self.lives[track.id].points.push((track.point.clone(), 0.0));
         }
@@ -315,7 +314,7 @@ impl<'a> Tracker<'a> {
         let speed = Vector3::new(self.config.max_speed_mps, self.config.max_speed_mps, self.config.climb_mps);
         state.fixed_view_mut::<3, 3>(3, 3).copy_from(&Matrix3::from_diagonal(&speed.component_mul(&speed)));
         let (p, v) = (fit.position, self.bounded(velocity));
-        let mut x = Vector6::new(p.x, p.y, p.z, v.x, v.y, v.z);
+        let mut x = state_vector(p, v);
         if let Some(before) = self.before.as_ref() {
             // The same place fitted to the frame before: where the track was, so how it moves
             // (along the ranges, which the fits pin down).
@@ -326,12 +325,7 @@ impl<'a> Tracker<'a> {
             }
         }
         let (x, state) = self.turned(x, state, dt_s, echoes);
-        let point = TrackPoint {
-            position: Vec3::new(x[0], x[1], x[2]),
-            velocity: self.bounded(Vec3::new(x[3], x[4], x[5])),
-            covariance_m2: fit.covariance_m2,
-            explained: fit.explained,
-        };
+        let point = self.point(&x, &fit);
         Track { id, point, state, score: 0.0 }
     }
 
@@ -346,13 +340,24 @@ impl<'a> Tracker<'a> {
         echoes: &[Vec<Complex64>],
     ) -> (Vector6<f64>, Matrix6<f64>) {
         let Some(before) = self.before.as_ref().filter(|_| self.config.doppler) else { return (x, state) };
-        let (p, v) = (Vec3::new(x[0], x[1], x[2]), Vec3::new(x[3], x[4], x[5]));
+        let (p, v) = (position_of(&x), velocity_of(&x));
         for turn in self.localizer.phase_turns(before, echoes, p, v, dt_s) {
             if let Some((updated, covariance)) = update_turn(&x, &state, &turn) {
                 (x, state) = (updated, covariance);
             }
         }
         (x, state)
+    }
+
+    /// The track point of the filtered state `x` after the frame's `fit` (its covariance and
+    /// explained share), the velocity bounded by the largest speed.
+    fn point(&self, x: &Vector6<f64>, fit: &Hypothesis) -> TrackPoint {
+        TrackPoint {
+            position: position_of(x),
+            velocity: self.bounded(velocity_of(x)),
+            covariance_m2: fit.covariance_m2,
+            explained: fit.explained,
+        }
     }
 
     /// `velocity` (m/s) scaled down to the largest speed where it is faster.
@@ -371,19 +376,14 @@ impl<'a> Tracker<'a> {
     /// speed.
     fn filtered(&self, track: &Track, dt_s: f64, echoes: &[Vec<Complex64>]) -> Track {
         let (mut x, mut state) = track.predicted(dt_s, self.config.acceleration());
-        let fit = self.localizer.refine_from(echoes, Vec3::new(x[0], x[1], x[2]), self.config.refits);
+        let fit = self.localizer.refine_from(echoes, position_of(&x), self.config.refits);
         if let Some((updated, covariance)) =
             fit.covariance_m2.and_then(|r| update(&x, &state, &position_at(0.0), fit.position, &r))
         {
             (x, state) = (updated, covariance);
         }
         (x, state) = self.turned(x, state, dt_s, echoes);
-        let point = TrackPoint {
-            position: Vec3::new(x[0], x[1], x[2]),
-            velocity: self.bounded(Vec3::new(x[3], x[4], x[5])),
-            covariance_m2: fit.covariance_m2,
-            explained: fit.explained,
-        };
+        let point = self.point(&x, &fit);
         Track { id: track.id, point, state, score: track.score }
     }
 
@@ -424,6 +424,21 @@ impl<'a> Tracker<'a> {
         }
         best.into_iter().map(|b| b.map(|(_, p)| p.clone())).collect()
     }
+}
+
+/// The filter's state of a track at `position` (m) moving with `velocity` (m/s).
+fn state_vector(position: Vec3, velocity: Vec3) -> Vector6<f64> {
+    Vector6::new(position.x, position.y, position.z, velocity.x, velocity.y, velocity.z)
+}
+
+/// The position (m) of the filter's state `x`.
+fn position_of(x: &Vector6<f64>) -> Vec3 {
+    Vec3::new(x[0], x[1], x[2])
+}
+
+/// The velocity (m/s) of the filter's state `x`.
+fn velocity_of(x: &Vector6<f64>) -> Vec3 {
+    Vec3::new(x[3], x[4], x[5])
 }
 
 /// The constant-velocity prediction `dt_s` seconds on of the state `x` (position m, velocity

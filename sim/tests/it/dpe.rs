@@ -147,6 +147,16 @@ fn the_phase_turn_vanishes_at_the_true_motion_and_moves_as_its_gradient_says() {
         let (before, now) = (echoes(&sim, &localizer, p - v * dt), echoes(&sim, &localizer, p));
         let truth = localizer.phase_turns(&before, &now, p, v, dt);
         assert_eq!(truth.len(), sim.receivers().len());
+        // Independently, the direct echo's closed form: the turn moves by k dt (u_tx + u_rx) per
+        // m/s, u the unit vectors from the stations to the UAV (the bounces add a
+        // little: within 1% here).
+        let k = std::f64::consts::TAU * sim.radio().carrier_hz / skysense_sim::math::SPEED_OF_LIGHT;
+        for (turn, rx) in truth.iter().zip(sim.receivers()) {
+            let bistatic = (p - sim.transmitter().position).normalize() + (p - rx.position).normalize();
+            let expected = nalgebra::Vector3::new(bistatic.x, bistatic.y, bistatic.z) * (k * dt);
+            let off = (turn.gradient - expected).norm() / expected.norm();
+            assert!(off < 0.05, "{p} {}: gradient {:?} against {expected:?}", rx.name, turn.gradient);
+        }
         for turn in &truth {
             assert!(turn.phase_rad.abs() < 1e-6, "{p}: {turn:?}");
             assert!(turn.variance_rad2.abs() < 1e-12, "noiseless: {turn:?}");
