@@ -2,7 +2,8 @@
 //!
 //! `cargo run --release -p skysense-sim --example bench_track [-- FLIGHTS [FRAMES [DT_S]]]`
 //! (`SEED=N` draws other flights; `REFITS`, `ACCELERATION` and `VERTICAL_ACCELERATION` (m/s^2), `CLIMB`
-//! (m/s), `TRACKS`, `SPAWN_EVERY`, `MEMORY`, `DOPPLER` (`true`/`false`) override
+//! (m/s), `TRACKS`, `SPAWN_EVERY`, `MEMORY`, `DOPPLER` (`true`/`false`), `RING_SPAN`, `RING_STEP`
+//! (m), `RING_STARTS` override
 //! the tracker's defaults, `GRID` (m), `CANDIDATES`, `HYPOTHESES`, `ITERATIONS` the global
 //! fit's; `DEBUG=1` prints every frame's errors; `DIAG=1` compares, per flight,
 //! the echoes' log-likelihood ratio at the truth with that at the smoother's estimates, both
@@ -50,6 +51,9 @@ fn main() {
         doppler: var("DOPPLER").unwrap_or(defaults.doppler),
         vertical_acceleration_mps2: var("VERTICAL_ACCELERATION").unwrap_or(defaults.vertical_acceleration_mps2),
         climb_mps: var("CLIMB").unwrap_or(defaults.climb_mps),
+        ring_span_m: var("RING_SPAN").unwrap_or(defaults.ring_span_m),
+        ring_step_m: var("RING_STEP").unwrap_or(defaults.ring_step_m),
+        ring_starts: var("RING_STARTS").unwrap_or(defaults.ring_starts),
         ..defaults
     };
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/ilmenau-twin.toml");

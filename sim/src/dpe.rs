@@ -22,11 +22,13 @@
 //!
 //! The interference of the bounces with the direct echo makes the fit periodic (fringes about
 //! 1.6 m apart in height at the testbed): a coarse cell must land within half a fringe of the
-//! truth, which is why several hypotheses are refined and kept.
+//! truth, which is why several hypotheses are refined and kept. A fit held on a wrong fringe
+//! finds the others along the ring through it ([`DirectLocalizer::along_ring`]): the model is
+//! read every few centimetres along the curve that keeps the fit's bistatic ranges.
 
 use std::sync::Arc;
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
 use num_complex::{Complex32, Complex64};
 use rayon::prelude::*;
 use rustfft::{Fft, FftPlanner};
@@ -347,6 +349,45 @@ impl<'a> DirectLocalizer<'a> {
         turns
     }
 
+    /// Fits started along the ring through `start` (m): the curve on which every receiver's
+    /// bistatic range stays as at `start`, which the nearly collinear stations leave open and
+    /// which runs mostly in height. The scene's model is read every `step_m` out to `span_m`
+    /// either side (inside the flight region and outside the buildings; [`ring`]), and the
+    /// `starts` best of its local maxima along the ring are refined as the global fit's
+    /// hypotheses are: best first. The interference fringes along the ring are centimetres
+    /// to 1.6 m apart, finer than the global fit's grid, so a track held on a wrong fringe finds
+    /// the others here.
+    pub fn along_ring(
+        &self,
+        echoes: &[Vec<Complex64>],
+        start: Vec3,
+        span_m: f64,
+        step_m: f64,
+        starts: usize,
+    ) -> Vec<Hypothesis> {
+        let energy: f64 = echoes.iter().flatten().map(|v| v.norm_sqr()).sum();
+        let stations: Vec<Vec3> = self.sim.receivers().iter().map(|r| r.position).collect();
+        let points = ring(self.sim.transmitter().position, &stations, start, span_m, step_m);
+        let inside =
+            |p: Vec3| self.sim.flight_region().contains(p) && self.sim.scene().world.solid_containing(p).is_none();
+        let explained: Vec<f64> = points
+            .par_iter()
+            .map(|&p| if inside(p) { self.explained_at(echoes, energy, p) } else { f64::NEG_INFINITY })
+            .collect();
+        let at = |i: Option<usize>| i.and_then(|i| explained.get(i)).copied().unwrap_or(f64::NEG_INFINITY);
+        let mut peaks: Vec<usize> = (0..points.len())
+            .filter(|&i| {
+                explained[i].is_finite() && explained[i] >= at(i.checked_sub(1)) && explained[i] >= at(Some(i + 1))
+            })
+            .collect();
+        peaks.sort_by(|a, b| explained[*b].total_cmp(&explained[*a]));
+        peaks.truncate(starts);
+        let mut refined: Vec<Hypothesis> =
+            peaks.par_iter().map(|&i| self.refine(echoes, points[i], energy, self.config.iterations)).collect();
+        refined.sort_by(|a, b| b.explained.total_cmp(&a.explained));
+        refined
+    }
+
     /// [`DirectLocalizer::locate`]'s refinement alone, from `start` (m), with at most
     /// `iterations` Gauss-Newton steps (a tracker's local fit around its prediction).
     pub fn refine_from(&self, echoes: &[Vec<Complex64>], start: Vec3, iterations: usize) -> Hypothesis {
@@ -466,6 +507,63 @@ fn projection(g: &[Complex64], y: &[Complex64]) -> Option<Projection> {
     Some(Projection { dot, norm, noise: (energy - dot.norm_sqr() / norm).max(0.0) / y.len() as f64 })
 }
 
+/// Points every `step_m` out to `span_m` either side of `start` (m) along the ring through it,
+/// ordered along the ring: the curve on which the bistatic ranges from the transmitter at `tx`
+/// to each receiver at `stations` change least. It leaves `start` along the direction that
+/// changes them least (the smallest eigenvector of `G^T G`, G the ranges' gradients), and each
+/// point is pulled back onto the ranges at `start` by Gauss-Newton across that direction.
+fn ring(tx: Vec3, stations: &[Vec3], start: Vec3, span_m: f64, step_m: f64) -> Vec<Vec3> {
+    let to = |p: Vec3, q: Vec3| {
+        let d = p - q;
+        let n = d.length().max(1e-9);
+        (n, Vector3::new(d.x, d.y, d.z) / n)
+    };
+    // Each receiver's bistatic range (m) and its gradient at p.
+    let ranges = |p: Vec3| -> Vec<(f64, Vector3<f64>)> {
+        let (a, ua) = to(p, tx);
+        stations
+            .iter()
+            .map(|&r| {
+                let (b, ub) = to(p, r);
+                (a + b, ua + ub)
+            })
+            .collect()
+    };
+    let at_start = ranges(start);
+    let normal: Matrix3<f64> = at_start.iter().map(|(_, g)| g * g.transpose()).sum();
+    let eigen = normal.symmetric_eigen();
+    let order = {
+        let mut order = [0, 1, 2];
+        order.sort_by(|a, b| eigen.eigenvalues[*a].total_cmp(&eigen.eigenvalues[*b]));
+        order
+    };
+    let along = eigen.eigenvectors.column(order[0]).into_owned();
+    let across = Matrix3x2::from_columns(&[eigen.eigenvectors.column(order[1]), eigen.eigenvectors.column(order[2])]);
+    let steps = if step_m > 0.0 { (span_m / step_m).floor().max(0.0) as i64 } else { 0 };
+    (-steps..=steps)
+        .map(|i| {
+            let offset = along * (i as f64 * step_m);
+            let mut p = start + Vec3::new(offset.x, offset.y, offset.z);
+            for _ in 0..RING_PULLS {
+                let now = ranges(p);
+                let (mut h, mut b) = (Matrix2::zeros(), Vector2::zeros());
+                for ((r, g), (r0, _)) in now.iter().zip(&at_start) {
+                    let row = across.transpose() * g;
+                    h += row * row.transpose();
+                    b += row * (r0 - r);
+                }
+                let Some(c) = h.try_inverse().map(|inv| inv * b) else { break };
+                let step = across * c;
+                p += Vec3::new(step.x, step.y, step.z);
+            }
+            p
+        })
+        .collect()
+}
+
+/// Gauss-Newton steps that pull a point of [`ring`] back onto the ranges.
+const RING_PULLS: usize = 3;
+
 /// The longest Gauss-Newton step (m): a fraction of the interference fringes' spacing, so that a
 /// step does not jump to the next fringe.
 const MAX_STEP_M: f64 = 0.1;
@@ -478,5 +576,33 @@ fn read(spectrum: &[f64], bin: f32) -> f64 {
         (Some(a), Some(b)) => a * (1.0 - t) + b * t,
         (Some(a), None) => *a,
         _ => 0.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_ring_of_collinear_stations_is_a_circle_about_their_line() {
+        // Transmitter and receivers on the x axis: every bistatic range depends on x and the
+        // distance from the axis only, so the ring through a point is the circle about the axis
+        // through it, and its points lie a step of arc apart.
+        let tx = Vec3::new(0.0, 0.0, 0.0);
+        let stations = [Vec3::new(40.0, 0.0, 0.0), Vec3::new(90.0, 0.0, 0.0), Vec3::new(-30.0, 0.0, 0.0)];
+        let start = Vec3::new(20.0, 50.0, 20.0);
+        let radius = (start.y * start.y + start.z * start.z).sqrt();
+        let points = ring(tx, &stations, start, 5.0, 0.25);
+        assert_eq!(points.len(), 41);
+        assert!((points[20] - start).length() < 1e-9);
+        for p in &points {
+            assert!((p.x - start.x).abs() < 1e-6, "{p}");
+            assert!(((p.y * p.y + p.z * p.z).sqrt() - radius).abs() < 1e-6, "{p}");
+        }
+        for pair in points.windows(2) {
+            assert!(((pair[1] - pair[0]).length() - 0.25).abs() < 0.01, "{pair:?}");
+        }
+        // Out to the span either side, to within the chord's shortfall.
+        assert!(((points[40] - points[0]).length() - 10.0).abs() < 0.1);
     }
 }

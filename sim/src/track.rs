@@ -14,7 +14,9 @@
 //! [`DirectLocalizer::phase_turns`]) then measures the velocity along its bistatic range's
 //! gradient, taken only where the track's prediction of it is within a third of pi (a turn is
 //! known modulo 2 pi). Every `spawn_every` frames (and whenever no track is left) the global fit
-//! ([`DirectLocalizer::locate`]) adds its hypotheses as new tracks, moving with the leading track's
+//! ([`DirectLocalizer::locate`]) and the fits along the ring through the leading track
+//! ([`DirectLocalizer::along_ring`], out to `ring_span_m` either side: the fringes there are
+//! finer than the global fit's grid) add their hypotheses as new tracks, moving with the leading track's
 //! velocity (vertically within `climb_mps` of it) and updated by the same place fitted to the frame
 //! before: a new track at rest lags the UAV by a frame's flight, more than the width of a fringe,
 //! and its fits then slide along the ring to keep the ranges. Tracks are ranked
@@ -77,6 +79,15 @@ pub struct TrackerConfig {
     /// before ([`DirectLocalizer::phase_turns`], the Doppler), at every frame that follows one
     /// with data.
     pub doppler: bool,
+    /// How far either side of the leading track each global fit also searches along the ring
+    /// ([`DirectLocalizer::along_ring`]; m, 0: not at all): the fringes there are finer than
+    /// the global fit's grid, and a track on a wrong one stays on it (the default chosen on a
+    /// source corpus, BENCHMARKS.md).
+    pub ring_span_m: f64,
+    /// Spacing of that search's readings of the scene's model (m).
+    pub ring_step_m: f64,
+    /// Local maxima along the ring refined and offered as new tracks.
+    pub ring_starts: usize,
 }
 
 impl TrackerConfig {
@@ -100,6 +111,9 @@ impl Default for TrackerConfig {
             separation_m: 0.3,
             prior_weight: 1.0,
             doppler: true,
+            ring_span_m: 25.0,
+            ring_step_m: 0.1,
+            ring_starts: 12,
         }
     }
 }
@@ -231,6 +245,15 @@ impl<'a> Tracker<'a> {
             let mut hypotheses = self.localizer.locate(echoes).unwrap_or_default();
             if let Some(prior) = prior {
                 hypotheses.push(self.localizer.refine_from(echoes, prior.mean(), REFINE_FROM_PRIOR));
+            }
+            if let Some(leader) = refitted.first().filter(|_| config.ring_span_m > 0.0) {
+                hypotheses.extend(self.localizer.along_ring(
+                    echoes,
+                    leader.point.position,
+                    config.ring_span_m,
+                    config.ring_step_m,
+                    config.ring_starts,
+                ));
             }
             let mut spawned: Vec<Hypothesis> = Vec::new();
             for hypothesis in hypotheses.into_iter().filter(far) {

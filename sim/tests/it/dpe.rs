@@ -178,3 +178,48 @@ fn the_phase_turn_vanishes_at_the_true_motion_and_moves_as_its_gradient_says() {
         }
     }
 }
+
+#[test]
+fn the_search_along_the_ring_leaves_a_wrong_fringe_for_the_truth() {
+    // A local fit started 0.8-8 m off the truth in height stays on another fringe or place
+    // along the ring (a track held there). Reading the model along the ring through it, with
+    // the tracker's settings, finds a fit at least as good every time, and the truth itself
+    // (all of the noiseless echo explained) from most starts: 16 of the 27 that stay off here.
+    // The rest are places where the ring through the stuck fit's ranges passes the truth's
+    // narrow basin by (a noiseless, deterministic check).
+    let sim = Simulator::new(&shipped("ilmenau-twin"));
+    let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
+    let tracker = skysense_sim::TrackerConfig::default();
+    let (mut stuck, mut found) = (0, 0);
+    for truth in [
+        Vec3::new(30.0, 60.0, 30.0),
+        Vec3::new(5.0, 45.0, 18.0),
+        Vec3::new(45.0, 70.0, 22.0),
+        Vec3::new(20.0, 50.0, 15.0),
+        Vec3::new(40.0, 40.0, 30.0),
+        Vec3::new(10.0, 70.0, 25.0),
+    ] {
+        let clean = echoes(&sim, &localizer, truth);
+        for dz in [0.8, -1.6, 3.0, -5.0, 8.0] {
+            let wrong = localizer.refine_from(&clean, truth + Vec3::new(0.0, 0.0, dz), DpeConfig::default().iterations);
+            if (wrong.position - truth).length() < 0.3 {
+                continue;
+            }
+            stuck += 1;
+            let fits = localizer.along_ring(
+                &clean,
+                wrong.position,
+                tracker.ring_span_m,
+                tracker.ring_step_m,
+                tracker.ring_starts,
+            );
+            assert!(!fits.is_empty() && fits.len() <= tracker.ring_starts);
+            assert!(fits.windows(2).all(|w| w[0].explained >= w[1].explained), "best first");
+            let best = &fits[0];
+            assert!(best.explained >= wrong.explained, "{truth} from {}: {best:?} against {wrong:?}", wrong.position);
+            found += usize::from((best.position - truth).length() < 0.01 && best.explained > 0.999_99);
+        }
+    }
+    assert!(stuck >= 25, "only {stuck} of 30 starts stayed off the truth");
+    assert!(found >= 14, "the truth found from {found} of {stuck} starts");
+}
