@@ -24,7 +24,7 @@
 //! 1.6 m apart in height at the testbed): a coarse cell must land within half a fringe of the
 //! truth, which is why several hypotheses are refined and kept. A fit held on a wrong fringe
 //! finds the others along the ring through it ([`DirectLocalizer::along_ring`]): the model is
-//! read every few centimetres along the curve that keeps the fit's bistatic ranges.
+//! read densely along the curve that keeps the fit's bistatic ranges.
 
 use std::sync::Arc;
 
@@ -354,9 +354,9 @@ impl<'a> DirectLocalizer<'a> {
     /// which runs mostly in height. The scene's model is read every `step_m` out to `span_m`
     /// either side (inside the flight region and outside the buildings; [`ring`]), and the
     /// `starts` best of its local maxima along the ring are refined as the global fit's
-    /// hypotheses are: best first. The interference fringes along the ring are centimetres
-    /// to 1.6 m apart, finer than the global fit's grid, so a track held on a wrong fringe finds
-    /// the others here.
+    /// hypotheses are: best first. A fit held on a wrong fringe or place along the ring (a
+    /// track that stays there) finds the others here, which the global fit's grid, scored at
+    /// its cells' centres, seldom offers.
     pub fn along_ring(
         &self,
         echoes: &[Vec<Complex64>],

@@ -15,8 +15,8 @@
 //! gradient, taken only where the track's prediction of it is within a third of pi (a turn is
 //! known modulo 2 pi). Every `spawn_every` frames (and whenever no track is left) the global fit
 //! ([`DirectLocalizer::locate`]) and the fits along the ring through the leading track
-//! ([`DirectLocalizer::along_ring`], out to `ring_span_m` either side: the fringes there are
-//! finer than the global fit's grid) add their hypotheses as new tracks, moving with the leading track's
+//! ([`DirectLocalizer::along_ring`], out to `ring_span_m` either side: the other fringes and
+//! places of the leader's ring) add their hypotheses as new tracks, moving with the leading track's
 //! velocity (vertically within `climb_mps` of it) and updated by the same place fitted to the frame
 //! before: a new track at rest lags the UAV by a frame's flight, more than the width of a fringe,
 //! and its fits then slide along the ring to keep the ranges. Tracks are ranked
@@ -80,9 +80,9 @@ pub struct TrackerConfig {
     /// with data.
     pub doppler: bool,
     /// How far either side of the leading track each global fit also searches along the ring
-    /// ([`DirectLocalizer::along_ring`]; m, 0: not at all): the fringes there are finer than
-    /// the global fit's grid, and a track on a wrong one stays on it (the default chosen on a
-    /// source corpus, BENCHMARKS.md).
+    /// ([`DirectLocalizer::along_ring`]; m, 0: not at all): a track on a wrong fringe or place
+    /// of the ring stays there, and the global fit seldom offers the others (the default chosen
+    /// on a source corpus, BENCHMARKS.md).
     pub ring_span_m: f64,
     /// Spacing of that search's readings of the scene's model (m).
     pub ring_step_m: f64,
