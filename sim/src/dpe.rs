@@ -36,7 +36,7 @@ use rustfft::{Fft, FftPlanner};
 use crate::bound::multipath::echo_columns;
 use crate::bound::EchoTerms;
 use crate::math::{Vec3, SPEED_OF_LIGHT};
-use crate::paths::target::TargetState;
+use crate::paths::target::{length_gradient, TargetState};
 use crate::paths::Path;
 use crate::simulator::Simulator;
 
@@ -513,19 +513,13 @@ fn projection(g: &[Complex64], y: &[Complex64]) -> Option<Projection> {
 /// changes them least (the smallest eigenvector of `G^T G`, G the ranges' gradients), and each
 /// point is pulled back onto the ranges at `start` by Gauss-Newton across that direction.
 fn ring(tx: Vec3, stations: &[Vec3], start: Vec3, span_m: f64, step_m: f64) -> Vec<Vec3> {
-    let to = |p: Vec3, q: Vec3| {
-        let d = p - q;
-        let n = d.length().max(1e-9);
-        (n, Vector3::new(d.x, d.y, d.z) / n)
-    };
     // Each receiver's bistatic range (m) and its gradient at p.
     let ranges = |p: Vec3| -> Vec<(f64, Vector3<f64>)> {
-        let (a, ua) = to(p, tx);
         stations
             .iter()
             .map(|&r| {
-                let (b, ub) = to(p, r);
-                (a + b, ua + ub)
+                let g = length_gradient(tx, p, r);
+                ((p - tx).length() + (p - r).length(), Vector3::new(g.x, g.y, g.z))
             })
             .collect()
     };
