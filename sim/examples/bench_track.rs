@@ -54,6 +54,8 @@ fn main() {
         ring_span_m: var("RING_SPAN").unwrap_or(defaults.ring_span_m),
         ring_step_m: var("RING_STEP").unwrap_or(defaults.ring_step_m),
         ring_starts: var("RING_STARTS").unwrap_or(defaults.ring_starts),
+        ring_tracks: var("RING_TRACKS").unwrap_or(defaults.ring_tracks),
+        posterior_temperature: var("TEMPERATURE").unwrap_or(defaults.posterior_temperature),
         ..defaults
     };
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/ilmenau-twin.toml");

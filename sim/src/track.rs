@@ -14,9 +14,9 @@
 //! [`DirectLocalizer::phase_turns`]) then measures the velocity along its bistatic range's
 //! gradient, taken only where the track's prediction of it is within a third of pi (a turn is
 //! known modulo 2 pi). Every `spawn_every` frames (and whenever no track is left) the global fit
-//! ([`DirectLocalizer::locate`]) and the fits along the ring through the leading track
-//! ([`DirectLocalizer::along_ring`], out to `ring_span_m` either side: the other fringes and
-//! places of the leader's ring) add their hypotheses as new tracks, moving with the leading track's
+//! ([`DirectLocalizer::locate`]) and the fits along the rings through the `ring_tracks` best
+//! tracks ([`DirectLocalizer::along_ring`], out to `ring_span_m` either side: the other fringes
+//! and places of their rings) add their hypotheses as new tracks, moving with the leading track's
 //! velocity (vertically within `climb_mps` of it) and updated by the same place fitted to the frame
 //! before: a new track at rest lags the UAV by a frame's flight, more than the width of a fringe,
 //! and its fits then slide along the ring to keep the ranges. Tracks are ranked
@@ -37,7 +37,9 @@
 //! Two outputs: causal ([`Tracker::update`]: the best-scored track at each frame) and offline
 //! ([`Tracker::smoothed`]: at each frame the track whose fits, weighted `exp(-|age| /
 //! memory_frames)` over the past and the future, are best; frames a track was not alive count at
-//! the frame's worst ratio).
+//! the frame's worst ratio). With a `posterior_temperature` the smoothed point's covariance is
+//! that of a posterior over the tracks alive at the frame, each weighted by its smoothed score:
+//! it spreads over the heights the echoes leave open instead of the chosen fit's centimetres.
 
 use nalgebra::{Matrix3, Matrix3x6, Matrix6, Vector3, Vector6};
 use num_complex::Complex64;
@@ -86,8 +88,19 @@ pub struct TrackerConfig {
     pub ring_span_m: f64,
     /// Spacing of that search's readings of the scene's model (m).
     pub ring_step_m: f64,
-    /// Local maxima along the ring refined and offered as new tracks.
+    /// Local maxima along each ring refined and offered as new tracks.
     pub ring_starts: usize,
+    /// Tracks, best first, through which a ring is searched at each global fit (8 by default,
+    /// as many as `tracks`: the truth's ring is not always the leader's; the default chosen on
+    /// a source corpus, BENCHMARKS.md).
+    pub ring_tracks: usize,
+    /// Temperature (nats) of the smoother's posterior over the tracks alive at a frame: each
+    /// weighs `exp((score - best) / temperature)`, and the smoothed point's covariance is their
+    /// mixture's about it (their fits' covariances and their offsets from it), so that it
+    /// spreads over the places the echoes leave open. 0 (the default): the chosen track's fit
+    /// covariance alone. Measured in BENCHMARKS.md: at 100 the NLL falls by orders of
+    /// magnitude, and the CRPS can grow where far tracks keep a few percent of the weight.
+    pub posterior_temperature: f64,
 }
 
 impl TrackerConfig {
@@ -113,7 +126,9 @@ impl Default for TrackerConfig {
             doppler: true,
             ring_span_m: 25.0,
             ring_step_m: 0.1,
-            ring_starts: 12,
+            ring_starts: 6,
+            ring_tracks: 8,
+            posterior_temperature: 0.0,
         }
     }
 }
@@ -246,10 +261,11 @@ impl<'a> Tracker<'a> {
             if let Some(prior) = prior {
                 hypotheses.push(self.localizer.refine_from(echoes, prior.mean(), REFINE_FROM_PRIOR));
             }
-            if let Some(leader) = refitted.first().filter(|_| config.ring_span_m > 0.0) {
+            let ringed = if config.ring_span_m > 0.0 { config.ring_tracks } else { 0 };
+            for track in refitted.iter().take(ringed) {
                 hypotheses.extend(self.localizer.along_ring(
                     echoes,
-                    leader.point.position,
+                    track.point.position,
                     config.ring_span_m,
                     config.ring_step_m,
                     config.ring_starts,
@@ -424,7 +440,7 @@ impl<'a> Tracker<'a> {
         for t in (0..n).rev() {
             after[t] = decay * after[t + 1] + self.worst[t];
         }
-        let mut best: Vec<Option<(f64, &TrackPoint)>> = vec![None; n];
+        let mut alive: Vec<Vec<(f64, &TrackPoint)>> = vec![Vec::new(); n];
         for life in &self.lives {
             let (start, len) = (life.start, life.points.len());
             let end = start + len;
@@ -439,14 +455,34 @@ impl<'a> Tracker<'a> {
             for i in (0..len).rev() {
                 let score = forward[i] + decay * future;
                 future = decay * future + life.points[i].1;
-                let t = start + i;
-                if best[t].is_none_or(|(b, _)| score > b) {
-                    best[t] = Some((score, &life.points[i].0));
-                }
+                alive[start + i].push((score, &life.points[i].0));
             }
         }
-        best.into_iter().map(|b| b.map(|(_, p)| p.clone())).collect()
+        alive.iter().map(|tracks| posterior(tracks, self.config.posterior_temperature)).collect()
     }
+}
+
+/// The smoothed point of a frame from the `tracks` alive there (smoothed score in nats, point):
+/// the best-scored one. At a `temperature` above 0 (nats) its covariance is replaced by the
+/// mixture's of all of them about it: each weighs `exp((score - best) / temperature)` and adds
+/// its fit's covariance and its offset from the chosen point; a track without a fit covariance
+/// is left out ([`TrackerConfig::posterior_temperature`]).
+fn posterior(tracks: &[(f64, &TrackPoint)], temperature: f64) -> Option<TrackPoint> {
+    let &(best, chosen) = tracks.iter().max_by(|a, b| a.0.total_cmp(&b.0))?;
+    if temperature <= 0.0 {
+        return Some(chosen.clone());
+    }
+    let (mut weights, mut covariance) = (0.0, Matrix3::zeros());
+    for &(score, point) in tracks {
+        let Some(fit) = point.covariance_m2 else { continue };
+        let w = ((score - best) / temperature).exp();
+        let d = point.position - chosen.position;
+        let d = Vector3::new(d.x, d.y, d.z);
+        covariance += (fit + d * d.transpose()) * w;
+        weights += w;
+    }
+    let covariance_m2 = (weights > 0.0).then(|| covariance / weights);
+    Some(TrackPoint { covariance_m2, ..chosen.clone() })
 }
 
 /// The filter's state of a track at `position` (m) moving with `velocity` (m/s).
@@ -554,6 +590,29 @@ pub fn log_likelihood_ratio(explained: f64, best: f64, entries: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_posterior_over_the_tracks_is_their_weighted_mixture_about_the_best() {
+        // Two tracks 3 m apart in height, the second's score lower by T ln 3: weights 3/4 and
+        // 1/4, so the covariance about the first is (3 C1 + C2 + d d^T) / 4 in closed form.
+        let point = |z: f64, variance: f64| TrackPoint {
+            position: Vec3::new(1.0, 2.0, z),
+            velocity: Vec3::new(5.0, 0.0, 0.0),
+            covariance_m2: Some(Matrix3::identity() * variance),
+            explained: 0.5,
+        };
+        let (first, second) = (point(20.0, 0.04), point(23.0, 0.01));
+        let temperature = 10.0;
+        let tracks = [(-4.0 - temperature * 3f64.ln(), &second), (-4.0, &first)];
+        let mixed = posterior(&tracks, temperature).expect("a track is alive");
+        assert_eq!((mixed.position, mixed.velocity), (first.position, first.velocity));
+        let expected =
+            (Matrix3::identity() * (3.0 * 0.04 + 0.01) + Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, 9.0))) / 4.0;
+        assert!((mixed.covariance_m2.expect("mixture") - expected).abs().max() < 1e-12, "{:?}", mixed.covariance_m2);
+        // At no temperature the best track's own point, and nothing where no track is alive.
+        assert_eq!(posterior(&tracks, 0.0), Some(first.clone()));
+        assert_eq!(posterior(&[], temperature), None);
+    }
 
     #[test]
     fn the_prediction_moves_the_state_and_grows_its_covariance_as_in_closed_form() {
