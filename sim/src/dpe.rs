@@ -23,7 +23,7 @@
 //! The interference of the bounces with the direct echo makes the fit periodic (fringes about
 //! 1.6 m apart in height at the testbed): a coarse cell must land within half a fringe of the
 //! truth, which is why several hypotheses are refined and kept. A fit held on a wrong fringe
-//! finds the others along the ring through it ([`DirectLocalizer::along_ring`]): the model is
+//! finds the others along the ring through it ([`DirectLocalizer::along_rings`]): the model is
 //! read densely along the curve that keeps the fit's bistatic ranges.
 
 use std::sync::Arc;
@@ -349,41 +349,58 @@ impl<'a> DirectLocalizer<'a> {
         turns
     }
 
-    /// Fits started along the ring through `start` (m): the curve on which every receiver's
-    /// bistatic range stays as at `start`, which the nearly collinear stations leave open and
-    /// which runs mostly in height. The scene's model is read every `step_m` out to `span_m`
-    /// either side (inside the flight region and outside the buildings; [`ring`]), and the
-    /// `starts` best of its local maxima along the ring are refined as the global fit's
-    /// hypotheses are: best first. A fit held on a wrong fringe or place along the ring (a
-    /// track that stays there) finds the others here, which the global fit's grid, scored at
-    /// its cells' centres, seldom offers.
-    pub fn along_ring(
+    /// Fits started along the rings through `starts` (m): the curve through each on which every
+    /// receiver's bistatic range stays as at it, which the nearly collinear stations leave open
+    /// and which runs mostly in height. The scene's model is read every `step_m` out to
+    /// `span_m` either side (inside the flight region and outside the buildings; [`ring`]), and
+    /// the `maxima` best of each ring's local maxima are refined as the global fit's
+    /// hypotheses are: all rings' fits, best first. A fit held on a wrong fringe or place along
+    /// the ring (a track that stays there) finds the others here, which the global fit's grid,
+    /// scored at its cells' centres, seldom offers. Rings through starts on one ring share
+    /// their readings: a point within half a step of one already read is not read again, and
+    /// a maximum found twice is refined once ([`RingReadings`]).
+    pub fn along_rings(
         &self,
         echoes: &[Vec<Complex64>],
-        start: Vec3,
+        starts: &[Vec3],
         span_m: f64,
         step_m: f64,
-        starts: usize,
+        maxima: usize,
     ) -> Vec<Hypothesis> {
         let energy: f64 = echoes.iter().flatten().map(|v| v.norm_sqr()).sum();
+        let tx = self.sim.transmitter().position;
         let stations: Vec<Vec3> = self.sim.receivers().iter().map(|r| r.position).collect();
-        let points = ring(self.sim.transmitter().position, &stations, start, span_m, step_m);
+        let rings: Vec<Vec<Vec3>> = starts.iter().map(|&s| ring(tx, &stations, s, span_m, step_m)).collect();
+        let readings = RingReadings::new(&rings, starts, tx, &stations, 0.5 * step_m);
         let inside =
             |p: Vec3| self.sim.flight_region().contains(p) && self.sim.scene().world.solid_containing(p).is_none();
-        let explained: Vec<f64> = points
+        let explained: Vec<f64> = readings
+            .points
             .par_iter()
             .map(|&p| if inside(p) { self.explained_at(echoes, energy, p) } else { f64::NEG_INFINITY })
             .collect();
-        let at = |i: Option<usize>| i.and_then(|i| explained.get(i)).copied().unwrap_or(f64::NEG_INFINITY);
-        let mut peaks: Vec<usize> = (0..points.len())
-            .filter(|&i| {
-                explained[i].is_finite() && explained[i] >= at(i.checked_sub(1)) && explained[i] >= at(Some(i + 1))
-            })
+        let mut peaks: Vec<usize> = Vec::new();
+        for ring in &readings.rings {
+            let at = |i: Option<usize>| i.and_then(|i| ring.get(i)).map_or(f64::NEG_INFINITY, |&u| explained[u]);
+            let mut found: Vec<usize> = (0..ring.len())
+                .filter(|&i| {
+                    let here = at(Some(i));
+                    here.is_finite() && here >= at(i.checked_sub(1)) && here >= at(Some(i + 1))
+                })
+                .map(|i| ring[i])
+                .collect();
+            found.sort_by(|a, b| explained[*b].total_cmp(&explained[*a]));
+            found.truncate(maxima);
+            for u in found {
+                if !peaks.contains(&u) {
+                    peaks.push(u);
+                }
+            }
+        }
+        let mut refined: Vec<Hypothesis> = peaks
+            .par_iter()
+            .map(|&u| self.refine(echoes, readings.points[u], energy, self.config.iterations))
             .collect();
-        peaks.sort_by(|a, b| explained[*b].total_cmp(&explained[*a]));
-        peaks.truncate(starts);
-        let mut refined: Vec<Hypothesis> =
-            peaks.par_iter().map(|&i| self.refine(echoes, points[i], energy, self.config.iterations)).collect();
         refined.sort_by(|a, b| b.explained.total_cmp(&a.explained));
         refined
     }
@@ -519,7 +536,7 @@ fn ring(tx: Vec3, stations: &[Vec3], start: Vec3, span_m: f64, step_m: f64) -> V
             .iter()
             .map(|&r| {
                 let g = length_gradient(tx, p, r);
-                ((p - tx).length() + (p - r).length(), Vector3::new(g.x, g.y, g.z))
+                (bistatic_range(tx, p, r), Vector3::new(g.x, g.y, g.z))
             })
             .collect()
     };
@@ -553,6 +570,52 @@ fn ring(tx: Vec3, stations: &[Vec3], start: Vec3, span_m: f64, step_m: f64) -> V
             p
         })
         .collect()
+}
+
+/// The points of several [`ring`]s read once each: `points` the distinct places (m), and per
+/// ring the index into `points` of each of its own. A ring's point within `tolerance_m` of an
+/// earlier ring's shares that reading. Only rings whose starts' bistatic ranges all agree within
+/// `2 tolerance_m` are compared: a range moves at most 2 m per m of position, so rings whose
+/// ranges differ more share no point.
+struct RingReadings {
+    points: Vec<Vec3>,
+    rings: Vec<Vec<usize>>,
+}
+
+impl RingReadings {
+    fn new(rings: &[Vec<Vec3>], starts: &[Vec3], tx: Vec3, stations: &[Vec3], tolerance_m: f64) -> Self {
+        let start_ranges: Vec<Vec<f64>> =
+            starts.iter().map(|&s| stations.iter().map(|&r| bistatic_range(tx, s, r)).collect()).collect();
+        let mut readings = RingReadings { points: Vec::new(), rings: Vec::with_capacity(rings.len()) };
+        for (k, ring) in rings.iter().enumerate() {
+            let alike: Vec<usize> = (0..k)
+                .filter(|&j| {
+                    start_ranges[j].iter().zip(&start_ranges[k]).all(|(a, b)| (a - b).abs() <= 2.0 * tolerance_m)
+                })
+                .collect();
+            let indices = ring
+                .iter()
+                .map(|&p| {
+                    let shared = alike
+                        .iter()
+                        .flat_map(|&j| &readings.rings[j])
+                        .copied()
+                        .find(|&u| (readings.points[u] - p).length() <= tolerance_m);
+                    shared.unwrap_or_else(|| {
+                        readings.points.push(p);
+                        readings.points.len() - 1
+                    })
+                })
+                .collect();
+            readings.rings.push(indices);
+        }
+        readings
+    }
+}
+
+/// The length (m) of the path from `tx` by way of `p` to the receiver at `rx`.
+fn bistatic_range(tx: Vec3, p: Vec3, rx: Vec3) -> f64 {
+    (p - tx).length() + (p - rx).length()
 }
 
 /// Gauss-Newton steps that pull a point of [`ring`] back onto the ranges.
@@ -598,5 +661,29 @@ mod tests {
         }
         // Out to the span either side, to within the chord's shortfall.
         assert!(((points[40] - points[0]).length() - 10.0).abs() < 0.1);
+    }
+
+    #[test]
+    fn rings_through_one_ring_share_their_readings_and_others_do_not() {
+        // Collinear stations again: the ring through `b`, a point of the ring through `a`, is
+        // the same circle, shifted by a whole number of steps, so all but the steps past the
+        // first ring's end are shared; the ring through a point 3 m away shares none.
+        let tx = Vec3::new(0.0, 0.0, 0.0);
+        let stations = [Vec3::new(40.0, 0.0, 0.0), Vec3::new(90.0, 0.0, 0.0), Vec3::new(-30.0, 0.0, 0.0)];
+        let a = Vec3::new(20.0, 50.0, 20.0);
+        let through_a = ring(tx, &stations, a, 5.0, 0.25);
+        let b = through_a[28];
+        let c = a + Vec3::new(3.0, 0.0, 0.0);
+        let rings: Vec<Vec<Vec3>> = [a, b, c].iter().map(|&s| ring(tx, &stations, s, 5.0, 0.25)).collect();
+        let readings = RingReadings::new(&rings, &[a, b, c], tx, &stations, 0.125);
+        assert_eq!(readings.rings.iter().map(Vec::len).collect::<Vec<_>>(), vec![41, 41, 41]);
+        // 8 steps of b's ring run past a's end; c's 41 points are its own.
+        assert_eq!(readings.points.len(), 41 + 8 + 41);
+        for (ring, indices) in rings.iter().zip(&readings.rings) {
+            for (p, &u) in ring.iter().zip(indices) {
+                assert!((readings.points[u] - *p).length() <= 0.125, "{p} read at {}", readings.points[u]);
+            }
+        }
+        assert_eq!(readings.rings[1][20], readings.rings[0][28], "b itself is a's 28th reading");
     }
 }

@@ -15,7 +15,7 @@
 //! gradient, taken only where the track's prediction of it is within a third of pi (a turn is
 //! known modulo 2 pi). Every `spawn_every` frames (and whenever no track is left) the global fit
 //! ([`DirectLocalizer::locate`]) and the fits along the rings through the `ring_tracks` best
-//! tracks ([`DirectLocalizer::along_ring`], out to `ring_span_m` either side: the other fringes
+//! tracks ([`DirectLocalizer::along_rings`], out to `ring_span_m` either side: the other fringes
 //! and places of their rings) add their hypotheses as new tracks, moving with the leading track's
 //! velocity (vertically within `climb_mps` of it) and updated by the same place fitted to the frame
 //! before: a new track at rest lags the UAV by a frame's flight, more than the width of a fringe,
@@ -82,7 +82,7 @@ pub struct TrackerConfig {
     /// with data.
     pub doppler: bool,
     /// How far either side of the leading track each global fit also searches along the ring
-    /// ([`DirectLocalizer::along_ring`]; m, 0: not at all): a track on a wrong fringe or place
+    /// ([`DirectLocalizer::along_rings`]; m, 0: not at all): a track on a wrong fringe or place
     /// of the ring stays there, and the global fit seldom offers the others (the default chosen
     /// on a source corpus, BENCHMARKS.md).
     pub ring_span_m: f64,
@@ -262,15 +262,14 @@ impl<'a> Tracker<'a> {
                 hypotheses.push(self.localizer.refine_from(echoes, prior.mean(), REFINE_FROM_PRIOR));
             }
             let ringed = if config.ring_span_m > 0.0 { config.ring_tracks } else { 0 };
-            for track in refitted.iter().take(ringed) {
-                hypotheses.extend(self.localizer.along_ring(
-                    echoes,
-                    track.point.position,
-                    config.ring_span_m,
-                    config.ring_step_m,
-                    config.ring_starts,
-                ));
-            }
+            let starts: Vec<Vec3> = refitted.iter().take(ringed).map(|t| t.point.position).collect();
+            hypotheses.extend(self.localizer.along_rings(
+                echoes,
+                &starts,
+                config.ring_span_m,
+                config.ring_step_m,
+                config.ring_starts,
+            ));
             let mut spawned: Vec<Hypothesis> = Vec::new();
             for hypothesis in hypotheses.into_iter().filter(far) {
                 if spawned.iter().all(|h| (h.position - hypothesis.position).length() >= config.separation_m) {

@@ -209,7 +209,8 @@ fn the_search_along_the_ring_leaves_a_wrong_fringe_for_the_truth() {
                 continue;
             }
             stuck += 1;
-            let fits = localizer.along_ring(&clean, wrong.position, tracker.ring_span_m, tracker.ring_step_m, maxima);
+            let fits =
+                localizer.along_rings(&clean, &[wrong.position], tracker.ring_span_m, tracker.ring_step_m, maxima);
             assert!(!fits.is_empty() && fits.len() <= maxima);
             assert!(fits.windows(2).all(|w| w[0].explained >= w[1].explained), "best first");
             let best = &fits[0];
