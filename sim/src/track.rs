@@ -81,10 +81,10 @@ pub struct TrackerConfig {
     /// before ([`DirectLocalizer::phase_turns`], the Doppler), at every frame that follows one
     /// with data.
     pub doppler: bool,
-    /// How far either side of the leading track each global fit also searches along the ring
-    /// ([`DirectLocalizer::along_rings`]; m, 0: not at all): a track on a wrong fringe or place
-    /// of the ring stays there, and the global fit seldom offers the others (the default chosen
-    /// on a source corpus, BENCHMARKS.md).
+    /// How far either side of each of the `ring_tracks` best tracks each global fit also
+    /// searches along its ring ([`DirectLocalizer::along_rings`]; m, 0: not at all): a track on
+    /// a wrong fringe or place of the ring stays there, and the global fit seldom offers the
+    /// others (the default chosen on a source corpus, BENCHMARKS.md).
     pub ring_span_m: f64,
     /// Spacing of that search's readings of the scene's model (m).
     pub ring_step_m: f64,
