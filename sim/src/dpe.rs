@@ -26,6 +26,7 @@
 //! finds the others along the ring through it ([`DirectLocalizer::along_rings`]): the model is
 //! read densely along the curve that keeps the fit's bistatic ranges.
 
+use std::collections::HashMap;
 use std::sync::Arc;
 
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
@@ -162,7 +163,7 @@ impl<'a> DirectLocalizer<'a> {
             .map(|r| {
                 cells
                     .iter()
-                    .map(|p| (((*p - tx).length() + (*p - r.position).length()) / SPEED_OF_LIGHT * bins_per_s) as f32)
+                    .map(|&p| (bistatic_range(tx, p, r.position) / SPEED_OF_LIGHT * bins_per_s) as f32)
                     .collect()
             })
             .collect();
@@ -371,7 +372,7 @@ impl<'a> DirectLocalizer<'a> {
         let tx = self.sim.transmitter().position;
         let stations: Vec<Vec3> = self.sim.receivers().iter().map(|r| r.position).collect();
         let rings: Vec<Vec<Vec3>> = starts.iter().map(|&s| ring(tx, &stations, s, span_m, step_m)).collect();
-        let readings = RingReadings::new(&rings, starts, tx, &stations, 0.5 * step_m);
+        let readings = RingReadings::new(&rings, 0.5 * step_m);
         let inside =
             |p: Vec3| self.sim.flight_region().contains(p) && self.sim.scene().world.solid_containing(p).is_none();
         let explained: Vec<f64> = readings
@@ -391,12 +392,10 @@ impl<'a> DirectLocalizer<'a> {
                 .collect();
             found.sort_by(|a, b| explained[*b].total_cmp(&explained[*a]));
             found.truncate(maxima);
-            for u in found {
-                if !peaks.contains(&u) {
-                    peaks.push(u);
-                }
-            }
+            peaks.extend(found);
         }
+        peaks.sort_unstable();
+        peaks.dedup();
         let mut refined: Vec<Hypothesis> = peaks
             .par_iter()
             .map(|&u| self.refine(echoes, readings.points[u], energy, self.config.iterations))
@@ -573,43 +572,40 @@ fn ring(tx: Vec3, stations: &[Vec3], start: Vec3, span_m: f64, step_m: f64) -> V
 }
 
 /// The points of several [`ring`]s read once each: `points` the distinct places (m), and per
-/// ring the index into `points` of each of its own. A ring's point within `tolerance_m` of an
-/// earlier ring's shares that reading. Only rings whose starts' bistatic ranges all agree within
-/// `2 tolerance_m` are compared: a range moves at most 2 m per m of position, so rings whose
-/// ranges differ more share no point.
+/// ring the index into `points` of each of its own. A point within `tolerance_m` of one already
+/// kept shares that reading (a ring's own points lie a step, twice the tolerance, apart, so the
+/// sharing is between rings). Kept points are binned in cubes of side `tolerance_m`: only the
+/// 27 cubes about a point can hold one that near.
 struct RingReadings {
     points: Vec<Vec3>,
     rings: Vec<Vec<usize>>,
 }
 
 impl RingReadings {
-    fn new(rings: &[Vec<Vec3>], starts: &[Vec3], tx: Vec3, stations: &[Vec3], tolerance_m: f64) -> Self {
-        let start_ranges: Vec<Vec<f64>> =
-            starts.iter().map(|&s| stations.iter().map(|&r| bistatic_range(tx, s, r)).collect()).collect();
-        let mut readings = RingReadings { points: Vec::new(), rings: Vec::with_capacity(rings.len()) };
-        for (k, ring) in rings.iter().enumerate() {
-            let alike: Vec<usize> = (0..k)
-                .filter(|&j| {
-                    start_ranges[j].iter().zip(&start_ranges[k]).all(|(a, b)| (a - b).abs() <= 2.0 * tolerance_m)
-                })
-                .collect();
-            let indices = ring
-                .iter()
-                .map(|&p| {
-                    let shared = alike
-                        .iter()
-                        .flat_map(|&j| &readings.rings[j])
-                        .copied()
-                        .find(|&u| (readings.points[u] - p).length() <= tolerance_m);
-                    shared.unwrap_or_else(|| {
-                        readings.points.push(p);
-                        readings.points.len() - 1
-                    })
-                })
-                .collect();
-            readings.rings.push(indices);
-        }
-        readings
+    fn new(rings: &[Vec<Vec3>], tolerance_m: f64) -> Self {
+        let cube = |p: Vec3| {
+            let c = (p / tolerance_m).floor();
+            [c.x as i64, c.y as i64, c.z as i64]
+        };
+        let mut points: Vec<Vec3> = Vec::new();
+        let mut kept: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+        let mut read = |p: Vec3| -> usize {
+            let [x, y, z] = cube(p);
+            let around =
+                (-1..=1).flat_map(|dx| (-1..=1).flat_map(move |dy| (-1..=1).map(move |dz| [x + dx, y + dy, z + dz])));
+            let near = around
+                .filter_map(|c| kept.get(&c))
+                .flatten()
+                .copied()
+                .find(|&u| (points[u] - p).length() <= tolerance_m);
+            near.unwrap_or_else(|| {
+                points.push(p);
+                kept.entry([x, y, z]).or_default().push(points.len() - 1);
+                points.len() - 1
+            })
+        };
+        let rings = rings.iter().map(|ring| ring.iter().map(|&p| read(p)).collect()).collect();
+        RingReadings { points, rings }
     }
 }
 
@@ -675,7 +671,7 @@ mod tests {
         let b = through_a[28];
         let c = a + Vec3::new(3.0, 0.0, 0.0);
         let rings: Vec<Vec<Vec3>> = [a, b, c].iter().map(|&s| ring(tx, &stations, s, 5.0, 0.25)).collect();
-        let readings = RingReadings::new(&rings, &[a, b, c], tx, &stations, 0.125);
+        let readings = RingReadings::new(&rings, 0.125);
         assert_eq!(readings.rings.iter().map(Vec::len).collect::<Vec<_>>(), vec![41, 41, 41]);
         // 8 steps of b's ring run past a's end; c's 41 points are its own.
         assert_eq!(readings.points.len(), 41 + 8 + 41);
