@@ -251,7 +251,7 @@ fn demo_from_any_folder_beats_the_mean_and_gains_from_simulation() {
         assert!(row.iter().filter(|c| c.parse::<f64>().is_ok()).count() >= 2, "{method}: no numbers in {row:?}");
     }
     let with_sim = report_cm(&report, "SkySense fusion, mean 3D error:");
-    let without = report_cm(&report, "cm with simulated pre-training,");
+    let without = report_cm(&report, "with simulated pre-training,");
     let mean = report_cm(&report, "every test point at the mean labelled position:");
     record("demo-reduced", &[("skysense_over_mean", with_sim / mean), ("with_sim_over_no_sim", with_sim / without)]);
     // Measured at seed offsets 0-4 before the front end aligned (the demo's run file fixes 1

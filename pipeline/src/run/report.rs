@@ -26,16 +26,21 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
-    /// The headline mean error (cm) of the first method: its fusion if evaluated, else its
+    /// The headline error statistics of the first method: its fusion if evaluated, else its
     /// first receiver, at its first step count.
-    pub fn headline_mean_cm(&self) -> f64 {
+    pub fn headline(&self) -> &ErrorStats {
         let first = &self.results[0];
-        self.results
+        &self
+            .results
             .iter()
             .find(|r| r.method == first.method && r.view == FUSION_VIEW && r.steps == first.steps)
             .unwrap_or(first)
             .stats
-            .mean_cm
+    }
+
+    /// The headline mean error (cm) ([`Evaluation::headline`]).
+    pub fn headline_mean_cm(&self) -> f64 {
+        self.headline().mean_cm
     }
 }
 
