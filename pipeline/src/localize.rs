@@ -37,6 +37,24 @@ pub struct PhysicsConfig {
     pub localizer: DpeConfig,
     /// The tracker.
     pub tracker: TrackerConfig,
+    /// Which snapshots the tracker follows as one run ([`TrackedRuns`]).
+    pub runs: TrackedRuns,
+}
+
+/// How a corpus' snapshots are cut into the tracker's runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackedRuns {
+    /// Each run of consecutive snapshots asked for alone: a target flight's two test ends and
+    /// its training middle are tracked apart, so that no estimate draws on the echoes of the
+    /// other split (the default).
+    #[default]
+    Split,
+    /// Every flight whole, as a tracker flying with the UAV would see it: the test ends'
+    /// estimates draw on the training middle's echoes and the other way round (offline, the
+    /// smoother's future too). No label is used; the learned methods' time-truncated split
+    /// keeps its labels apart as before.
+    Flights,
 }
 
 impl Default for PhysicsConfig {
@@ -47,6 +65,7 @@ impl Default for PhysicsConfig {
             clutter_window: 64,
             localizer: DpeConfig::default(),
             tracker: TrackerConfig::default(),
+            runs: TrackedRuns::default(),
         }
     }
 }

@@ -27,7 +27,8 @@
 //! The tracker runs as `physics-track` does, over runs of consecutive snapshots of one flight
 //! and split with every receiver: a source corpus' flights whole, a target flight's training
 //! middle and its two test ends each alone, so that no test snapshot's estimate draws on a
-//! training snapshot's echoes or the other way round. No label is used. The estimate is made
+//! training snapshot's echoes or the other way round (with `[physics] runs = "flights"`, every
+//! flight whole). No label is used. The estimate is made
 //! with every receiver, so a view of one receiver alone (the report's per-receiver rows, a
 //! receiver subset's estimates) still carries what the others measured. What the tracker gave a
 //! corpus is kept beside its features file (`<kind>-<i>.physics.json`), so that a run opened
@@ -41,7 +42,7 @@ use skysense_sim::{TrackPoint, Vec3};
 
 use super::physics::{localize_snapshots, physics_scene};
 use super::{Corpus, CorpusError, RunError};
-use crate::localize::PhysicsConfig;
+use crate::localize::{PhysicsConfig, TrackedRuns};
 
 /// What a learned method sees of a snapshot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -147,7 +148,11 @@ fn track(config: &PhysicsConfig, corpus: &Corpus) -> Result<Vec<Option<Estimate>
             .progress_chars("=> "),
     );
     let mut estimates = vec![None; n];
-    for part in [&train, &test] {
+    let parts = match config.runs {
+        TrackedRuns::Split => vec![train, test],
+        TrackedRuns::Flights => vec![(0..n).collect()],
+    };
+    for part in &parts {
         let found = localize_snapshots(config, corpus, part, &everyone, (false, true), None, &bar)?;
         for (&i, point) in part.iter().zip(found.track) {
             estimates[i] = point.map(|p: TrackPoint| Estimate {

@@ -45,6 +45,7 @@
 //! [physics]                         # the physics methods: the scene they believe, clutter window
 //! scene = "../scenes/ilmenau-twin.toml"
 //! clutter_window = 64
+//! runs = "split"                    # the tracker's runs: "split" (test ends apart) or "flights" (whole)
 //!
 //! [model]                           # skysense_learn::SkySenseConfig (backbone, sizes, device, ...)
 //! backbone.kind = "mlp"

@@ -1,8 +1,9 @@
 //! The physics localizer as methods of a run: no labels and no learning, the scene's model in
 //! the loop ([`crate::localize`]). `physics` fits every test snapshot alone (the global fit's
 //! best hypothesis); `physics-track` runs the multiple-hypothesis tracker over each run of
-//! consecutive test snapshots of a flight and keeps its smoothed estimates (offline: a run's
-//! early snapshots profit from its later ones).
+//! consecutive test snapshots of a flight (or over each flight whole, `[physics] runs =
+//! "flights"`) and keeps its smoothed estimates (offline: a run's early snapshots profit from
+//! its later ones).
 //!
 //! The scene model is `[physics] scene`, the scene file the localizer believes (never the
 //! corpus' true scene: a user has only a survey). A snapshot without a fix is placed at the
@@ -11,6 +12,7 @@
 //! run, for these methods and for the learned methods' physics condition
 //! ([`super::condition`]).
 
+use std::ops::Range;
 use std::path::Path;
 
 use indicatif::ProgressBar;
@@ -22,7 +24,7 @@ use super::predict::ViewPrediction;
 use super::{Corpus, RunData, RunError};
 use crate::dataset::scan_scenarios;
 use crate::eval::FUSION_VIEW;
-use crate::localize::{localize, receiver_slots, scene_frames, Localization, PhysicsConfig};
+use crate::localize::{localize, receiver_slots, scene_frames, Localization, PhysicsConfig, TrackedRuns};
 
 /// The covariance of a tracked snapshot whose fit gave none (or that no track reached): not
 /// finite, so calibration counts it as unusable.
@@ -124,26 +126,32 @@ pub fn localize_snapshots(
     for scenario in scan_scenarios(&corpus.dir)? {
         let channels = corpus.channels(&scenario)?;
         let (count, interval_s) = (channels[0].shape().snapshots, channels[0].snapshot_interval_s());
-        // Runs of consecutive snapshots in this flight (flight-local indices), each with its
-        // first snapshot's place in `snapshots`.
-        let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+        // The snapshots asked for in this flight (flight-local indices, ascending); the first
+        // one's place in `snapshots` is `first`.
+        let first = next;
         while next < snapshots.len() && snapshots[next] < offset + count {
-            let local = snapshots[next] - offset;
-            match runs.last_mut() {
-                Some((_, end, _)) if *end == local => *end += 1,
-                _ => runs.push((local, local + 1, next)),
-            }
             next += 1;
         }
-        for (start, end, first) in runs {
-            let frames = scene_frames(&localizer, &slots, &channels, taking_part, config, start..end)?;
-            let run_priors = priors.map(|p| &p[first..first + (end - start)]);
-            let found =
-                localize(&localizer, snapshot_fits, track.then_some(config.tracker), interval_s, &frames, run_priors)
-                    .map_err(|source| RunError::Physics { corpus: corpus.dir.clone(), source })?;
-            all.fixes.extend(found.fixes);
-            all.track.extend(found.track);
-            progress.inc((end - start) as u64);
+        let wanted: Vec<usize> = snapshots[first..next].iter().map(|&s| s - offset).collect();
+        for run in tracked_runs(&wanted, count, track && config.runs == TrackedRuns::Flights) {
+            let frames = scene_frames(&localizer, &slots, &channels, taking_part, config, run.clone())?;
+            // A snapshot the run holds but nobody asked for has no prior and is not returned.
+            let asked = |local: usize| wanted.binary_search(&local).ok();
+            let run_priors: Option<Vec<Option<PositionPrior>>> =
+                priors.map(|p| run.clone().map(|local| asked(local).and_then(|j| p[first + j])).collect());
+            let found = localize(
+                &localizer,
+                snapshot_fits,
+                track.then_some(config.tracker),
+                interval_s,
+                &frames,
+                run_priors.as_deref(),
+            )
+            .map_err(|source| RunError::Physics { corpus: corpus.dir.clone(), source })?;
+            let keep = |k: &usize| asked(run.start + k).is_some();
+            all.fixes.extend(found.fixes.into_iter().enumerate().filter(|(k, _)| keep(k)).map(|(_, f)| f));
+            all.track.extend(found.track.into_iter().enumerate().filter(|(k, _)| keep(k)).map(|(_, t)| t));
+            progress.inc(run.len() as u64);
         }
         offset += count;
     }
@@ -157,6 +165,23 @@ pub fn localize_snapshots(
     Ok(all)
 }
 
+/// The tracker's runs (flight-local ranges, ascending) over a flight of `count` snapshots of
+/// which `wanted` (ascending) are asked for: the whole flight where `whole` and any is asked
+/// for ([`TrackedRuns::Flights`]), else each run of consecutive wanted snapshots.
+fn tracked_runs(wanted: &[usize], count: usize, whole: bool) -> Vec<Range<usize>> {
+    if whole {
+        return std::iter::once(0..count).filter(|_| !wanted.is_empty()).collect();
+    }
+    let mut runs: Vec<Range<usize>> = Vec::new();
+    for &local in wanted {
+        match runs.last_mut() {
+            Some(run) if run.end == local => run.end += 1,
+            _ => runs.push(local..local + 1),
+        }
+    }
+    runs
+}
+
 /// The scene file of `config` and the scene read from it: the model the physics localizer
 /// believes.
 pub fn physics_scene(config: &PhysicsConfig) -> Result<(&Path, Scene), RunError> {
@@ -164,4 +189,19 @@ pub fn physics_scene(config: &PhysicsConfig) -> Result<(&Path, Scene), RunError>
     let scene = Scene::from_file(path)
         .map_err(|source| RunError::PhysicsScene { scene: path.to_path_buf(), source: Box::new(source) })?;
     Ok((path, scene))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tracked_runs_are_the_wanted_runs_or_the_whole_flight() {
+        // A flight of 10 snapshots whose ends (0, 1 and 8, 9) are asked for.
+        let ends = [0, 1, 8, 9];
+        assert_eq!(tracked_runs(&ends, 10, false), vec![0..2, 8..10]);
+        assert_eq!(tracked_runs(&ends, 10, true), vec![0..10]);
+        assert_eq!(tracked_runs(&[3, 5, 6], 10, false), vec![3..4, 5..7]);
+        assert!(tracked_runs(&[], 10, true).is_empty(), "a flight nobody asked for is not tracked");
+    }
 }
