@@ -17,6 +17,7 @@ use skysense_learn::atomic::write_bytes;
 use skysense_learn::Method;
 use skysense_sim::Realism;
 
+use crate::localize::TrackedRuns;
 use crate::run::{tracked_estimates_file, Condition, RunConfig};
 use crate::synth::{synthesize, SynthSettings};
 
@@ -50,10 +51,11 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Conditions the learned methods on the physics tracker's estimates (`condition = ["csi",
-    /// "physics"]` in the run file): the tracker first runs over every snapshot of both corpora,
-    /// 30-50 ms each on 2 cores, so fewer source flights keep it short. With `--flights 16`
-    /// SkySense gave 6.4 m against 10.3 m for the default demo (BENCHMARKS.md); the run took 21
-    /// minutes while a build shared the cores.
+    /// "physics"]` in the run file), the tracker following every flight whole (`[physics] runs =
+    /// "flights"`): it first runs over every snapshot of both corpora, 30-60 ms each on 2
+    /// cores, so fewer source flights keep it short. With `--flights 16` SkySense gave 4.0 and
+    /// 5.7 m at seeds 0 and 1 against 10.3 m for the default demo (BENCHMARKS.md, issue 18,
+    /// twelfth part).
     #[arg(long)]
     pub physics_condition: bool,
     /// Label fractions of the label curve.
@@ -130,6 +132,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let mut config = RunConfig::from_file(&run_file)?;
     if args.physics_condition {
         config.condition = vec![Condition::Csi, Condition::Physics];
+        config.physics.runs = TrackedRuns::Flights;
         write_bytes(&run_file, toml::to_string(&config)?.as_bytes())?;
     }
     let with_sim = args.out.join("run");
