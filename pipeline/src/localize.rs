@@ -53,9 +53,8 @@ pub enum TrackedRuns {
     /// Every flight whole, as a tracker flying with the UAV would see it: the test ends'
     /// estimates draw on the training middle's echoes and the other way round (offline, the
     /// smoother's future too). No label is used; the learned methods' time-truncated split
-    /// keeps its labels apart as before. Only the tracker's runs change: where a call asks for
-    /// the `physics` snapshot fits as well, those run over the whole flights too and only the
-    /// asked ones are kept.
+    /// keeps its labels apart as before. Only the tracker's runs change: the `physics`
+    /// snapshot fits still run over the asked snapshots alone.
     Flights,
 }
 

@@ -178,25 +178,25 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let _ = writeln!(report, "Source: `ideal` corpus from `ilmenau-twin`; target: `measured-like` corpus from `ilmenau-twin-perturbed`; {} of the target's training snapshots labelled.\n", config.label_fraction);
     report.push_str(&std::fs::read_to_string(with_sim.join("report/table.md"))?);
     let (with, reference) = (main.headline(), &main.mean_predictor);
-    let split = |s: &crate::eval::ErrorStats| {
+    let with_parts = |s: &crate::eval::ErrorStats| {
         format!("{:.1} cm (horizontal {:.1}, vertical {:.1})", s.mean_cm, s.horizontal_mean_cm, s.vertical_mean_cm)
     };
     let _ = writeln!(
         report,
         "\nSkySense fusion, mean 3D error: {} with simulated pre-training, {:.1} cm without (`--no-sim`); \
          every test point at the mean labelled position: {}.{guided}\n",
-        split(with),
+        with_parts(with),
         target_only.headline_mean_cm(),
-        split(reference)
+        with_parts(reference)
     );
     report.push_str("Plots: `run/report/error_cdf.png`, `run/report/label_curve.png`, `run/report/steps.png`, `run/report/top_view.png`.\n");
     write_bytes(&args.out.join("report.md"), report.as_bytes())?;
     println!("{}", main.summary);
     println!(
         "[demo] SkySense fusion: {} with simulated pre-training, {:.1} cm without; the mean labelled position: {}",
-        split(with),
+        with_parts(with),
         target_only.headline_mean_cm(),
-        split(reference)
+        with_parts(reference)
     );
     println!(
         "[demo] done in {:.0} s; report: {}",

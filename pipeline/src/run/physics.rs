@@ -133,25 +133,32 @@ pub fn localize_snapshots(
             next += 1;
         }
         let wanted: Vec<usize> = snapshots[first..next].iter().map(|&s| s - offset).collect();
-        for run in tracked_runs(&wanted, count, track && config.runs == TrackedRuns::Flights) {
-            let frames = scene_frames(&localizer, &slots, &channels, taking_part, config, run.clone())?;
-            // A snapshot the run holds but nobody asked for has no prior and is not returned.
-            let asked = |local: usize| wanted.binary_search(&local).ok();
-            let run_priors: Option<Vec<Option<PositionPrior>>> =
-                priors.map(|p| run.clone().map(|local| asked(local).and_then(|j| p[first + j])).collect());
-            let found = localize(
-                &localizer,
-                snapshot_fits,
-                track.then_some(config.tracker),
-                interval_s,
-                &frames,
-                run_priors.as_deref(),
-            )
-            .map_err(|source| RunError::Physics { corpus: corpus.dir.clone(), source })?;
-            let keep = |k: &usize| asked(run.start + k).is_some();
-            all.fixes.extend(found.fixes.into_iter().enumerate().filter(|(k, _)| keep(k)).map(|(_, f)| f));
-            all.track.extend(found.track.into_iter().enumerate().filter(|(k, _)| keep(k)).map(|(_, t)| t));
-            progress.inc(run.len() as u64);
+        // The snapshot fits always over the asked runs; with whole flights the tracker apart.
+        let whole = track && config.runs == TrackedRuns::Flights;
+        let passes = match whole {
+            true => vec![
+                (tracked_runs(&wanted, count, false), snapshot_fits, false),
+                (tracked_runs(&wanted, count, true), false, true),
+            ],
+            false => vec![(tracked_runs(&wanted, count, false), snapshot_fits, track)],
+        };
+        for (runs, fits, tracks) in passes.into_iter().filter(|&(_, fits, tracks)| fits || tracks) {
+            for run in runs {
+                let frames = scene_frames(&localizer, &slots, &channels, taking_part, config, run.clone())?;
+                // A snapshot the run holds but nobody asked for has no prior and is not returned.
+                let asked = |local: usize| wanted.binary_search(&local).ok();
+                let run_priors: Option<Vec<Option<PositionPrior>>> =
+                    priors.map(|p| run.clone().map(|local| asked(local).and_then(|j| p[first + j])).collect());
+                let tracker = tracks.then_some(config.tracker);
+                let found = localize(&localizer, fits, tracker, interval_s, &frames, run_priors.as_deref())
+                    .map_err(|source| RunError::Physics { corpus: corpus.dir.clone(), source })?;
+                let keep = |k: &usize| asked(run.start + k).is_some();
+                all.fixes.extend(found.fixes.into_iter().enumerate().filter(|(k, _)| keep(k)).map(|(_, f)| f));
+                all.track.extend(found.track.into_iter().enumerate().filter(|(k, _)| keep(k)).map(|(_, t)| t));
+                if tracks || !track {
+                    progress.inc(run.clone().filter(|&local| asked(local).is_some()).count() as u64);
+                }
+            }
         }
         offset += count;
     }
