@@ -211,4 +211,69 @@ mod tests {
         assert_eq!(tracked_runs(&[3, 5, 6], 10, false), vec![3..4, 5..7]);
         assert!(tracked_runs(&[], 10, true).is_empty(), "a flight nobody asked for is not tracked");
     }
+
+    #[test]
+    fn whole_flights_give_the_asked_snapshots_the_flight_track() {
+        use crate::run::Stations;
+        use crate::synth::{synthesize, SynthSettings};
+        use skysense_dsp::frontend::FrontEndConfig;
+        use skysense_sim::Realism;
+
+        let dir = tempfile::tempdir().unwrap();
+        let twin = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/ilmenau-twin.toml");
+        let (flights, count, end) = (2, 40, 8);
+        let synth = SynthSettings {
+            flights,
+            seed: 41,
+            realism: Realism::ideal(),
+            decimate: 64,
+            max_snapshots: Some(count),
+            ..SynthSettings::new(&twin, dir.path().join("corpus"))
+        };
+        synthesize(&synth, &ProgressBar::hidden()).unwrap();
+        let features = dir.path().join("features.h5");
+        let frontend = FrontEndConfig::default();
+        let corpus = Corpus::load(&synth.out, &features, &frontend, &[], false, Stations::Distributed).unwrap();
+        assert_eq!(corpus.snapshots(), flights * count);
+        // Each flight's two ends are asked for (the shape of the test split); every other one
+        // has a prior near the truth.
+        let local: Vec<usize> = (0..count).filter(|&s| s < end || s >= count - end).collect();
+        let asked: Vec<usize> = (0..flights).flat_map(|f| local.iter().map(move |&s| f * count + s)).collect();
+        let prior = |s: usize| {
+            let [x, y, z] = corpus.positions_m[s];
+            let prior = PositionPrior::new(Vec3::new(x + 1.0, y, z - 1.0), Matrix3::identity() * 4.0);
+            prior.filter(|_| s % 2 == 0)
+        };
+        let priors: Vec<Option<PositionPrior>> = asked.iter().map(|&s| prior(s)).collect();
+        let everyone: Vec<usize> = (0..corpus.receivers.len()).collect();
+        let config = PhysicsConfig { scene: Some(twin), runs: TrackedRuns::Flights, ..PhysicsConfig::default() };
+        let found = |runs| {
+            let config = PhysicsConfig { runs, ..config.clone() };
+            localize_snapshots(&config, &corpus, &asked, &everyone, (true, true), Some(&priors), &ProgressBar::hidden())
+                .unwrap()
+        };
+        let (whole, split) = (found(TrackedRuns::Flights), found(TrackedRuns::Split));
+
+        // The other route: `localize` over each flight's frames, with the asked snapshots'
+        // priors in their places, read at the asked snapshots.
+        let (_, scene) = physics_scene(&config).unwrap();
+        let sim = Simulator::new(&scene);
+        let slots = receiver_slots(&sim, &corpus.receivers).unwrap();
+        let localizer = DirectLocalizer::new(&sim, config.localizer);
+        let mut expected = Localization { fixes: Vec::new(), track: Vec::new() };
+        for (f, scenario) in scan_scenarios(&corpus.dir).unwrap().iter().enumerate() {
+            let channels = corpus.channels(scenario).unwrap();
+            let frames = scene_frames(&localizer, &slots, &channels, &everyone, &config, 0..count).unwrap();
+            let placed: Vec<Option<PositionPrior>> =
+                (0..count).map(|s| if local.binary_search(&s).is_ok() { prior(f * count + s) } else { None }).collect();
+            let interval_s = channels[0].snapshot_interval_s();
+            let flight = localize(&localizer, false, Some(config.tracker), interval_s, &frames, Some(&placed)).unwrap();
+            expected.fixes.extend(local.iter().map(|&s| localizer.locate(&frames[s]).unwrap().into_iter().next()));
+            expected.track.extend(local.iter().map(|&s| flight.track[s].clone()));
+        }
+        assert_eq!(whole.track, expected.track, "the tracker followed each flight whole");
+        assert_eq!(whole.fixes, expected.fixes, "a snapshot's fit does not depend on its run");
+        assert_eq!(split.fixes, expected.fixes);
+        assert_ne!(split.track, expected.track, "tracking the ends alone gives other estimates");
+    }
 }
