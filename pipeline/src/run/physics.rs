@@ -242,7 +242,7 @@ mod tests {
         let prior = |s: usize| {
             let [x, y, z] = corpus.positions_m[s];
             let prior = PositionPrior::new(Vec3::new(x + 1.0, y, z - 1.0), Matrix3::identity() * 4.0);
-            prior.filter(|_| s % 2 == 0)
+            prior.filter(|_| s.is_multiple_of(2))
         };
         let priors: Vec<Option<PositionPrior>> = asked.iter().map(|&s| prior(s)).collect();
         let everyone: Vec<usize> = (0..corpus.receivers.len()).collect();
