@@ -9,14 +9,16 @@
 //! ends), so that whatever stands still (the buildings, the Tx's direct path) goes whatever the
 //! model believes; a hovering UAV goes with it, and such snapshots come out without a fix.
 
+use std::collections::BTreeMap;
 use std::ops::Range;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use num_complex::Complex64;
 use serde::{Deserialize, Serialize};
 use skysense_dsp::frontend::{AlignKind, Aligner, ClutterFilter, ClutterKind};
 use skysense_sim::{
-    DirectLocalizer, DpeConfig, DpeError, Hypothesis, PositionPrior, Simulator, TrackPoint, Tracker, TrackerConfig,
+    DirectLocalizer, DpeConfig, DpeError, Hypothesis, PositionPrior, Scene, SceneError, Simulator, TrackPoint, Tracker,
+    TrackerConfig,
 };
 
 use crate::dataset::{ChannelFile, DatasetError};
@@ -39,6 +41,35 @@ pub struct PhysicsConfig {
     pub tracker: TrackerConfig,
     /// Which snapshots the tracker follows as one run ([`TrackedRuns`]).
     pub runs: TrackedRuns,
+    /// Building tops (m) that replace the scene file's, by building name
+    /// ([`Scene::from_file_with_tops`]): a survey's corrections, or what a run's scene fit
+    /// found for its target.
+    pub tops: BTreeMap<String, f64>,
+    /// The tops a run fits to its target's labelled snapshots ([`SceneFitConfig`]).
+    pub scene_fit: SceneFitConfig,
+}
+
+/// Which building tops a run fits to its target's labelled snapshots, and over what heights
+/// (`crate::run::scene_fit`): each building's top is searched in turn, on a grid of `step_m`
+/// within `span_m` of the survey's (the scene file's, or `tops`), then on a grid of
+/// `fine_step_m` about the best.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SceneFitConfig {
+    /// Buildings whose tops are fitted, by name, in order (empty: none, the default).
+    pub buildings: Vec<String>,
+    /// Largest change of a top searched (m).
+    pub span_m: f64,
+    /// Step of the first search (m).
+    pub step_m: f64,
+    /// Step of the second search, within one first step either side of the first's best (m).
+    pub fine_step_m: f64,
+}
+
+impl Default for SceneFitConfig {
+    fn default() -> Self {
+        Self { buildings: Vec::new(), span_m: 1.5, step_m: 0.05, fine_step_m: 0.01 }
+    }
 }
 
 /// How a corpus' snapshots are cut into the tracker's runs.
@@ -67,7 +98,18 @@ impl Default for PhysicsConfig {
             localizer: DpeConfig::default(),
             tracker: TrackerConfig::default(),
             runs: TrackedRuns::default(),
+            tops: BTreeMap::new(),
+            scene_fit: SceneFitConfig::default(),
         }
+    }
+}
+
+impl PhysicsConfig {
+    /// The scene model it believes: its scene file with its `tops` ([`Scene::from_file_with_tops`]);
+    /// `None` without a scene file.
+    pub fn scene_model(&self) -> Option<(&Path, Result<Scene, SceneError>)> {
+        let path = self.scene.as_deref()?;
+        Some((path, Scene::from_file_with_tops(path, &self.tops)))
     }
 }
 

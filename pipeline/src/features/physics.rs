@@ -28,7 +28,7 @@ use std::path::Path;
 use ndarray::{Array2, Array3};
 use num_complex::Complex64;
 use skysense_dsp::Named;
-use skysense_sim::{DirectLocalizer, Scene, Simulator, TargetState, Vec3};
+use skysense_sim::{DirectLocalizer, Simulator, TargetState, Vec3};
 
 use super::FeaturesError;
 use crate::dataset::{write_text_attr, ChannelFile, DatasetError, InFile};
@@ -77,12 +77,12 @@ pub(super) fn write_physics(
     receivers: &[String],
     channels: &[Vec<ChannelFile>],
 ) -> Result<(), FeaturesError> {
-    let scene_path = config.scene.as_ref().ok_or(FeaturesError::NoPhysicsScene)?;
-    let scene = Scene::from_file(scene_path)
-        .map_err(|source| FeaturesError::PhysicsScene { scene: scene_path.clone(), source: Box::new(source) })?;
+    let (scene_path, scene) = config.scene_model().ok_or(FeaturesError::NoPhysicsScene)?;
+    let scene = scene
+        .map_err(|source| FeaturesError::PhysicsScene { scene: scene_path.to_path_buf(), source: Box::new(source) })?;
     let sim = Simulator::new(&scene);
     let slots = receiver_slots(&sim, receivers)
-        .map_err(|source| FeaturesError::PhysicsReceiver { scene: scene_path.clone(), source })?;
+        .map_err(|source| FeaturesError::PhysicsReceiver { scene: scene_path.to_path_buf(), source })?;
     let localizer = DirectLocalizer::new(&sim, config.localizer);
     let total: usize = channels.iter().map(|f| f[0].shape().snapshots).sum();
     let bar = super::progress_bar(total as u64);

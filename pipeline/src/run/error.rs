@@ -89,6 +89,15 @@ pub enum RunError {
         "`physics-guided` needs SkySense's fused posterior (its hypotheses) as its prior, and the run evaluated none"
     )]
     NoPrior,
+    /// `[physics.scene_fit]` asks for a fit, and the target has no labelled snapshot.
+    #[error("[physics.scene_fit] fits building tops to the target's labelled snapshots, and it has none: raise label_fraction or empty scene_fit.buildings")]
+    SceneFitWithoutLabels,
+    /// `[physics.scene_fit]` names a building the scene lacks or whose top cannot move.
+    #[error("[physics.scene_fit] buildings: the scene has no building `{building}` with a top to fit (a box or an extruded footprint)")]
+    SceneFitBuilding {
+        /// The name given.
+        building: String,
+    },
     /// The physics methods' scene file does not read.
     #[error("[physics] scene {scene}: {source}")]
     PhysicsScene {

@@ -122,14 +122,14 @@ fn physics_estimates(
     let mut out = Vec::new();
     if has(Method::Physics) || has(Method::PhysicsTrack) {
         let wanted = (has(Method::Physics), has(Method::PhysicsTrack));
-        let found = physics_prediction(&config.physics, data, test, taking_part, wanted, None)?;
+        let found = physics_prediction(&data.target_physics, data, test, taking_part, wanted, None)?;
         report_unresolved("physics", found.unresolved, test.len());
         out.extend(found.snapshot.map(|p| (Method::Physics, p)));
         out.extend(found.track.map(|p| (Method::PhysicsTrack, p)));
     }
     if has(Method::PhysicsGuided) {
         let prior = prior.ok_or(RunError::NoPrior)?;
-        let guided = physics_prediction(&config.physics, data, test, taking_part, (false, true), Some(prior))?;
+        let guided = physics_prediction(&data.target_physics, data, test, taking_part, (false, true), Some(prior))?;
         report_unresolved("physics-guided", guided.unresolved, test.len());
         out.extend(guided.track.map(|p| (Method::PhysicsGuided, p)));
     }

@@ -35,11 +35,13 @@ mod plots;
 mod predict;
 mod report;
 mod resume;
+mod scene_fit;
 mod stages;
 mod table;
 
 use std::path::{Path, PathBuf};
 
+use crate::localize::PhysicsConfig;
 use skysense_learn::{Fusion, Method, SslModel, Trained};
 
 pub use classical::ClassicalRunConfig;
@@ -73,6 +75,9 @@ pub struct RunData {
     /// Snapshots of the first source corpus held out of training to fit the uncertainty's
     /// scale (`eval.calibration_flights`; indices, ascending; empty: none).
     pub calibration: Vec<usize>,
+    /// The physics settings of the target: the run's `[physics]` with the building tops its
+    /// scene fit found ([`scene_fit`]; the run's own where it asks for none).
+    pub target_physics: PhysicsConfig,
 }
 
 impl RunData {
@@ -94,11 +99,20 @@ impl RunData {
             identity,
             stations,
         )?;
+        let labels =
+            labels::select_labels(&target.frames.flights, &target.frames.train, config.label_fraction, config.seed);
+        let (target_physics, tops) = scene_fit::fit_tops(&config.physics, &target, &labels)?;
+        if !tops.is_empty() {
+            let text = serde_json::to_vec_pretty(&tops).expect("plain numbers and strings");
+            skysense_learn::atomic::write_bytes(&out.join("scene_fit.json"), &text)?;
+        }
         let physics = config.conditions_on_physics();
         if physics {
             target =
-                condition::with_physics_condition(&config.physics, target, &tracked_estimates_file(out, "target", 0))?;
+                condition::with_physics_condition(&target_physics, target, &tracked_estimates_file(out, "target", 0))?;
         }
+        // The sources are the simulator's own scene: their tracker believes the survey.
+        let source_physics = PhysicsConfig { scene_fit: Default::default(), ..config.physics.clone() };
         let mut sources = Vec::new();
         if use_sources {
             for (i, dir) in config.source.iter().enumerate() {
@@ -110,7 +124,7 @@ impl RunData {
                 source.frames.train.fill(true);
                 if physics {
                     source = condition::with_physics_condition(
-                        &config.physics,
+                        &source_physics,
                         source,
                         &tracked_estimates_file(out, "source", i),
                     )?;
@@ -130,9 +144,7 @@ impl RunData {
         };
         let all: Vec<&Corpus> = sources.iter().chain(std::iter::once(&target)).collect();
         corpus::check_compatible(&all)?;
-        let labels =
-            labels::select_labels(&target.frames.flights, &target.frames.train, config.label_fraction, config.seed);
-        Ok(Self { sources, target, labels, calibration })
+        Ok(Self { sources, target, labels, calibration, target_physics })
     }
 
     /// The target's test snapshots (indices) and their true positions, metres.

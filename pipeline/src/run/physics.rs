@@ -192,9 +192,9 @@ fn tracked_runs(wanted: &[usize], count: usize, whole: bool) -> Vec<Range<usize>
 /// The scene file of `config` and the scene read from it: the model the physics localizer
 /// believes.
 pub fn physics_scene(config: &PhysicsConfig) -> Result<(&Path, Scene), RunError> {
-    let path = config.scene.as_deref().ok_or(RunError::NoPhysicsScene)?;
-    let scene = Scene::from_file(path)
-        .map_err(|source| RunError::PhysicsScene { scene: path.to_path_buf(), source: Box::new(source) })?;
+    let (path, scene) = config.scene_model().ok_or(RunError::NoPhysicsScene)?;
+    let scene =
+        scene.map_err(|source| RunError::PhysicsScene { scene: path.to_path_buf(), source: Box::new(source) })?;
     Ok((path, scene))
 }
 

@@ -144,6 +144,16 @@ pub enum Problem {
         /// Largest allowed value.
         max: f64,
     },
+    /// A building name (of a moved top, [`super::Scene::from_file_with_tops`]) that the scene
+    /// has no building of.
+    #[error("the scene has no building `{name}`")]
+    UnknownBuilding {
+        /// The name used.
+        name: String,
+    },
+    /// A moved top asked of a mesh building, whose top is its mesh file's.
+    #[error("a mesh building's top is its file's and cannot be moved")]
+    MeshTop,
     /// A material name that is neither defined nor an ITU-R P.2040 entry.
     #[error("unknown material `{name}`")]
     UnknownMaterial {

@@ -35,6 +35,7 @@ pub mod mitsuba;
 pub mod schema;
 mod validate;
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 pub use error::{MeshError, Problem, SceneError, XmlProblem};
@@ -96,6 +97,13 @@ pub struct Building {
     pub material: usize,
     /// Geometry (m).
     pub solid: Solid,
+}
+
+impl Building {
+    /// The height of its highest point (m).
+    pub fn top_m(&self) -> f64 {
+        self.solid.triangles().flatten().map(|v| v.z).fold(f64::NEG_INFINITY, f64::max)
+    }
 }
 
 /// The transmitter or one receiver.
@@ -223,11 +231,48 @@ impl Scene {
 
     /// Parses and validates scene `text`; `file` names it in errors and anchors mesh paths.
     pub fn from_toml_str(text: &str, file: impl AsRef<Path>) -> Result<Scene, SceneError> {
+        Scene::from_toml_str_with_tops(text, file, &BTreeMap::new())
+    }
+
+    /// [`Scene::from_file`] with the tops of the buildings named in `tops` moved to the heights
+    /// given (m, in the scene's z): a box's upper corner, an extruded footprint's `base_m +
+    /// height_m`. A survey's heights are what a digital twin gets wrong most easily, and the
+    /// bounces off the receivers' roof set the fringes of a UAV's echo
+    /// (`pipeline::run::scene_fit` fits them to labelled snapshots). A name that is no
+    /// building, or a mesh building (whose top is its file's), is an error naming the field.
+    pub fn from_file_with_tops(path: impl AsRef<Path>, tops: &BTreeMap<String, f64>) -> Result<Scene, SceneError> {
+        let path = path.as_ref();
+        let text =
+            std::fs::read_to_string(path).map_err(|source| SceneError::Io { file: path.to_path_buf(), source })?;
+        Scene::from_toml_str_with_tops(&text, path, tops)
+    }
+
+    /// [`Scene::from_toml_str`] with the building tops `tops` ([`Scene::from_file_with_tops`]).
+    pub fn from_toml_str_with_tops(
+        text: &str,
+        file: impl AsRef<Path>,
+        tops: &BTreeMap<String, f64>,
+    ) -> Result<Scene, SceneError> {
         let file = file.as_ref();
-        let raw: schema::SceneFile = toml::from_str(text).map_err(|e| {
+        let mut raw: schema::SceneFile = toml::from_str(text).map_err(|e| {
             let (line, column) = e.span().map_or((1, 1), |s| error::line_column(text, s.start));
             SceneError::Parse { file: file.to_path_buf(), line, column, message: e.message().to_string() }
         })?;
+        for (name, &top) in tops {
+            let invalid = |problem| SceneError::Invalid {
+                file: file.to_path_buf(),
+                line: None,
+                field: format!("buildings.{name}"),
+                problem,
+            };
+            let building = raw.buildings.iter_mut().find(|b| b.name() == name);
+            match building {
+                Some(schema::BuildingFile::Box { max, .. }) => max[2] = top,
+                Some(schema::BuildingFile::Extruded { base_m, height_m, .. }) => *height_m = top - *base_m,
+                Some(schema::BuildingFile::Mesh { .. }) => return Err(invalid(Problem::MeshTop)),
+                None => return Err(invalid(Problem::UnknownBuilding { name: name.clone() })),
+            }
+        }
         validate::validate(raw, text, file)
     }
 

@@ -152,6 +152,17 @@ pub enum BuildingFile {
     },
 }
 
+impl BuildingFile {
+    /// The building's name.
+    pub fn name(&self) -> &str {
+        match self {
+            BuildingFile::Box { name, .. } | BuildingFile::Extruded { name, .. } | BuildingFile::Mesh { name, .. } => {
+                name
+            }
+        }
+    }
+}
+
 fn one() -> f64 {
     1.0
 }

@@ -74,3 +74,37 @@ fn mirror_scene_blinds_rx0_but_not_the_others() {
     }
     assert!(sim.static_paths(0).iter().any(|p| matches!(p.kind, PathKind::Reflection { .. })));
 }
+
+#[test]
+fn moved_tops_replace_the_files_and_unknown_or_mesh_buildings_are_named() {
+    use skysense_sim::scene::{Problem, SceneError};
+    use std::collections::BTreeMap;
+
+    let twin = scenes_dir().join("ilmenau-twin.toml");
+    let top = |scene: &Scene, name: &str| scene.buildings.iter().find(|b| b.name == name).unwrap().top_m();
+    let surveyed = Scene::from_file(&twin).unwrap();
+    // The file's own tops: the main block extruded 13.5 m, the east wing a box up to 16 m.
+    assert!(rel(top(&surveyed, "main"), 13.5) < 1e-12 && rel(top(&surveyed, "east-wing"), 16.0) < 1e-12);
+    let tops = BTreeMap::from([("main".to_string(), 14.1), ("east-wing".to_string(), 15.25)]);
+    let moved = Scene::from_file_with_tops(&twin, &tops).unwrap();
+    assert!(rel(top(&moved, "main"), 14.1) < 1e-12, "{}", top(&moved, "main"));
+    assert!(rel(top(&moved, "east-wing"), 15.25) < 1e-12, "{}", top(&moved, "east-wing"));
+    assert!(rel(top(&moved, "tower"), top(&surveyed, "tower")) < 1e-12, "an unnamed building keeps its top");
+    // The same scene as the file written with that height.
+    let text = std::fs::read_to_string(&twin).unwrap();
+    let edited = text.replace("height_m = 13.5\n", "height_m = 14.1\n");
+    assert_ne!(edited, text);
+    let from_text = Scene::from_toml_str(&edited, &twin).unwrap();
+    let state = TargetState { position: Vec3::new(-10.0, 60.0, 25.0), velocity: Vec3::ZERO };
+    let one = Scene::from_file_with_tops(&twin, &BTreeMap::from([("main".to_string(), 14.1)])).unwrap();
+    for rx in 0..3 {
+        let (a, b) = (Simulator::new(&one).clean_cfr(rx, &state), Simulator::new(&from_text).clean_cfr(rx, &state));
+        assert_eq!(a.data, b.data);
+    }
+    let problem = |name: &str| match Scene::from_file_with_tops(&twin, &BTreeMap::from([(name.to_string(), 20.0)])) {
+        Err(SceneError::Invalid { field, problem, .. }) => (field, problem),
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(problem("annex"), ("buildings.annex".into(), Problem::UnknownBuilding { name: "annex".into() }));
+    assert_eq!(problem("tower"), ("buildings.tower".into(), Problem::MeshTop));
+}

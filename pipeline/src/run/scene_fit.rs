@@ -1,0 +1,223 @@
+//! The scene model fitted to the target's labelled snapshots (`[physics.scene_fit]`): a digital
+//! twin's survey is never exact, and the height of the roof the receivers stand on sets the
+//! fringes of the UAV's echo (its bounce off that roof interferes with the direct echo), so a
+//! top 0.6 m off moves the tracker's heights by metres (BENCHMARKS.md). At a labelled snapshot
+//! the UAV's place is known, so the echo there tells the tops apart with nothing else unknown.
+//!
+//! Each named building's top is searched in turn: on a grid of `step_m` within `span_m` of its
+//! surveyed top, then on a grid of `fine_step_m` within one step of the best. A candidate scores
+//! the concentrated log-likelihood of the labelled snapshots' echoes under the scene with that
+//! top, each echo fitted at its labelled position (one complex amplitude per receiver, the noise
+//! variance per snapshot from the residual): `sum_j -n_j ln(1 - e_j)`, with `e_j` the share of
+//! snapshot j's echo energy the model explains there and `n_j` its CFR entries. The best top is
+//! kept; the target's physics (the tracker, the learned methods' physics condition, the physics
+//! methods) then believes it. Only the labels the learned methods fine-tune on are used.
+
+use num_complex::Complex64;
+use rayon::prelude::*;
+use serde::Serialize;
+use skysense_sim::{DirectLocalizer, DpeConfig, Simulator, Vec3};
+
+use super::physics::physics_scene;
+use super::{Corpus, RunError};
+use crate::dataset::scan_scenarios;
+use crate::localize::{receiver_slots, scene_frames, PhysicsConfig};
+
+/// The localizer's settings for scoring a position: its coarse grid is never searched here, so
+/// it is one cell.
+const SCORING: DpeConfig =
+    DpeConfig { grid_step_m: 1e6, padding: 1, candidates: 1, hypotheses: 1, separation_m: 0.5, iterations: 0 };
+
+/// Per labelled snapshot, the echo CFR of every scene receiver (the tracker's frame), and the
+/// labelled positions (m).
+type LabelledEchoes = (Vec<Vec<Vec<Complex64>>>, Vec<Vec3>);
+
+/// What the fit found for one building.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TopFit {
+    /// The building's name.
+    pub building: String,
+    /// Its top in the survey (m).
+    pub surveyed_m: f64,
+    /// Its fitted top (m).
+    pub fitted_m: f64,
+    /// Every top tried (m) with its log-likelihood less the surveyed top's (nats), ascending
+    /// in the top.
+    pub log_likelihood: Vec<(f64, f64)>,
+}
+
+/// `config` with the tops of `config.scene_fit.buildings` fitted to the labelled snapshots
+/// `labels` (indices into `corpus`, the target) and no fit left to do, and what was found per
+/// building. `config` itself where it asks for no fit.
+pub fn fit_tops(
+    config: &PhysicsConfig,
+    corpus: &Corpus,
+    labels: &[usize],
+) -> Result<(PhysicsConfig, Vec<TopFit>), RunError> {
+    let fit = &config.scene_fit;
+    let mut fitted = PhysicsConfig { scene_fit: Default::default(), ..config.clone() };
+    if fit.buildings.is_empty() {
+        return Ok((fitted, Vec::new()));
+    }
+    if labels.is_empty() {
+        return Err(RunError::SceneFitWithoutLabels);
+    }
+    let (echoes, places) = labelled_echoes(config, corpus, labels)?;
+    let mut found = Vec::new();
+    for building in &fit.buildings {
+        let (_, scene) = physics_scene(&fitted)?;
+        let surveyed = scene
+            .buildings
+            .iter()
+            .find(|b| &b.name == building)
+            .map(|b| b.top_m())
+            .ok_or_else(|| RunError::SceneFitBuilding { building: building.clone() })?;
+        let grid = |centre: f64, span: f64, step: f64| {
+            let n = (span / step).round().max(0.0) as i64;
+            (-n..=n).map(move |k| centre + k as f64 * step)
+        };
+        let mut tried = score_tops(&fitted, building, grid(surveyed, fit.span_m, fit.step_m), &echoes, &places)?;
+        let best = best_top(&tried);
+        tried.extend(score_tops(&fitted, building, grid(best, fit.step_m, fit.fine_step_m), &echoes, &places)?);
+        tried.sort_by(|a, b| a.0.total_cmp(&b.0));
+        tried.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-9);
+        let best = best_top(&tried);
+        let at_survey = tried.iter().min_by(|a, b| (a.0 - surveyed).abs().total_cmp(&(b.0 - surveyed).abs()));
+        let reference = at_survey.map_or(0.0, |t| t.1);
+        eprintln!(
+            "[run] scene fit: the top of {building} at {best:.2} m (surveyed {surveyed:.2} m), {:.1} nats over {} labelled snapshots",
+            tried.iter().map(|t| t.1).fold(f64::NEG_INFINITY, f64::max) - reference,
+            labels.len()
+        );
+        fitted.tops.insert(building.clone(), best);
+        found.push(TopFit {
+            building: building.clone(),
+            surveyed_m: surveyed,
+            fitted_m: best,
+            log_likelihood: tried.iter().map(|&(top, ll)| (top, ll - reference)).collect(),
+        });
+    }
+    Ok((fitted, found))
+}
+
+/// The top of the highest log-likelihood among `tried` (top m, log-likelihood nats).
+fn best_top(tried: &[(f64, f64)]) -> f64 {
+    tried.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map_or(f64::NAN, |t| t.0)
+}
+
+/// Per top of `tops` (m), the log-likelihood (nats) of the echo frames `echoes` at the places
+/// `places` (m) under `config`'s scene with `building`'s top there (module docs).
+fn score_tops(
+    config: &PhysicsConfig,
+    building: &str,
+    tops: impl Iterator<Item = f64>,
+    echoes: &[Vec<Vec<Complex64>>],
+    places: &[Vec3],
+) -> Result<Vec<(f64, f64)>, RunError> {
+    let tops: Vec<f64> = tops.collect();
+    tops.par_iter()
+        .map(|&top| {
+            let mut moved = config.clone();
+            moved.tops.insert(building.to_string(), top);
+            let (_, scene) = physics_scene(&moved)?;
+            let sim = Simulator::new(&scene);
+            let localizer = DirectLocalizer::new(&sim, SCORING);
+            let log_likelihood = echoes
+                .iter()
+                .zip(places)
+                .map(|(frame, &place)| {
+                    let entries = frame.iter().map(Vec::len).sum::<usize>() as f64;
+                    let explained = localizer.refine_from(frame, place, 0).explained.clamp(0.0, 1.0 - 1e-12);
+                    -entries * (1.0 - explained).ln()
+                })
+                .sum();
+            Ok((top, log_likelihood))
+        })
+        .collect()
+}
+
+/// The echo frame of every labelled snapshot `labels` of `corpus` (clutter removed as the
+/// tracker's, [`scene_frames`]) and its labelled position (m), in the order of `labels`.
+fn labelled_echoes(config: &PhysicsConfig, corpus: &Corpus, labels: &[usize]) -> Result<LabelledEchoes, RunError> {
+    let (scene_path, scene) = physics_scene(config)?;
+    let sim = Simulator::new(&scene);
+    let slots = receiver_slots(&sim, &corpus.receivers)
+        .map_err(|missing| RunError::PhysicsReceiver { scene: scene_path.to_path_buf(), receiver: missing.0 })?;
+    let localizer = DirectLocalizer::new(&sim, SCORING);
+    let everyone: Vec<usize> = (0..corpus.receivers.len()).collect();
+    let (mut echoes, mut offset) = (Vec::with_capacity(labels.len()), 0);
+    for scenario in scan_scenarios(&corpus.dir)? {
+        let channels = corpus.channels(&scenario)?;
+        let count = channels[0].shape().snapshots;
+        for &i in labels.iter().filter(|&&i| (offset..offset + count).contains(&i)) {
+            let t = i - offset;
+            echoes.extend(scene_frames(&localizer, &slots, &channels, &everyone, config, t..t + 1)?);
+        }
+        offset += count;
+    }
+    let places = labels.iter().map(|&i| Vec3::from_array(corpus.positions_m[i])).collect();
+    Ok((echoes, places))
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use indicatif::ProgressBar;
+    use skysense_dsp::frontend::FrontEndConfig;
+    use skysense_sim::Realism;
+
+    use super::*;
+    use crate::run::Stations;
+    use crate::synth::{synthesize, SynthSettings};
+
+    /// A corpus of 8 flights x 240 snapshots (about 5 s each) of the twin with its main roof's
+    /// top at `top` (m), seed `seed`, with every 12th snapshot of each flight's middle labelled
+    /// (the clutter filter's window is 64 snapshots: a flight much shorter than that leaves
+    /// little of its echo); the fit believes the twin's survey (13.5 m) and returns its top for
+    /// the main roof.
+    fn fitted_main_top(dir: &Path, top: f64, seed: u64) -> f64 {
+        let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes");
+        let twin = scenes.join("ilmenau-twin.toml");
+        let text = std::fs::read_to_string(&twin).unwrap();
+        assert!(text.contains("height_m = 13.5\n"), "the twin's main roof is 13.5 m high");
+        let moved = text.replace("height_m = 13.5\n", &format!("height_m = {top}\n"));
+        std::fs::create_dir_all(dir.join("meshes")).unwrap();
+        std::fs::copy(scenes.join("meshes/tower.obj"), dir.join("meshes/tower.obj")).unwrap();
+        std::fs::write(dir.join("site.toml"), moved).unwrap();
+        let synth = SynthSettings {
+            flights: 8,
+            seed,
+            realism: Realism::ideal(),
+            decimate: 64,
+            max_snapshots: Some(240),
+            ..SynthSettings::new(dir.join("site.toml"), dir.join("corpus"))
+        };
+        synthesize(&synth, &ProgressBar::hidden()).unwrap();
+        let frontend = FrontEndConfig::default();
+        let corpus =
+            Corpus::load(&synth.out, &dir.join("features.h5"), &frontend, &[], false, Stations::Distributed).unwrap();
+        let labels: Vec<usize> =
+            (0..corpus.snapshots()).filter(|i| (i % 240) % 12 == 0 && (24..216).contains(&(i % 240))).collect();
+        let config = PhysicsConfig {
+            scene: Some(twin),
+            scene_fit: crate::localize::SceneFitConfig { buildings: vec!["main".into()], ..Default::default() },
+            ..PhysicsConfig::default()
+        };
+        let (fitted, found) = fit_tops(&config, &corpus, &labels).unwrap();
+        assert_eq!(fitted.scene_fit.buildings, Vec::<String>::new(), "nothing is left to fit");
+        assert_eq!(found.len(), 1);
+        assert!((found[0].surveyed_m - 13.5).abs() < 1e-9);
+        assert_eq!(fitted.tops["main"], found[0].fitted_m);
+        found[0].fitted_m
+    }
+
+    #[test]
+    fn the_fit_finds_the_roof_a_corpus_was_made_with() {
+        let dir = tempfile::tempdir().unwrap();
+        for (i, (top, seed)) in [(14.1, 41), (13.5, 42), (12.87, 43)].into_iter().enumerate() {
+            let fitted = fitted_main_top(&dir.path().join(i.to_string()), top, seed);
+            assert!((fitted - top).abs() <= 0.025, "made with {top} m, fitted {fitted} m");
+        }
+    }
+}
