@@ -10,7 +10,8 @@
 //! top, each echo fitted at its labelled position (one complex amplitude per receiver, the noise
 //! variance per snapshot from the residual): `sum_j -n_j ln(1 - e_j)`, with `e_j` the share of
 //! snapshot j's echo energy the model explains there and `n_j` its CFR entries. The best top is
-//! kept; the target's physics (the tracker, the learned methods' physics condition, the physics
+//! kept where the even and the odd flights' labels, each alone, agree on it ([`fit_tops`]);
+//! the target's physics (the tracker, the learned methods' physics condition, the physics
 //! methods) then believes it. Only the labels the learned methods fine-tune on are used.
 
 use num_complex::Complex64;
@@ -39,16 +40,27 @@ pub struct TopFit {
     pub building: String,
     /// Its top in the survey (m).
     pub surveyed_m: f64,
-    /// Its fitted top (m).
-    pub fitted_m: f64,
+    /// The top of the highest log-likelihood over all the labelled snapshots (m).
+    pub best_m: f64,
+    /// The best tops of the labelled snapshots of the even and of the odd flights alone (m;
+    /// NaN where a half has none).
+    pub halves_m: [f64; 2],
+    /// Whether the fit was kept: both halves' best within `step_m` of `best_m`. Otherwise the
+    /// survey's top stays.
+    pub kept: bool,
     /// Every top tried (m) with its log-likelihood less the surveyed top's (nats), ascending
-    /// in the top.
+    /// in the top; tops whose scene is not valid (a station inside the building) are left out.
     pub log_likelihood: Vec<(f64, f64)>,
 }
 
 /// `config` with the tops of `config.scene_fit.buildings` fitted to the labelled snapshots
 /// `labels` (indices into `corpus`, the target) and no fit left to do, and what was found per
 /// building. `config` itself where it asks for no fit.
+///
+/// A fit is kept only where the labels of the even flights and those of the odd flights, each
+/// alone, find the same top (within the first search's step): the echo carries the roof only
+/// where the UAV flies above the receivers (flights level at their height have no bounce off
+/// their roof), and a fit that one flight decides is not kept.
 pub fn fit_tops(
     config: &PhysicsConfig,
     corpus: &Corpus,
@@ -63,6 +75,7 @@ pub fn fit_tops(
         return Err(RunError::SceneFitWithoutLabels);
     }
     let (echoes, places) = labelled_echoes(config, corpus, labels)?;
+    let odd: Vec<bool> = labels.iter().map(|&i| corpus.frames.flights[i] % 2 == 1).collect();
     let mut found = Vec::new();
     for building in &fit.buildings {
         let (_, scene) = physics_scene(&fitted)?;
@@ -76,53 +89,75 @@ pub fn fit_tops(
             let n = (span / step).round().max(0.0) as i64;
             (-n..=n).map(move |k| centre + k as f64 * step)
         };
-        let mut tried = score_tops(&fitted, building, grid(surveyed, fit.span_m, fit.step_m), &echoes, &places)?;
-        let best = best_top(&tried);
-        tried.extend(score_tops(&fitted, building, grid(best, fit.step_m, fit.fine_step_m), &echoes, &places)?);
+        let mut tried = score_tops(&fitted, building, grid(surveyed, fit.span_m, fit.step_m), &echoes, &places);
+        let all = |_: usize| true;
+        let coarse = best_top(&tried, &all);
+        tried.extend(score_tops(&fitted, building, grid(coarse, fit.step_m, fit.fine_step_m), &echoes, &places));
         tried.sort_by(|a, b| a.0.total_cmp(&b.0));
         tried.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-9);
-        let best = best_top(&tried);
+        let best = best_top(&tried, &all);
+        let halves_m = [best_top(&tried, &|j| !odd[j]), best_top(&tried, &|j| odd[j])];
+        let kept = halves_m.iter().all(|h| (h - best).abs() <= fit.step_m + 1e-9);
+        let total = |scores: &[f64]| scores.iter().sum::<f64>();
         let at_survey = tried.iter().min_by(|a, b| (a.0 - surveyed).abs().total_cmp(&(b.0 - surveyed).abs()));
-        let reference = at_survey.map_or(0.0, |t| t.1);
+        let reference = at_survey.map_or(0.0, |t| total(&t.1));
+        let gain = tried.iter().map(|t| total(&t.1)).fold(f64::NEG_INFINITY, f64::max) - reference;
+        let verdict = match kept {
+            true => "kept",
+            false => "not kept: the even and the odd flights disagree",
+        };
         eprintln!(
-            "[run] scene fit: the top of {building} at {best:.2} m (surveyed {surveyed:.2} m), {:.1} nats over {} labelled snapshots",
-            tried.iter().map(|t| t.1).fold(f64::NEG_INFINITY, f64::max) - reference,
-            labels.len()
+            "[run] scene fit: the top of {building} at {best:.2} m (surveyed {surveyed:.2} m), {gain:.1} nats over {} labelled snapshots; the even flights' {:.2} m, the odd flights' {:.2} m: {verdict}",
+            labels.len(),
+            halves_m[0],
+            halves_m[1],
         );
-        fitted.tops.insert(building.clone(), best);
+        if kept {
+            fitted.tops.insert(building.clone(), best);
+        }
         found.push(TopFit {
             building: building.clone(),
             surveyed_m: surveyed,
-            fitted_m: best,
-            log_likelihood: tried.iter().map(|&(top, ll)| (top, ll - reference)).collect(),
+            best_m: best,
+            halves_m,
+            kept,
+            log_likelihood: tried.iter().map(|(top, scores)| (*top, total(scores) - reference)).collect(),
         });
     }
     Ok((fitted, found))
 }
 
-/// The top of the highest log-likelihood among `tried` (top m, log-likelihood nats).
-fn best_top(tried: &[(f64, f64)]) -> f64 {
-    tried.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map_or(f64::NAN, |t| t.0)
+/// The top of the highest log-likelihood, summed over the labelled snapshots j with `counted(j)`,
+/// among `tried` (top m, per snapshot log-likelihood nats); NaN where none is counted.
+fn best_top(tried: &[(f64, Vec<f64>)], counted: &dyn Fn(usize) -> bool) -> f64 {
+    let sum = |scores: &[f64]| scores.iter().enumerate().filter(|(j, _)| counted(*j)).map(|(_, v)| v).sum::<f64>();
+    let any = tried.first().is_some_and(|t| (0..t.1.len()).any(counted));
+    match any {
+        true => tried.iter().max_by(|a, b| sum(&a.1).total_cmp(&sum(&b.1))).map_or(f64::NAN, |t| t.0),
+        false => f64::NAN,
+    }
 }
 
-/// Per top of `tops` (m), the log-likelihood (nats) of the echo frames `echoes` at the places
-/// `places` (m) under `config`'s scene with `building`'s top there (module docs).
+/// Per top of `tops` (m) whose scene is valid, the log-likelihood (nats) of each echo frame of
+/// `echoes` at its place of `places` (m) under `config`'s scene with `building`'s top there
+/// (module docs). A top whose scene does not validate (it puts a station inside the building)
+/// is left out.
 fn score_tops(
     config: &PhysicsConfig,
     building: &str,
     tops: impl Iterator<Item = f64>,
     echoes: &[Vec<Vec<Complex64>>],
     places: &[Vec3],
-) -> Result<Vec<(f64, f64)>, RunError> {
+) -> Vec<(f64, Vec<f64>)> {
     let tops: Vec<f64> = tops.collect();
     tops.par_iter()
-        .map(|&top| {
+        .filter_map(|&top| {
             let mut moved = config.clone();
             moved.tops.insert(building.to_string(), top);
-            let (_, scene) = physics_scene(&moved)?;
+            let (_, scene) = physics_scene(&moved).ok()?;
             let sim = Simulator::new(&scene);
             let localizer = DirectLocalizer::new(&sim, SCORING);
-            let log_likelihood = echoes
+            let scores = echoes
                 .iter()
                 .zip(places)
                 .map(|(frame, &place)| {
@@ -130,8 +165,8 @@ fn score_tops(
                     let explained = localizer.refine_from(frame, place, 0).explained.clamp(0.0, 1.0 - 1e-12);
                     -entries * (1.0 - explained).ln()
                 })
-                .sum();
-            Ok((top, log_likelihood))
+                .collect();
+            Some((top, scores))
         })
         .collect()
 }
@@ -172,11 +207,9 @@ mod tests {
     use crate::synth::{synthesize, SynthSettings};
 
     /// A corpus of 8 flights x 240 snapshots (about 5 s each) of the twin with its main roof's
-    /// top at `top` (m), seed `seed`, with every 12th snapshot of each flight's middle labelled
-    /// (the clutter filter's window is 64 snapshots: a flight much shorter than that leaves
-    /// little of its echo); the fit believes the twin's survey (13.5 m) and returns its top for
-    /// the main roof.
-    fn fitted_main_top(dir: &Path, top: f64, seed: u64) -> f64 {
+    /// top at `top` (m), seed `seed`, and the physics settings that fit that top believing the
+    /// twin's survey (13.5 m).
+    fn corpus_with_main_top(dir: &Path, top: f64, seed: u64) -> (Corpus, PhysicsConfig) {
         let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes");
         let twin = scenes.join("ilmenau-twin.toml");
         let text = std::fs::read_to_string(&twin).unwrap();
@@ -197,27 +230,41 @@ mod tests {
         let frontend = FrontEndConfig::default();
         let corpus =
             Corpus::load(&synth.out, &dir.join("features.h5"), &frontend, &[], false, Stations::Distributed).unwrap();
-        let labels: Vec<usize> =
-            (0..corpus.snapshots()).filter(|i| (i % 240) % 12 == 0 && (24..216).contains(&(i % 240))).collect();
         let config = PhysicsConfig {
             scene: Some(twin),
             scene_fit: crate::localize::SceneFitConfig { buildings: vec!["main".into()], ..Default::default() },
             ..PhysicsConfig::default()
         };
-        let (fitted, found) = fit_tops(&config, &corpus, &labels).unwrap();
-        assert_eq!(fitted.scene_fit.buildings, Vec::<String>::new(), "nothing is left to fit");
-        assert_eq!(found.len(), 1);
-        assert!((found[0].surveyed_m - 13.5).abs() < 1e-9);
-        assert_eq!(fitted.tops["main"], found[0].fitted_m);
-        found[0].fitted_m
+        (corpus, config)
+    }
+
+    /// Every 12th snapshot of each flight's middle (the clutter filter's window is 64
+    /// snapshots: a flight much shorter than that leaves little of its echo), of the flights
+    /// `flights` (of 240 snapshots each).
+    fn labels(flights: std::ops::Range<usize>) -> Vec<usize> {
+        flights.flat_map(|f| (24..216).step_by(12).map(move |s| f * 240 + s)).collect()
     }
 
     #[test]
     fn the_fit_finds_the_roof_a_corpus_was_made_with() {
         let dir = tempfile::tempdir().unwrap();
         for (i, (top, seed)) in [(14.1, 41), (13.5, 42), (12.87, 43)].into_iter().enumerate() {
-            let fitted = fitted_main_top(&dir.path().join(i.to_string()), top, seed);
-            assert!((fitted - top).abs() <= 0.025, "made with {top} m, fitted {fitted} m");
+            let (corpus, config) = corpus_with_main_top(&dir.path().join(i.to_string()), top, seed);
+            let (fitted, found) = fit_tops(&config, &corpus, &labels(0..8)).unwrap();
+            assert_eq!(fitted.scene_fit.buildings, Vec::<String>::new(), "nothing is left to fit");
+            let found = &found[0];
+            assert!((found.surveyed_m - 13.5).abs() < 1e-9);
+            assert!((found.best_m - top).abs() <= 0.025, "made with {top} m, fitted {} m", found.best_m);
+            // What the target's physics believes: the fit where kept, else the survey.
+            let believed = fitted.tops.get("main").copied().unwrap_or(found.surveyed_m);
+            assert!((believed - top).abs() <= 0.025, "made with {top} m, believed {believed} m ({found:?})");
+            assert_eq!(fitted.tops.contains_key("main"), found.kept);
+            if i == 0 {
+                // The labels of one flight alone leave the odd flights' half empty: the survey stays.
+                let (fitted, found) = fit_tops(&config, &corpus, &labels(0..1)).unwrap();
+                assert!(!found[0].kept && found[0].halves_m[1].is_nan(), "{:?}", found[0]);
+                assert!(fitted.tops.is_empty());
+            }
         }
     }
 }
