@@ -6,8 +6,9 @@
 //! A run folder holds `run.toml` (the resolved config), `versions.json`, `labels.json`,
 //! `features/` (one features file per corpus, and with the physics condition the tracker's
 //! estimates beside it, `<kind>-<i>.physics.json`), `checkpoints/` (stage I and one folder per method,
-//! plus `<method>-resume` while a method's stage II is unfinished), and what evaluation writes
-//! (`report/`).
+//! plus `<method>-resume` while a method's stage II is unfinished), `scene_fit.json` where
+//! `[physics.scene_fit]` fits building tops to the target's labels (`scene_fit`), and what
+//! evaluation writes (`report/`).
 //!
 //! [`Run`] is the one public face: open a run folder (which computes the features), pretrain,
 //! train, evaluate, time, sweep the label fraction, and estimate over receiver subsets; the
@@ -76,7 +77,7 @@ pub struct RunData {
     /// scale (`eval.calibration_flights`; indices, ascending; empty: none).
     pub calibration: Vec<usize>,
     /// The physics settings of the target: the run's `[physics]` with the building tops its
-    /// scene fit found ([`scene_fit`]; the run's own where it asks for none).
+    /// scene fit found (`scene_fit`; the run's own where it asks for none).
     pub target_physics: PhysicsConfig,
 }
 

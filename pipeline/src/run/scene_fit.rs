@@ -90,6 +90,10 @@ pub fn fit_tops(
             (-n..=n).map(move |k| centre + k as f64 * step)
         };
         let mut tried = score_tops(&fitted, building, grid(surveyed, fit.span_m, fit.step_m), &echoes, &places);
+        if tried.is_empty() {
+            // No top makes a valid scene: a mesh building, or one the stations stand in.
+            return Err(RunError::SceneFitBuilding { building: building.clone() });
+        }
         let all = |_: usize| true;
         let coarse = best_top(&tried, &all);
         tried.extend(score_tops(&fitted, building, grid(coarse, fit.step_m, fit.fine_step_m), &echoes, &places));
