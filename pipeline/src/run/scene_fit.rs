@@ -268,6 +268,13 @@ mod tests {
                 let (fitted, found) = fit_tops(&config, &corpus, &labels(0..1)).unwrap();
                 assert!(!found[0].kept && found[0].halves_m[1].is_nan(), "{:?}", found[0]);
                 assert!(fitted.tops.is_empty());
+                // A mesh building's top does not move, and an unknown name is no building.
+                for name in ["tower", "annex"] {
+                    let mut asked = config.clone();
+                    asked.scene_fit.buildings = vec![name.into()];
+                    let err = fit_tops(&asked, &corpus, &labels(0..8)).unwrap_err();
+                    assert!(matches!(err, RunError::SceneFitBuilding { ref building } if building == name), "{err}");
+                }
             }
         }
     }
