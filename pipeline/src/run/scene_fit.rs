@@ -94,21 +94,22 @@ pub fn fit_tops(
             // No top makes a valid scene: a mesh building, or one the stations stand in.
             return Err(RunError::SceneFitBuilding { building: building.clone() });
         }
-        let all = |_: usize| true;
-        let coarse = best_top(&tried, &all);
+        let coarse = best_top(&tried, |_| true);
         tried.extend(score_tops(&fitted, building, grid(coarse, fit.step_m, fit.fine_step_m), &echoes, &places));
         tried.sort_by(|a, b| a.0.total_cmp(&b.0));
         tried.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-9);
-        let best = best_top(&tried, &all);
-        let halves_m = [best_top(&tried, &|j| !odd[j]), best_top(&tried, &|j| odd[j])];
+        let best = best_top(&tried, |_| true);
+        let halves_m = [best_top(&tried, |j| !odd[j]), best_top(&tried, |j| odd[j])];
         let kept = halves_m.iter().all(|h| (h - best).abs() <= fit.step_m + 1e-9);
-        let total = |scores: &[f64]| scores.iter().sum::<f64>();
-        let at_survey = tried.iter().min_by(|a, b| (a.0 - surveyed).abs().total_cmp(&(b.0 - surveyed).abs()));
-        let reference = at_survey.map_or(0.0, |t| total(&t.1));
-        let gain = tried.iter().map(|t| total(&t.1)).fold(f64::NEG_INFINITY, f64::max) - reference;
+        // Each top's log-likelihood over all the labels, less the surveyed top's.
+        let totals: Vec<(f64, f64)> = tried.iter().map(|(top, scores)| (*top, scores.iter().sum())).collect();
+        let at_survey = totals.iter().min_by(|a, b| (a.0 - surveyed).abs().total_cmp(&(b.0 - surveyed).abs()));
+        let reference = at_survey.map_or(0.0, |t| t.1);
+        let log_likelihood: Vec<(f64, f64)> = totals.iter().map(|&(top, total)| (top, total - reference)).collect();
+        let gain = log_likelihood.iter().map(|t| t.1).fold(f64::NEG_INFINITY, f64::max);
         let verdict = match kept {
             true => "kept",
-            false => "not kept: the even and the odd flights disagree",
+            false => "not kept: the even and the odd flights do not find the same top",
         };
         eprintln!(
             "[run] scene fit: the top of {building} at {best:.2} m (surveyed {surveyed:.2} m), {gain:.1} nats over {} labelled snapshots; the even flights' {:.2} m, the odd flights' {:.2} m: {verdict}",
@@ -125,7 +126,7 @@ pub fn fit_tops(
             best_m: best,
             halves_m,
             kept,
-            log_likelihood: tried.iter().map(|(top, scores)| (*top, total(scores) - reference)).collect(),
+            log_likelihood,
         });
     }
     Ok((fitted, found))
@@ -133,13 +134,13 @@ pub fn fit_tops(
 
 /// The top of the highest log-likelihood, summed over the labelled snapshots j with `counted(j)`,
 /// among `tried` (top m, per snapshot log-likelihood nats); NaN where none is counted.
-fn best_top(tried: &[(f64, Vec<f64>)], counted: &dyn Fn(usize) -> bool) -> f64 {
-    let sum = |scores: &[f64]| scores.iter().enumerate().filter(|(j, _)| counted(*j)).map(|(_, v)| v).sum::<f64>();
-    let any = tried.first().is_some_and(|t| (0..t.1.len()).any(counted));
-    match any {
-        true => tried.iter().max_by(|a, b| sum(&a.1).total_cmp(&sum(&b.1))).map_or(f64::NAN, |t| t.0),
-        false => f64::NAN,
+fn best_top(tried: &[(f64, Vec<f64>)], counted: impl Fn(usize) -> bool) -> f64 {
+    let labels = tried.first().map_or(0, |t| t.1.len());
+    if !(0..labels).any(&counted) {
+        return f64::NAN;
     }
+    let sum = |scores: &[f64]| (0..scores.len()).filter(|&j| counted(j)).map(|j| scores[j]).sum::<f64>();
+    tried.iter().map(|(top, scores)| (*top, sum(scores))).max_by(|a, b| a.1.total_cmp(&b.1)).map_or(f64::NAN, |t| t.0)
 }
 
 /// Per top of `tops` (m) whose scene is valid, the log-likelihood (nats) of each echo frame of

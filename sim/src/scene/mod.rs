@@ -212,21 +212,7 @@ impl Scene {
     /// mesh and XML paths are relative to its folder. A Mitsuba XML given directly is an
     /// error that says to write the TOML beside it.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
-        let path = path.as_ref();
-        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("xml")) {
-            return Err(SceneError::Parse {
-                file: path.to_path_buf(),
-                line: 1,
-                column: 1,
-                message: "a Mitsuba scene XML holds only geometry and materials: write a scene TOML \
-                          beside it with `scene = \"<this file>\"` and the radio settings, stations, \
-                          target, noise and flight region (see scenes/sionna-example/)"
-                    .into(),
-            });
-        }
-        let text =
-            std::fs::read_to_string(path).map_err(|source| SceneError::Io { file: path.to_path_buf(), source })?;
-        Scene::from_toml_str(&text, path)
+        Scene::from_file_with_tops(path, &BTreeMap::new())
     }
 
     /// Parses and validates scene `text`; `file` names it in errors and anchors mesh paths.
@@ -242,6 +228,17 @@ impl Scene {
     /// building, or a mesh building (whose top is its file's), is an error naming the field.
     pub fn from_file_with_tops(path: impl AsRef<Path>, tops: &BTreeMap<String, f64>) -> Result<Scene, SceneError> {
         let path = path.as_ref();
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("xml")) {
+            return Err(SceneError::Parse {
+                file: path.to_path_buf(),
+                line: 1,
+                column: 1,
+                message: "a Mitsuba scene XML holds only geometry and materials: write a scene TOML \
+                          beside it with `scene = \"<this file>\"` and the radio settings, stations, \
+                          target, noise and flight region (see scenes/sionna-example/)"
+                    .into(),
+            });
+        }
         let text =
             std::fs::read_to_string(path).map_err(|source| SceneError::Io { file: path.to_path_buf(), source })?;
         Scene::from_toml_str_with_tops(&text, path, tops)

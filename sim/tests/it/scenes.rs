@@ -97,9 +97,9 @@ fn moved_tops_replace_the_files_and_unknown_or_mesh_buildings_are_named() {
     let from_text = Scene::from_toml_str(&edited, &twin).unwrap();
     let state = TargetState { position: Vec3::new(-10.0, 60.0, 25.0), velocity: Vec3::ZERO };
     let one = Scene::from_file_with_tops(&twin, &BTreeMap::from([("main".to_string(), 14.1)])).unwrap();
+    let (moved_sim, edited_sim) = (Simulator::new(&one), Simulator::new(&from_text));
     for rx in 0..3 {
-        let (a, b) = (Simulator::new(&one).clean_cfr(rx, &state), Simulator::new(&from_text).clean_cfr(rx, &state));
-        assert_eq!(a.data, b.data);
+        assert_eq!(moved_sim.clean_cfr(rx, &state).data, edited_sim.clean_cfr(rx, &state).data);
     }
     let problem = |name: &str| match Scene::from_file_with_tops(&twin, &BTreeMap::from([(name.to_string(), 20.0)])) {
         Err(SceneError::Invalid { field, problem, .. }) => (field, problem),
