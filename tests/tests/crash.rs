@@ -145,7 +145,7 @@ fn run_args(command: &str, config: &Path, out: &Path) -> Vec<String> {
 
 /// A checkpoint file's tensors, sorted by name (the byte order of safetensors headers follows a
 /// hash map's, so bytes are not compared).
-fn tensors(path: &Path) -> Vec<(String, Tensor)> {
+pub(crate) fn tensors(path: &Path) -> Vec<(String, Tensor)> {
     let mut t = Tensor::read_safetensors(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     t.sort_by(|a, b| a.0.cmp(&b.0));
     t

@@ -11,6 +11,7 @@ mod crash;
 mod dataset_bad_files;
 mod dataset_h5py;
 mod determinism;
+mod ensemble;
 mod features_file;
 mod from_python;
 mod frontend_numpy;

@@ -33,6 +33,7 @@
 //! target_mix = 0.0                  # share of each fine-tuning batch from the simulated labels
 //! domain_token = false              # features end with 0 (simulated) or 1 (target)
 //! validate_every = 0                # print the error on the held-out flights every this many steps
+//! members = 1                       # models per learned method, from seeds model.seed + 0, 1, ..
 //!
 //! [eval]
 //! steps = [1, 2]                    # inference steps; the first is the headline
@@ -160,6 +161,11 @@ pub struct StageTwoConfig {
     /// `eval.calibration_flights` is printed (0: never), a training curve on flights no stage
     /// sees.
     pub validate_every: u64,
+    /// Models trained per learned method, member k from the model seed `model.seed + k` (the
+    /// batches are the same), used as one ([`skysense_learn::Ensemble`]): the estimate is the
+    /// members' mean and SkySense's posterior the mixture of theirs. Member 0 is kept in
+    /// `checkpoints/<method>`, member k >= 1 in `checkpoints/<method>.member-<k>`. 1: one model.
+    pub members: usize,
 }
 
 impl Default for StageTwoConfig {
@@ -174,6 +180,7 @@ impl Default for StageTwoConfig {
             target_mix: 0.0,
             domain_token: false,
             validate_every: 0,
+            members: 1,
         }
     }
 }
@@ -378,6 +385,9 @@ impl RunConfig {
         }
         if self.train.batch_size == 0 {
             return value("train.batch_size", "0".into(), "must be at least 1");
+        }
+        if self.train.members == 0 {
+            return value("train.members", "0".into(), "must be at least 1");
         }
         if !(0.0..1.0).contains(&self.train.target_mix) {
             return value("train.target_mix", self.train.target_mix.to_string(), "must lie in [0, 1)");

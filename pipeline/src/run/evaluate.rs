@@ -2,7 +2,7 @@
 //! and fused) at each of its step counts, scored against the truth ([`Evaluated`]), and the fused
 //! estimates of every method over a subset of receivers ([`estimates`], for the stress study).
 
-use skysense_learn::{Fusion, Inputs, Method, Sampling, Spread, Trained};
+use skysense_learn::{Ensemble, Fusion, Inputs, Method, Sampling, Spread};
 
 use super::classical::classical_prediction;
 use super::physics::physics_prediction;
@@ -68,7 +68,7 @@ fn record(
 
 /// Evaluates one trained method on the target's test snapshots (views x step counts), with
 /// SkySense's uncertainty at its headline step count.
-pub fn evaluate_method(config: &RunConfig, data: &RunData, trained: &mut Trained) -> Result<Vec<Evaluated>, RunError> {
+pub fn evaluate_method(config: &RunConfig, data: &RunData, trained: &mut Ensemble) -> Result<Vec<Evaluated>, RunError> {
     let method = trained.method();
     let (test, truth) = data.test_truth();
     let steps = steps_of(method, config);
@@ -172,7 +172,7 @@ pub type Estimates = Vec<(String, Vec<[f64; 3]>)>;
 pub fn estimates(
     config: &RunConfig,
     data: &RunData,
-    models: &mut [Trained],
+    models: &mut [Ensemble],
     fusions: &[Fusion],
     test: &[usize],
     taking_part: &[usize],

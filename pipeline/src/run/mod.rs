@@ -6,7 +6,8 @@
 //! A run folder holds `run.toml` (the resolved config), `versions.json`, `labels.json`,
 //! `features/` (one features file per corpus, and with the physics condition the tracker's
 //! estimates beside it, `<kind>-<i>.physics.json`), `checkpoints/` (stage I and one folder per method,
-//! plus `<method>-resume` while a method's stage II is unfinished), `scene_fit.json` where
+//! plus `<method>-resume` while a method's stage II is unfinished; with `[train] members` above 1,
+//! also each further member's `ssl.member-<k>.safetensors` and `<method>.member-<k>`), `scene_fit.json` where
 //! `[physics.scene_fit]` fits building tops to the target's labels (`scene_fit`), and what
 //! evaluation writes (`report/`).
 //!
@@ -43,7 +44,7 @@ mod table;
 use std::path::{Path, PathBuf};
 
 use crate::localize::PhysicsConfig;
-use skysense_learn::{Fusion, Method, SslModel, Trained};
+use skysense_learn::{Ensemble, Fusion, Method, SkySenseConfig, SslModel, Trained};
 
 pub use classical::ClassicalRunConfig;
 pub use condition::Condition;
@@ -168,6 +169,29 @@ fn checkpoint_path(out: &Path, name: &str) -> PathBuf {
     out.join("checkpoints").join(name)
 }
 
+/// The checkpoint folder of member `k` of `method` (`train.members`): `checkpoints/<method>`
+/// for member 0, `checkpoints/<method>.member-<k>` for the others.
+fn member_checkpoint(out: &Path, method: Method, k: usize) -> PathBuf {
+    match k {
+        0 => checkpoint_path(out, method.name()),
+        k => checkpoint_path(out, &format!("{}.member-{k}", method.name())),
+    }
+}
+
+/// The stage I weights of member `k`: `checkpoints/ssl.safetensors` for member 0,
+/// `checkpoints/ssl.member-<k>.safetensors` for the others.
+fn member_ssl(out: &Path, k: usize) -> PathBuf {
+    match k {
+        0 => checkpoint_path(out, "ssl.safetensors"),
+        k => checkpoint_path(out, &format!("ssl.member-{k}.safetensors")),
+    }
+}
+
+/// The learner's config of member `k`: `cfg` with the model seed `cfg.seed + k`.
+fn member_config(cfg: &SkySenseConfig, k: usize) -> SkySenseConfig {
+    SkySenseConfig { seed: cfg.seed.wrapping_add(k as u64), ..cfg.clone() }
+}
+
 /// A sim-to-real run in its folder: its config, its loaded data, and the models it has trained
 /// or loaded so far.
 #[derive(Debug)]
@@ -175,8 +199,9 @@ pub struct Run {
     config: RunConfig,
     out: PathBuf,
     data: RunData,
-    ssl: Option<SslModel>,
-    models: Vec<Trained>,
+    /// Stage I of each member (empty: none yet, or no pre-training).
+    ssl: Vec<SslModel>,
+    models: Vec<Ensemble>,
 }
 
 impl Run {
@@ -196,7 +221,7 @@ impl Run {
             data.labels.len(),
             data.sources.len()
         );
-        Ok(Self { config, out: out.into(), data, ssl: None, models: Vec::new() })
+        Ok(Self { config, out: out.into(), data, ssl: Vec::new(), models: Vec::new() })
     }
 
     /// The run's config.
@@ -209,8 +234,9 @@ impl Run {
         &self.data
     }
 
-    /// Stage I on the unlabelled training frames of every corpus; the SSL checkpoint goes to
-    /// `checkpoints/ssl.safetensors` (nothing happens when the run asks for no pre-training).
+    /// Stage I on the unlabelled training frames of every corpus, once per member of
+    /// `train.members` from its model seed; the SSL checkpoints go to [`member_ssl`] (nothing
+    /// happens when the run asks for no pre-training).
     pub fn pretrain(&mut self) -> Result<(), RunError> {
         let data = &self.data;
         let cfg = stages::model_config(
@@ -220,28 +246,40 @@ impl Run {
             self.config.pretrain.steps > 0,
         );
         let corpora: Vec<&Corpus> = data.sources.iter().chain(std::iter::once(&data.target)).collect();
-        let path = checkpoint_path(&self.out, "ssl.safetensors");
         let dir = self.out.join("checkpoints");
         std::fs::create_dir_all(&dir).map_err(RunError::io(dir))?;
-        self.ssl = stages::pretrain(&self.config, &cfg, corpora, &path)?;
+        self.ssl.clear();
+        for k in 0..self.config.train.members {
+            let path = member_ssl(&self.out, k);
+            if let Some(ssl) = stages::pretrain(&self.config, &member_config(&cfg, k), corpora.clone(), &path)? {
+                self.ssl.push(ssl);
+            }
+        }
         Ok(())
     }
 
     /// Stage II of every learned method of the run, after stage I (this run's, or the folder's
-    /// SSL checkpoint if there is one); writes `checkpoints/<method>` and `labels.json`.
+    /// SSL checkpoints if there are some); writes the members' checkpoints and `labels.json`.
     pub fn train(&mut self) -> Result<(), RunError> {
-        self.models = train_methods(&self.config, &self.data, self.ssl.as_ref(), &self.out)?;
+        self.models = train_methods(&self.config, &self.data, &self.ssl, &self.out)?;
         Ok(())
     }
 
-    /// Loads the folder's checkpoint of every learned method of the run.
+    /// Loads the folder's checkpoints of every learned method of the run (each of its
+    /// `train.members`).
     pub fn load_trained(&mut self) -> Result<(), RunError> {
+        let (out, device) = (&self.out, self.config.model.device);
         self.models = self
             .config
             .methods
             .iter()
             .filter(|m| m.is_learned())
-            .map(|&m| Ok(Trained::load(m, &checkpoint_path(&self.out, m.name()), self.config.model.device)?))
+            .map(|&m| {
+                let members = (0..self.config.train.members)
+                    .map(|k| Ok(Trained::load(m, &member_checkpoint(out, m, k), device)?))
+                    .collect::<Result<_, RunError>>()?;
+                Ok(Ensemble::new(members)?)
+            })
             .collect::<Result<_, RunError>>()?;
         Ok(())
     }
@@ -271,7 +309,7 @@ impl Run {
             let target = &self.data.target.frames;
             self.data.labels = labels::select_labels(&target.flights, &target.train, fraction, config.seed);
             eprintln!("[run] label curve: {fraction} ({} labels) into {}", self.data.labels.len(), sub.display());
-            let mut models = train_methods(&swept, &self.data, self.ssl.as_ref(), &sub)?;
+            let mut models = train_methods(&swept, &self.data, &self.ssl, &sub)?;
             points.push((fraction, evaluate_methods(&swept, &self.data, &mut models, &sub)?.headline_mean_cm()));
         }
         self.data.labels = own_labels;
@@ -356,22 +394,21 @@ fn write_run_header(config: &RunConfig, out: &Path, use_sources: bool) -> Result
     write_text(&out.join("versions.json"), &serde_json::to_string_pretty(&versions).expect("versions serialize"))
 }
 
-/// Stage II of every method of `config` on `data`; uses `ssl` (or the folder's SSL checkpoint,
-/// if there is one) and writes `checkpoints/<method>` and `labels.json` into `out`.
-fn train_methods(
-    config: &RunConfig,
-    data: &RunData,
-    ssl: Option<&SslModel>,
-    out: &Path,
-) -> Result<Vec<Trained>, RunError> {
-    let ssl_path = checkpoint_path(out, "ssl.safetensors");
-    let with_ssl = ssl.is_some() || ssl_path.exists();
+/// Stage II of every method of `config` on `data`, each of its `train.members` from its own
+/// model seed and stage I; uses `ssl` (one per member, or where empty the folder's SSL
+/// checkpoints, if there are some) and writes the members' checkpoints ([`member_checkpoint`])
+/// and `labels.json` into `out`.
+fn train_methods(config: &RunConfig, data: &RunData, ssl: &[SslModel], out: &Path) -> Result<Vec<Ensemble>, RunError> {
+    let n = config.train.members;
+    let with_ssl = !ssl.is_empty() || member_ssl(out, 0).exists();
     let cfg = stages::model_config(config, data.target.feature_len(), !data.sources.is_empty(), with_ssl);
-    let loaded = match ssl {
-        None if with_ssl => Some(SslModel::load(&ssl_path, &cfg)?),
-        _ => None,
+    let loaded: Vec<SslModel> = match ssl.is_empty() && with_ssl {
+        true => {
+            (0..n).map(|k| SslModel::load(&member_ssl(out, k), &member_config(&cfg, k))).collect::<Result<_, _>>()?
+        }
+        false => Vec::new(),
     };
-    let ssl = ssl.or(loaded.as_ref());
+    let ssl = if ssl.is_empty() { &loaded } else { ssl };
     let labels =
         serde_json::json!({ "fraction": config.label_fraction, "count": data.labels.len(), "indices": data.labels });
     write_text(&out.join("labels.json"), &labels.to_string())?;
@@ -380,8 +417,18 @@ fn train_methods(
         .iter()
         .filter(|m| m.is_learned())
         .map(|&m| {
-            let dir = checkpoint_path(out, m.name());
-            stages::train(m, config, &cfg, ssl, &data.sources, &data.target, &data.labels, &data.calibration, &dir)
+            let members = (0..n)
+                .map(|k| {
+                    let member = member_config(&cfg, k);
+                    if n > 1 {
+                        eprintln!("[run] {}: member {} of {n} (model seed {})", m.name(), k + 1, member.seed);
+                    }
+                    let dir = member_checkpoint(out, m, k);
+                    let (sources, target, ssl) = (&data.sources, &data.target, ssl.get(k));
+                    stages::train(m, config, &member, ssl, sources, target, &data.labels, &data.calibration, &dir)
+                })
+                .collect::<Result<_, RunError>>()?;
+            Ok(Ensemble::new(members)?)
         })
         .collect()
 }
@@ -392,7 +439,7 @@ fn train_methods(
 fn evaluate_methods(
     config: &RunConfig,
     data: &RunData,
-    models: &mut [Trained],
+    models: &mut [Ensemble],
     out: &Path,
 ) -> Result<Evaluation, RunError> {
     let mut evaluated = Vec::new();

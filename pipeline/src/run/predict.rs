@@ -1,7 +1,7 @@
 //! Predictions of a trained method on the target's test snapshots: each receiver alone and all
 //! receivers fused, for every step count; for SkySense also hypotheses for the uncertainty.
 
-use skysense_learn::{Fusion, Inputs, Sampling, Spread, Trained};
+use skysense_learn::{Ensemble, Fusion, Inputs, Sampling, Spread};
 
 use super::corpus::Corpus;
 use super::RunError;
@@ -39,7 +39,7 @@ fn views(target: &Corpus, test: &[usize]) -> Vec<(String, Inputs)> {
 /// Every view at every step count of `steps` (`[None]` for methods without steps); SkySense
 /// fuses with `fusion`, the other methods with their own.
 pub fn predict_views(
-    model: &mut Trained,
+    model: &mut Ensemble,
     target: &Corpus,
     test: &[usize],
     steps: &[Option<usize>],
@@ -64,7 +64,7 @@ pub fn predict_views(
 /// Adds SkySense's uncertainty (`hypotheses` draws per test snapshot with `sampling`) to the
 /// predictions at its step count; other methods draw none.
 pub fn add_uncertainty(
-    model: &mut Trained,
+    model: &mut Ensemble,
     target: &Corpus,
     test: &[usize],
     sampling: Sampling,
@@ -86,7 +86,7 @@ pub fn add_uncertainty(
 /// scales them, on the snapshots `held_out` of `source` with the same receivers, where given.
 /// `None` for a method that draws no hypotheses.
 pub fn fused_posterior(
-    model: &mut Trained,
+    model: &mut Ensemble,
     target: &Corpus,
     test: &[usize],
     taking_part: &[usize],
@@ -109,7 +109,7 @@ pub fn fused_posterior(
 /// `corpus`) against the truth there ([`median_variance_scale`]); `None` where no covariance was
 /// usable or the method draws no hypotheses.
 fn held_out_scale(
-    model: &mut Trained,
+    model: &mut Ensemble,
     corpus: &Corpus,
     held_out: &[usize],
     inputs: &Inputs,
@@ -143,7 +143,7 @@ pub fn score_spread(truth: &[[f64; 3]], spread: &[Spread]) -> Result<Calibration
 /// (same view, same steps) by it and records it; returns (view, scale) per view. A view whose
 /// covariances were all unusable keeps its raw ones.
 pub fn calibrate_uncertainty(
-    model: &mut Trained,
+    model: &mut Ensemble,
     corpus: &Corpus,
     held_out: &[usize],
     sampling: Sampling,

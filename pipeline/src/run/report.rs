@@ -8,7 +8,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use skysense_learn::{Inputs, Trained};
+use skysense_learn::{Ensemble, Inputs};
 
 use super::evaluate::{is_headline, steps_of, Evaluated};
 use super::{write_text, RunConfig, RunData, RunError};
@@ -160,7 +160,7 @@ pub fn write_label_curve(out: &Path, label: &str, points: &[(f64, f64)]) -> Resu
 pub fn write_latency(
     config: &RunConfig,
     data: &RunData,
-    models: &mut [Trained],
+    models: &mut [Ensemble],
     out: &Path,
 ) -> Result<String, RunError> {
     let test = data.target.test_indices();
