@@ -37,6 +37,8 @@ fn bad_run_files_name_their_problem() {
     assert!(err.contains("eval.steps"), "{err}");
     let err = config_error(dir.path(), "target = [\"real\"]\n[train]\ntarget_mix = 1.0\n");
     assert!(err.contains("train.target_mix") && err.contains("[0, 1)"), "{err}");
+    let err = config_error(dir.path(), "target = [\"real\"]\n[train]\nmembers = 0\n");
+    assert!(err.contains("train.members") && err.contains("at least 1"), "{err}");
     let err = config_error(dir.path(), "target = [\"real\"]\n[frontend]\nalign = \"sideways\"\n");
     assert!(err.contains("sideways"), "{err}");
     // `physics-guided` needs a scene, SkySense beside it and hypotheses for its prior.

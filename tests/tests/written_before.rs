@@ -63,6 +63,7 @@ fn an_old_run_file_reads_and_writes_back_the_same() {
     }
     assert_eq!(train.remove("domain_token"), Some(toml::Value::Boolean(defaults.domain_token)));
     assert_eq!(train.remove("validate_every"), Some(toml::Value::Integer(defaults.validate_every as i64)));
+    assert_eq!(train.remove("members"), Some(toml::Value::Integer(defaults.members as i64)), "one model");
     let frontend = table.get_mut("frontend").and_then(toml::Value::as_table_mut).expect("[frontend] is written back");
     assert_eq!(frontend.remove("align"), Some(toml::Value::String("none".into())), "frontend.align at its default");
     // Every old key keeps its value (and no other key appears).

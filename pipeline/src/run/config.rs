@@ -161,10 +161,12 @@ pub struct StageTwoConfig {
     /// `eval.calibration_flights` is printed (0: never), a training curve on flights no stage
     /// sees.
     pub validate_every: u64,
-    /// Models trained per learned method, member k from the model seed `model.seed + k` (the
-    /// batches are the same), used as one ([`skysense_learn::Ensemble`]): the estimate is the
-    /// members' mean and SkySense's posterior the mixture of theirs. Member 0 is kept in
-    /// `checkpoints/<method>`, member k >= 1 in `checkpoints/<method>.member-<k>`. 1: one model.
+    /// Models trained per learned method, member k with its own stage I and stage II from the
+    /// model seed `model.seed + k` (the batches are the same), used as one
+    /// ([`skysense_learn::Ensemble`]): the estimate is the members' mean and SkySense's posterior
+    /// the mixture of theirs. Member 0 is kept where one model is, member k >= 1 in
+    /// `checkpoints/<method>.member-<k>` and `checkpoints/ssl.member-<k>.safetensors`. Every
+    /// training of the run (the label curve's too) takes `members` times as long. 1: one model.
     pub members: usize,
 }
 

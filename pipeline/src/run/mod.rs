@@ -5,11 +5,11 @@
 //!
 //! A run folder holds `run.toml` (the resolved config), `versions.json`, `labels.json`,
 //! `features/` (one features file per corpus, and with the physics condition the tracker's
-//! estimates beside it, `<kind>-<i>.physics.json`), `checkpoints/` (stage I and one folder per method,
-//! plus `<method>-resume` while a method's stage II is unfinished; with `[train] members` above 1,
-//! also each further member's `ssl.member-<k>.safetensors` and `<method>.member-<k>`), `scene_fit.json` where
-//! `[physics.scene_fit]` fits building tops to the target's labels (`scene_fit`), and what
-//! evaluation writes (`report/`).
+//! estimates beside it, `<kind>-<i>.physics.json`), `checkpoints/` (stage I and one folder per
+//! method, plus `<method>-resume` while a method's stage II is unfinished; with `[train] members`
+//! above 1, also each further member's `ssl.member-<k>.safetensors` and `<method>.member-<k>`),
+//! `scene_fit.json` where `[physics.scene_fit]` fits building tops to the target's labels
+//! (`scene_fit`), and what evaluation writes (`report/`).
 //!
 //! [`Run`] is the one public face: open a run folder (which computes the features), pretrain,
 //! train, evaluate, time, sweep the label fraction, and estimate over receiver subsets; the
