@@ -402,11 +402,10 @@ fn train_methods(config: &RunConfig, data: &RunData, ssl: &[SslModel], out: &Pat
     let n = config.train.members;
     let with_ssl = !ssl.is_empty() || member_ssl(out, 0).exists();
     let cfg = stages::model_config(config, data.target.feature_len(), !data.sources.is_empty(), with_ssl);
-    let loaded: Vec<SslModel> = match ssl.is_empty() && with_ssl {
-        true => {
-            (0..n).map(|k| SslModel::load(&member_ssl(out, k), &member_config(&cfg, k))).collect::<Result<_, _>>()?
-        }
-        false => Vec::new(),
+    let loaded: Vec<SslModel> = if ssl.is_empty() && with_ssl {
+        (0..n).map(|k| SslModel::load(&member_ssl(out, k), &member_config(&cfg, k))).collect::<Result<_, _>>()?
+    } else {
+        Vec::new()
     };
     let ssl = if ssl.is_empty() { &loaded } else { ssl };
     let labels =

@@ -17,7 +17,8 @@
 use num_complex::Complex64;
 use rayon::prelude::*;
 use serde::Serialize;
-use skysense_sim::{DirectLocalizer, DpeConfig, Simulator, Vec3};
+use skysense_sim::scene::Problem;
+use skysense_sim::{DirectLocalizer, DpeConfig, Scene, SceneError, Simulator, Vec3};
 
 use super::physics::physics_scene;
 use super::{Corpus, RunError};
@@ -85,17 +86,16 @@ pub fn fit_tops(
             .find(|b| &b.name == building)
             .map(|b| b.top_m())
             .ok_or_else(|| RunError::SceneFitBuilding { building: building.clone() })?;
+        // A mesh building's top cannot move: asking for its own top names it.
+        moved_scene(&fitted, building, surveyed)?;
         let grid = |centre: f64, span: f64, step: f64| {
             let n = (span / step).round().max(0.0) as i64;
             (-n..=n).map(move |k| centre + k as f64 * step)
         };
-        let mut tried = score_tops(&fitted, building, grid(surveyed, fit.span_m, fit.step_m), &echoes, &places);
-        if tried.is_empty() {
-            // No top makes a valid scene: a mesh building, or one the stations stand in.
-            return Err(RunError::SceneFitBuilding { building: building.clone() });
-        }
+        // The grid holds the surveyed top, whose scene is valid, so something is always tried.
+        let mut tried = score_tops(&fitted, building, grid(surveyed, fit.span_m, fit.step_m), &echoes, &places)?;
         let coarse = best_top(&tried, |_| true);
-        tried.extend(score_tops(&fitted, building, grid(coarse, fit.step_m, fit.fine_step_m), &echoes, &places));
+        tried.extend(score_tops(&fitted, building, grid(coarse, fit.step_m, fit.fine_step_m), &echoes, &places)?);
         tried.sort_by(|a, b| a.0.total_cmp(&b.0));
         tried.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-9);
         let best = best_top(&tried, |_| true);
@@ -143,23 +143,45 @@ fn best_top(tried: &[(f64, Vec<f64>)], counted: impl Fn(usize) -> bool) -> f64 {
     tried.iter().map(|(top, scores)| (*top, sum(scores))).max_by(|a, b| a.1.total_cmp(&b.1)).map_or(f64::NAN, |t| t.0)
 }
 
-/// Per top of `tops` (m) whose scene is valid, the log-likelihood (nats) of each echo frame of
-/// `echoes` at its place of `places` (m) under `config`'s scene with `building`'s top there
-/// (module docs). A top whose scene does not validate (it puts a station inside the building)
-/// is left out.
+/// `config`'s scene with `building`'s top at `top` (m); `None` where that top puts a station
+/// inside the building (or the flight region wholly inside solids), the one way a moved top
+/// makes a scene invalid. A mesh or unknown building is [`RunError::SceneFitBuilding`]; any
+/// other error is returned as it is.
+fn moved_scene(config: &PhysicsConfig, building: &str, top: f64) -> Result<Option<Scene>, RunError> {
+    let mut moved = config.clone();
+    moved.tops.insert(building.to_string(), top);
+    let invalid = |source: &SceneError, asked: fn(&Problem) -> bool| matches!(source, SceneError::Invalid { problem, .. } if asked(problem));
+    match physics_scene(&moved) {
+        Ok((_, scene)) => Ok(Some(scene)),
+        Err(RunError::PhysicsScene { source, .. })
+            if invalid(&source, |p| matches!(p, Problem::InsideSolid { .. } | Problem::FlightRegionInsideSolid)) =>
+        {
+            Ok(None)
+        }
+        Err(RunError::PhysicsScene { source, .. })
+            if invalid(&source, |p| matches!(p, Problem::MeshTop | Problem::UnknownBuilding { .. })) =>
+        {
+            Err(RunError::SceneFitBuilding { building: building.into() })
+        }
+        Err(e) => Err(e),
+    }
+}
+
+/// Per top of `tops` (m) whose scene is valid ([`moved_scene`]), the log-likelihood (nats) of
+/// each echo frame of `echoes` at its place of `places` (m) under `config`'s scene with
+/// `building`'s top there (module docs).
 fn score_tops(
     config: &PhysicsConfig,
     building: &str,
     tops: impl Iterator<Item = f64>,
     echoes: &[Vec<Vec<Complex64>>],
     places: &[Vec3],
-) -> Vec<(f64, Vec<f64>)> {
+) -> Result<Vec<(f64, Vec<f64>)>, RunError> {
     let tops: Vec<f64> = tops.collect();
-    tops.par_iter()
-        .filter_map(|&top| {
-            let mut moved = config.clone();
-            moved.tops.insert(building.to_string(), top);
-            let (_, scene) = physics_scene(&moved).ok()?;
+    let scored: Vec<Option<(f64, Vec<f64>)>> = tops
+        .par_iter()
+        .map(|&top| {
+            let Some(scene) = moved_scene(config, building, top)? else { return Ok(None) };
             let sim = Simulator::new(&scene);
             let localizer = DirectLocalizer::new(&sim, SCORING);
             let scores = echoes
@@ -171,9 +193,10 @@ fn score_tops(
                     -entries * (1.0 - explained).ln()
                 })
                 .collect();
-            Some((top, scores))
+            Ok(Some((top, scores)))
         })
-        .collect()
+        .collect::<Result<_, RunError>>()?;
+    Ok(scored.into_iter().flatten().collect())
 }
 
 /// The echo frame of every labelled snapshot `labels` of `corpus` (clutter removed as the
