@@ -87,6 +87,63 @@ pub enum TrackedRuns {
     /// keeps its labels apart as before. Only the tracker's runs change: the `physics`
     /// snapshot fits still run over the asked snapshots alone.
     Flights,
+    /// Every flight whole, tracked outward from its labelled snapshots ([`anchored_runs`]):
+    /// each snapshot's estimate comes from a tracker started at the labelled snapshot of its
+    /// flight nearest in time, the label's position its prior ([`ANCHOR_STD_M`]), and run away
+    /// from it (backward in time before it) to halfway to the next label. A test end is then
+    /// reached from the training middle's label next to it, instead of by a track that has
+    /// held a wrong height since the flight began (the echoes of one snapshot leave heights
+    /// metres apart alike; BENCHMARKS.md). A flight without labels is tracked whole. The run's
+    /// labels are used; the snapshot fits still run over the asked snapshots alone.
+    Anchored,
+}
+
+/// Standard deviation (m, per axis) of a labelled position as an anchor's prior
+/// ([`TrackedRuns::Anchored`]): a survey-grade fix, so that the anchor, not the echoes, decides
+/// where its tracker starts.
+pub const ANCHOR_STD_M: f64 = 0.1;
+
+/// One tracker run of [`TrackedRuns::Anchored`] over a flight (flight-local snapshots): started
+/// at the labelled snapshot `anchor`, over `frames` (which begins or, `backward`, ends at the
+/// anchor), of which it gives the estimates of `kept`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AnchoredRun {
+    /// The labelled snapshot the tracker starts at.
+    pub anchor: usize,
+    /// The snapshots tracked, in time order (`anchor` is the first or, backward, the last).
+    pub frames: Range<usize>,
+    /// Whether the tracker runs backward in time (from `frames.end - 1` down).
+    pub backward: bool,
+    /// The snapshots whose estimates it gives: those of `frames` nearer its anchor than any
+    /// other label (ties go to the earlier one).
+    pub kept: Range<usize>,
+}
+
+/// The runs of [`TrackedRuns::Anchored`] over a flight of `count` snapshots with the labelled
+/// snapshots `labels` (flight-local, ascending, each `< count`): backward from the first label
+/// to the flight's start, forward from the last to its end, and between two labels forward
+/// from the earlier to halfway and backward from the later. Every snapshot is kept by exactly
+/// one run; no labels give no runs.
+pub fn anchored_runs(labels: &[usize], count: usize) -> Vec<AnchoredRun> {
+    let mut runs = Vec::new();
+    let Some(&first) = labels.first() else { return runs };
+    if first > 0 {
+        runs.push(AnchoredRun { anchor: first, frames: 0..first + 1, backward: true, kept: 0..first });
+    }
+    for (i, &label) in labels.iter().enumerate() {
+        match labels.get(i + 1) {
+            Some(&next) => {
+                // Forward keeps label..=middle, backward from `next` keeps the rest before it.
+                let middle = label + (next - label) / 2 + 1;
+                runs.push(AnchoredRun { anchor: label, frames: label..middle, backward: false, kept: label..middle });
+                if middle < next {
+                    runs.push(AnchoredRun { anchor: next, frames: middle..next + 1, backward: true, kept: middle..next });
+                }
+            }
+            None => runs.push(AnchoredRun { anchor: label, frames: label..count, backward: false, kept: label..count }),
+        }
+    }
+    runs
 }
 
 impl Default for PhysicsConfig {
@@ -271,4 +328,42 @@ fn slow_time_echoes(
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every snapshot kept once, by the run of the label nearest to it (ties to the earlier),
+    /// each run starting at its anchor and moving away from it.
+    #[test]
+    fn anchored_runs_keep_every_snapshot_once_from_its_nearest_label() {
+        for (labels, count) in [(vec![10, 20], 30), (vec![0], 7), (vec![6], 7), (vec![3, 4, 9], 12), (vec![5], 11)] {
+            let runs = anchored_runs(&labels, count);
+            let mut owner = vec![None; count];
+            for run in &runs {
+                assert!(run.kept.start >= run.frames.start && run.kept.end <= run.frames.end);
+                let start = if run.backward { run.frames.end - 1 } else { run.frames.start };
+                assert_eq!(start, run.anchor, "{labels:?}: a run starts at its anchor");
+                for s in run.kept.clone() {
+                    assert!(owner[s].is_none(), "{labels:?}: snapshot {s} kept twice");
+                    owner[s] = Some(run.anchor);
+                }
+            }
+            for (s, anchor) in owner.iter().enumerate() {
+                let nearest = *labels.iter().min_by_key(|&&l| (l.abs_diff(s), l)).unwrap();
+                assert_eq!(*anchor, Some(nearest), "{labels:?}: snapshot {s}");
+            }
+        }
+        assert_eq!(
+            anchored_runs(&[10, 20], 30),
+            vec![
+                AnchoredRun { anchor: 10, frames: 0..11, backward: true, kept: 0..10 },
+                AnchoredRun { anchor: 10, frames: 10..16, backward: false, kept: 10..16 },
+                AnchoredRun { anchor: 20, frames: 16..21, backward: true, kept: 16..20 },
+                AnchoredRun { anchor: 20, frames: 20..30, backward: false, kept: 20..30 },
+            ]
+        );
+        assert!(anchored_runs(&[], 30).is_empty());
+    }
 }

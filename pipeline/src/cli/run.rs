@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use crate::run::{Evaluation, Run, RunConfig};
+use crate::run::{Evaluation, Run, RunConfig, RunError};
 
 /// Arguments shared by the run commands.
 #[derive(Debug, clap::Args)]
@@ -58,6 +58,9 @@ pub fn run_stage(args: &RunArgs, stage: Stage) -> anyhow::Result<Option<Evaluati
     let config = RunConfig::from_file(&crate::shipped::resolve(crate::shipped::Kind::Config, config)?)?;
     if let Some(bad) = args.label_curve.iter().find(|f| !(**f > 0.0 && **f <= 1.0)) {
         anyhow::bail!("--label-curve {bad}: label fractions must lie in (0, 1]");
+    }
+    if !args.label_curve.is_empty() && config.conditions_on_labels() {
+        return Err(RunError::AnchoredLabelCurve.into());
     }
     let mut run = Run::open(config, &args.out, !args.no_sim)?;
     match stage {

@@ -79,6 +79,10 @@ struct MadeFrom {
     corpus: PathBuf,
     train: Vec<bool>,
     feature_mean: Vec<f32>,
+    /// The labelled snapshots anchored runs start from (empty for the other runs, and in
+    /// files written before anchors existed).
+    #[serde(default)]
+    anchors: Vec<usize>,
 }
 
 /// What the tracker gave a corpus, kept beside its features file (`cache` of
@@ -92,9 +96,15 @@ struct Tracked {
 
 /// `corpus` with the physics condition of every snapshot in its frames (the origins and the
 /// columns of the module docs), the tracker run with `config` (its scene must be set) over the
-/// runs of the module docs. Its estimates are kept in the file `cache` and read from there
-/// instead where they were made from the same settings, corpus, split and features.
-pub fn with_physics_condition(config: &PhysicsConfig, mut corpus: Corpus, cache: &Path) -> Result<Corpus, RunError> {
+/// runs of the module docs, anchored runs from the labelled snapshots `anchors` (ascending).
+/// Its estimates are kept in the file `cache` and read from there instead where they were
+/// made from the same settings, corpus, split, features and anchors.
+pub fn with_physics_condition(
+    config: &PhysicsConfig,
+    mut corpus: Corpus,
+    anchors: &[usize],
+    cache: &Path,
+) -> Result<Corpus, RunError> {
     let (_, scene) = physics_scene(config)?;
     let region = &scene.flight;
     let centre = (region.min + region.max) * 0.5;
@@ -104,6 +114,7 @@ pub fn with_physics_condition(config: &PhysicsConfig, mut corpus: Corpus, cache:
         corpus: corpus.dir.clone(),
         train: corpus.frames.train.clone(),
         feature_mean: corpus.feature_mean.clone(),
+        anchors: if config.runs == TrackedRuns::Anchored { anchors.to_vec() } else { Vec::new() },
     };
     let kept = std::fs::read(cache)
         .ok()
@@ -116,7 +127,7 @@ pub fn with_physics_condition(config: &PhysicsConfig, mut corpus: Corpus, cache:
         }
         None => {
             eprintln!("[run] physics condition: tracking the corpus {}", corpus.dir.display());
-            let tracked = Tracked { made_from, estimates: track(config, &corpus)? };
+            let tracked = Tracked { estimates: track(config, &corpus, &made_from.anchors)?, made_from };
             let text = serde_json::to_vec(&tracked).expect("plain numbers and strings");
             skysense_learn::atomic::write_bytes(cache, &text)?;
             tracked.estimates
@@ -136,8 +147,8 @@ pub fn with_physics_condition(config: &PhysicsConfig, mut corpus: Corpus, cache:
 }
 
 /// The tracker's estimate of every snapshot of `corpus` (`None` where no track was alive), over
-/// the runs of the module docs.
-fn track(config: &PhysicsConfig, corpus: &Corpus) -> Result<Vec<Option<Estimate>>, RunError> {
+/// the runs of the module docs (anchored runs from the labelled snapshots `anchors`).
+fn track(config: &PhysicsConfig, corpus: &Corpus, anchors: &[usize]) -> Result<Vec<Option<Estimate>>, RunError> {
     let n = corpus.snapshots();
     let (train, test): (Vec<usize>, Vec<usize>) = (0..n).partition(|&i| corpus.frames.train[i]);
     let everyone: Vec<usize> = (0..corpus.receivers.len()).collect();
@@ -150,10 +161,10 @@ fn track(config: &PhysicsConfig, corpus: &Corpus) -> Result<Vec<Option<Estimate>
     let mut estimates = vec![None; n];
     let parts = match config.runs {
         TrackedRuns::Split => vec![train, test],
-        TrackedRuns::Flights => vec![(0..n).collect()],
+        TrackedRuns::Flights | TrackedRuns::Anchored => vec![(0..n).collect()],
     };
     for part in &parts {
-        let found = localize_snapshots(config, corpus, part, &everyone, (false, true), None, &bar)?;
+        let found = localize_snapshots(config, corpus, part, &everyone, (false, true), None, anchors, &bar)?;
         for (&i, point) in part.iter().zip(found.track) {
             estimates[i] = point.map(|p: TrackPoint| Estimate {
                 position_m: p.position.to_array(),

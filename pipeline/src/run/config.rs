@@ -46,7 +46,7 @@
 //! [physics]                         # the physics methods: the scene they believe, clutter window
 //! scene = "../scenes/ilmenau-twin.toml"
 //! clutter_window = 64
-//! runs = "split"                    # the tracker's runs: "split" (test ends apart) or "flights" (whole)
+//! runs = "split"                    # the tracker's runs: "split" (test ends apart), "flights" (whole) or "anchored" (outward from the labels)
 //!
 //! [model]                           # skysense_learn::SkySenseConfig (backbone, sizes, device, ...)
 //! backbone.kind = "mlp"
@@ -65,6 +65,7 @@ use skysense_learn::{Augmentation, BaselineConfig, Fusion, Method};
 
 use super::condition::Condition;
 use super::corpus::Stations;
+use crate::localize::TrackedRuns;
 
 /// What is wrong with a run file.
 #[derive(Debug, thiserror::Error)]
@@ -361,6 +362,12 @@ impl RunConfig {
     /// Whether the learned methods see the physics tracker's estimate (`condition`).
     pub fn conditions_on_physics(&self) -> bool {
         self.condition.contains(&Condition::Physics)
+    }
+
+    /// Whether that estimate starts from the run's labels (`[physics] runs = "anchored"`), so
+    /// that the learned methods' inputs depend on which snapshots are labelled.
+    pub fn conditions_on_labels(&self) -> bool {
+        self.conditions_on_physics() && self.physics.runs == TrackedRuns::Anchored
     }
 
     fn validate(&self, path: &Path) -> Result<(), RunConfigError> {

@@ -110,8 +110,8 @@ impl RunData {
         }
         let physics = config.conditions_on_physics();
         if physics {
-            target =
-                condition::with_physics_condition(&target_physics, target, &tracked_estimates_file(out, "target", 0))?;
+            let cache = tracked_estimates_file(out, "target", 0);
+            target = condition::with_physics_condition(&target_physics, target, &labels, &cache)?;
         }
         // The sources are the simulator's own scene: their tracker believes the survey.
         let source_physics = PhysicsConfig { scene_fit: Default::default(), ..config.physics.clone() };
@@ -125,11 +125,13 @@ impl RunData {
                 // serves stage I and stage II (its labels are all kept).
                 source.frames.train.fill(true);
                 if physics {
-                    source = condition::with_physics_condition(
-                        &source_physics,
-                        source,
-                        &tracked_estimates_file(out, "source", i),
-                    )?;
+                    // Anchored runs start from as many labels as the target has: drawn as the
+                    // target's are, so that the condition is alike in both.
+                    let frames = &source.frames;
+                    let anchors =
+                        labels::select_labels(&frames.flights, &frames.train, config.label_fraction, config.seed);
+                    let cache = tracked_estimates_file(out, "source", i);
+                    source = condition::with_physics_condition(&source_physics, source, &anchors, &cache)?;
                 }
                 sources.push(source);
             }
@@ -301,6 +303,9 @@ impl Run {
     /// sharing this run's stage I; writes `report/label_curve.json` and `report/label_curve.png`.
     pub fn label_curve(&mut self, fractions: &[f64], evaluated: &Evaluation) -> Result<(), RunError> {
         let config = &self.config;
+        if config.conditions_on_labels() {
+            return Err(RunError::AnchoredLabelCurve);
+        }
         let mut points = vec![(config.label_fraction, evaluated.headline_mean_cm())];
         let own_labels = std::mem::take(&mut self.data.labels);
         for &fraction in fractions.iter().filter(|f| **f != config.label_fraction) {

@@ -18,13 +18,16 @@ use std::path::Path;
 use indicatif::ProgressBar;
 use nalgebra::Matrix3;
 use skysense_learn::Spread;
-use skysense_sim::{DirectLocalizer, PositionPrior, Scene, Simulator, Vec3};
+use skysense_sim::{DirectLocalizer, Hypothesis, PositionPrior, Scene, Simulator, TrackPoint, Vec3};
 
 use super::predict::ViewPrediction;
 use super::{Corpus, RunData, RunError};
 use crate::dataset::scan_scenarios;
 use crate::eval::FUSION_VIEW;
-use crate::localize::{localize, receiver_slots, scene_frames, Localization, PhysicsConfig, TrackedRuns};
+use crate::localize::{
+    anchored_runs, localize, receiver_slots, scene_frames, AnchoredRun, Localization, PhysicsConfig, TrackedRuns,
+    ANCHOR_STD_M,
+};
 
 /// The covariance of a tracked snapshot whose fit gave none (or that no track reached): not
 /// finite, so calibration counts it as unusable.
@@ -67,6 +70,7 @@ pub fn physics_prediction(
         taking_part,
         (snapshot_fits, track),
         priors.as_deref(),
+        &data.labels,
         &ProgressBar::hidden(),
     )?;
     let fallback = data.labelled_mean();
@@ -104,9 +108,11 @@ pub fn physics_prediction(
 /// The physics localizer ([`crate::localize`], the scene of `config`) over the snapshots
 /// `snapshots` (ascending) of `corpus` with only the receivers `taking_part` (indices into its
 /// receivers) observing: each run of consecutive snapshots of one flight is localized alone,
-/// its global fits where `snapshot_fits` and its tracker where `track`, with `priors` (one per
-/// snapshot) where given. The fixes and track points come back in the order of `snapshots`
-/// (empty where not asked for); `progress` counts the snapshots done.
+/// its global fits where `snapshot_fits` and its tracker where `track` (over the runs of
+/// `config.runs`; `anchors`, ascending, are the labelled snapshots that
+/// [`TrackedRuns::Anchored`] starts from), with `priors` (one per snapshot) where given. The
+/// fixes and track points come back in the order of `snapshots` (empty where not asked for);
+/// `progress` counts the snapshots done.
 pub fn localize_snapshots(
     config: &PhysicsConfig,
     corpus: &Corpus,
@@ -114,6 +120,7 @@ pub fn localize_snapshots(
     taking_part: &[usize],
     (snapshot_fits, track): (bool, bool),
     priors: Option<&[Option<PositionPrior>]>,
+    anchors: &[usize],
     progress: &ProgressBar,
 ) -> Result<Localization, RunError> {
     let (scene_path, scene) = physics_scene(config)?;
@@ -133,32 +140,71 @@ pub fn localize_snapshots(
             next += 1;
         }
         let wanted: Vec<usize> = snapshots[first..next].iter().map(|&s| s - offset).collect();
+        let labels: Vec<usize> =
+            anchors.iter().filter(|&&s| (offset..offset + count).contains(&s)).map(|&s| s - offset).collect();
         // The snapshot fits always over the asked runs; with whole flights the tracker apart.
-        let whole = track && config.runs == TrackedRuns::Flights;
-        let passes = match whole {
-            true => vec![
-                (tracked_runs(&wanted, count, false), snapshot_fits, false),
-                (tracked_runs(&wanted, count, true), false, true),
+        let whole = track && config.runs != TrackedRuns::Split;
+        let anchored = config.runs == TrackedRuns::Anchored && !labels.is_empty() && !wanted.is_empty();
+        let passes = match (whole, anchored) {
+            (true, true) => {
+                let runs = anchored_runs(&labels, count);
+                let from = |r: &AnchoredRun| (r.frames.clone(), Some((r.anchor, r.backward, r.kept.clone())));
+                vec![
+                    (unanchored(tracked_runs(&wanted, count, false)), snapshot_fits, false),
+                    (runs.iter().map(from).collect(), false, true),
+                ]
+            }
+            (true, false) => vec![
+                (unanchored(tracked_runs(&wanted, count, false)), snapshot_fits, false),
+                (unanchored(tracked_runs(&wanted, count, true)), false, true),
             ],
-            false => vec![(tracked_runs(&wanted, count, false), snapshot_fits, track)],
+            (false, _) => vec![(unanchored(tracked_runs(&wanted, count, false)), snapshot_fits, track)],
         };
+        // A flight's estimates in flight order, gathered from its runs (an anchored run keeps
+        // only its own part, so the runs' snapshots can overlap at the anchors).
+        let mut fixes: Vec<Option<Hypothesis>> = vec![None; count];
+        let mut points: Vec<Option<TrackPoint>> = vec![None; count];
+        let asked = |local: usize| wanted.binary_search(&local).ok();
         for (runs, fits, tracks) in passes.into_iter().filter(|&(_, fits, tracks)| fits || tracks) {
-            for run in runs {
-                let frames = scene_frames(&localizer, &slots, &channels, taking_part, config, run.clone())?;
+            for (run, anchor) in runs {
+                let mut frames = scene_frames(&localizer, &slots, &channels, taking_part, config, run.clone())?;
                 // A snapshot the run holds but nobody asked for has no prior and is not returned.
-                let asked = |local: usize| wanted.binary_search(&local).ok();
-                let run_priors: Option<Vec<Option<PositionPrior>>> =
-                    priors.map(|p| run.clone().map(|local| asked(local).and_then(|j| p[first + j])).collect());
+                let mut order: Vec<usize> = run.clone().collect();
+                let mut run_priors: Option<Vec<Option<PositionPrior>>> =
+                    priors.map(|p| order.iter().map(|&local| asked(local).and_then(|j| p[first + j])).collect());
+                let mut kept = run.clone();
+                if let Some((label, backward, own)) = anchor {
+                    if backward {
+                        frames.reverse();
+                        order.reverse();
+                        run_priors.iter_mut().for_each(|p| p.reverse());
+                    }
+                    let [x, y, z] = corpus.positions_m[offset + label];
+                    let prior = PositionPrior::new(Vec3::new(x, y, z), Matrix3::identity() * ANCHOR_STD_M.powi(2));
+                    run_priors.get_or_insert_with(|| vec![None; order.len()])[0] = prior;
+                    kept = own;
+                }
                 let tracker = tracks.then_some(config.tracker);
                 let found = localize(&localizer, fits, tracker, interval_s, &frames, run_priors.as_deref())
                     .map_err(|source| RunError::Physics { corpus: corpus.dir.clone(), source })?;
-                let keep = |k: &usize| asked(run.start + k).is_some();
-                all.fixes.extend(found.fixes.into_iter().enumerate().filter(|(k, _)| keep(k)).map(|(_, f)| f));
-                all.track.extend(found.track.into_iter().enumerate().filter(|(k, _)| keep(k)).map(|(_, t)| t));
+                for (k, &local) in order.iter().enumerate().filter(|(_, &l)| kept.contains(&l)) {
+                    if let Some(fix) = found.fixes.get(k) {
+                        fixes[local] = fix.clone();
+                    }
+                    if let Some(point) = found.track.get(k) {
+                        points[local] = point.clone();
+                    }
+                }
                 if tracks || !track {
-                    progress.inc(run.clone().filter(|&local| asked(local).is_some()).count() as u64);
+                    progress.inc(kept.filter(|&local| asked(local).is_some()).count() as u64);
                 }
             }
+        }
+        if snapshot_fits {
+            all.fixes.extend(wanted.iter().map(|&local| fixes[local].clone()));
+        }
+        if track {
+            all.track.extend(wanted.iter().map(|&local| points[local].clone()));
         }
         offset += count;
     }
@@ -170,6 +216,11 @@ pub fn localize_snapshots(
         });
     }
     Ok(all)
+}
+
+/// `runs` with no anchor: tracked forward from their first snapshot.
+fn unanchored(runs: Vec<Range<usize>>) -> Vec<(Range<usize>, Option<(usize, bool, Range<usize>)>)> {
+    runs.into_iter().map(|r| (r, None)).collect()
 }
 
 /// The tracker's runs (flight-local ranges, ascending) over a flight of `count` snapshots of
@@ -213,7 +264,7 @@ mod tests {
     }
 
     #[test]
-    fn whole_flights_give_the_asked_snapshots_the_flight_track() {
+    fn whole_and_anchored_flights_give_the_asked_snapshots_their_runs_tracks() {
         use crate::run::Stations;
         use crate::synth::{synthesize, SynthSettings};
         use skysense_dsp::frontend::FrontEndConfig;
@@ -247,12 +298,15 @@ mod tests {
         let priors: Vec<Option<PositionPrior>> = asked.iter().map(|&s| prior(s)).collect();
         let everyone: Vec<usize> = (0..corpus.receivers.len()).collect();
         let config = PhysicsConfig { scene: Some(twin), runs: TrackedRuns::Flights, ..PhysicsConfig::default() };
+        // Two labels in the first flight, none in the second (tracked whole when anchored).
+        let anchors = [20, 25];
         let found = |runs| {
             let config = PhysicsConfig { runs, ..config.clone() };
-            localize_snapshots(&config, &corpus, &asked, &everyone, (true, true), Some(&priors), &ProgressBar::hidden())
-                .unwrap()
+            let bar = ProgressBar::hidden();
+            localize_snapshots(&config, &corpus, &asked, &everyone, (true, true), Some(&priors), &anchors, &bar).unwrap()
         };
         let (whole, split) = (found(TrackedRuns::Flights), found(TrackedRuns::Split));
+        let anchored = found(TrackedRuns::Anchored);
 
         // The other route: `localize` over each flight's frames, with the asked snapshots'
         // priors in their places, read at the asked snapshots.
@@ -261,6 +315,7 @@ mod tests {
         let slots = receiver_slots(&sim, &corpus.receivers).unwrap();
         let localizer = DirectLocalizer::new(&sim, config.localizer);
         let mut expected = Localization { fixes: Vec::new(), track: Vec::new() };
+        let mut from_anchors = Vec::new();
         for (f, scenario) in scan_scenarios(&corpus.dir).unwrap().iter().enumerate() {
             let channels = corpus.channels(scenario).unwrap();
             let frames = scene_frames(&localizer, &slots, &channels, &everyone, &config, 0..count).unwrap();
@@ -270,7 +325,35 @@ mod tests {
             let flight = localize(&localizer, false, Some(config.tracker), interval_s, &frames, Some(&placed)).unwrap();
             expected.fixes.extend(local.iter().map(|&s| localizer.locate(&frames[s]).unwrap().into_iter().next()));
             expected.track.extend(local.iter().map(|&s| flight.track[s].clone()));
+            if f == 1 {
+                from_anchors.extend(local.iter().map(|&s| flight.track[s].clone()));
+                continue;
+            }
+            // The first flight's ends by hand: backward in time from the first label (its
+            // position the prior of the run's first frame), forward from the second.
+            let label = |s: usize| {
+                let [x, y, z] = corpus.positions_m[s];
+                PositionPrior::new(Vec3::new(x, y, z), Matrix3::identity() * ANCHOR_STD_M.powi(2))
+            };
+            let backward: Vec<usize> = (0..=anchors[0]).rev().collect();
+            let mut before: Vec<Option<PositionPrior>> = backward.iter().map(|&s| placed[s]).collect();
+            before[0] = label(anchors[0]);
+            let reversed: Vec<_> = backward.iter().map(|&s| frames[s].clone()).collect();
+            let early = localize(&localizer, false, Some(config.tracker), interval_s, &reversed, Some(&before)).unwrap();
+            let mut after: Vec<Option<PositionPrior>> = placed[anchors[1]..].to_vec();
+            after[0] = label(anchors[1]);
+            let forward = &frames[anchors[1]..];
+            let late = localize(&localizer, false, Some(config.tracker), interval_s, forward, Some(&after)).unwrap();
+            for &s in &local {
+                from_anchors.push(match s < anchors[0] {
+                    true => early.track[anchors[0] - s].clone(),
+                    false => late.track[s - anchors[1]].clone(),
+                });
+            }
         }
+        assert_eq!(anchored.track, from_anchors, "the ends tracked outward from the nearest labels");
+        assert_eq!(anchored.fixes, expected.fixes, "anchors do not touch the snapshot fits");
+        assert_ne!(anchored.track, whole.track);
         assert_eq!(whole.track, expected.track, "the tracker followed each flight whole");
         assert_eq!(whole.fixes, expected.fixes, "a snapshot's fit does not depend on its run");
         assert_eq!(split.fixes, expected.fixes);
