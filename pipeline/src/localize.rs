@@ -137,7 +137,12 @@ pub fn anchored_runs(labels: &[usize], count: usize) -> Vec<AnchoredRun> {
                 let middle = label + (next - label) / 2 + 1;
                 runs.push(AnchoredRun { anchor: label, frames: label..middle, backward: false, kept: label..middle });
                 if middle < next {
-                    runs.push(AnchoredRun { anchor: next, frames: middle..next + 1, backward: true, kept: middle..next });
+                    runs.push(AnchoredRun {
+                        anchor: next,
+                        frames: middle..next + 1,
+                        backward: true,
+                        kept: middle..next,
+                    });
                 }
             }
             None => runs.push(AnchoredRun { anchor: label, frames: label..count, backward: false, kept: label..count }),

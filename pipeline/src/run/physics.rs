@@ -147,12 +147,8 @@ pub fn localize_snapshots(
         let anchored = config.runs == TrackedRuns::Anchored && !labels.is_empty() && !wanted.is_empty();
         let passes = match (whole, anchored) {
             (true, true) => {
-                let runs = anchored_runs(&labels, count);
-                let from = |r: &AnchoredRun| (r.frames.clone(), Some((r.anchor, r.backward, r.kept.clone())));
-                vec![
-                    (unanchored(tracked_runs(&wanted, count, false)), snapshot_fits, false),
-                    (runs.iter().map(from).collect(), false, true),
-                ]
+                let runs = anchored_runs(&labels, count).into_iter().map(|r| (r.frames.clone(), Some(r))).collect();
+                vec![(unanchored(tracked_runs(&wanted, count, false)), snapshot_fits, false), (runs, false, true)]
             }
             (true, false) => vec![
                 (unanchored(tracked_runs(&wanted, count, false)), snapshot_fits, false),
@@ -173,16 +169,16 @@ pub fn localize_snapshots(
                 let mut run_priors: Option<Vec<Option<PositionPrior>>> =
                     priors.map(|p| order.iter().map(|&local| asked(local).and_then(|j| p[first + j])).collect());
                 let mut kept = run.clone();
-                if let Some((label, backward, own)) = anchor {
-                    if backward {
+                if let Some(anchor) = anchor {
+                    if anchor.backward {
                         frames.reverse();
                         order.reverse();
                         run_priors.iter_mut().for_each(|p| p.reverse());
                     }
-                    let [x, y, z] = corpus.positions_m[offset + label];
+                    let [x, y, z] = corpus.positions_m[offset + anchor.anchor];
                     let prior = PositionPrior::new(Vec3::new(x, y, z), Matrix3::identity() * ANCHOR_STD_M.powi(2));
                     run_priors.get_or_insert_with(|| vec![None; order.len()])[0] = prior;
-                    kept = own;
+                    kept = anchor.kept;
                 }
                 let tracker = tracks.then_some(config.tracker);
                 let found = localize(&localizer, fits, tracker, interval_s, &frames, run_priors.as_deref())
@@ -219,7 +215,7 @@ pub fn localize_snapshots(
 }
 
 /// `runs` with no anchor: tracked forward from their first snapshot.
-fn unanchored(runs: Vec<Range<usize>>) -> Vec<(Range<usize>, Option<(usize, bool, Range<usize>)>)> {
+fn unanchored(runs: Vec<Range<usize>>) -> Vec<(Range<usize>, Option<AnchoredRun>)> {
     runs.into_iter().map(|r| (r, None)).collect()
 }
 
@@ -303,7 +299,8 @@ mod tests {
         let found = |runs| {
             let config = PhysicsConfig { runs, ..config.clone() };
             let bar = ProgressBar::hidden();
-            localize_snapshots(&config, &corpus, &asked, &everyone, (true, true), Some(&priors), &anchors, &bar).unwrap()
+            localize_snapshots(&config, &corpus, &asked, &everyone, (true, true), Some(&priors), &anchors, &bar)
+                .unwrap()
         };
         let (whole, split) = (found(TrackedRuns::Flights), found(TrackedRuns::Split));
         let anchored = found(TrackedRuns::Anchored);
@@ -339,7 +336,8 @@ mod tests {
             let mut before: Vec<Option<PositionPrior>> = backward.iter().map(|&s| placed[s]).collect();
             before[0] = label(anchors[0]);
             let reversed: Vec<_> = backward.iter().map(|&s| frames[s].clone()).collect();
-            let early = localize(&localizer, false, Some(config.tracker), interval_s, &reversed, Some(&before)).unwrap();
+            let early =
+                localize(&localizer, false, Some(config.tracker), interval_s, &reversed, Some(&before)).unwrap();
             let mut after: Vec<Option<PositionPrior>> = placed[anchors[1]..].to_vec();
             after[0] = label(anchors[1]);
             let forward = &frames[anchors[1]..];
