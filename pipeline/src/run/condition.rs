@@ -164,7 +164,7 @@ fn track(config: &PhysicsConfig, corpus: &Corpus, anchors: &[usize]) -> Result<V
         TrackedRuns::Flights | TrackedRuns::Anchored => vec![(0..n).collect()],
     };
     for part in &parts {
-        let found = localize_snapshots(config, corpus, part, &everyone, (false, true), None, anchors, &bar)?;
+        let found = localize_snapshots(config, corpus, part, &everyone, (false, true), (None, anchors), &bar)?;
         for (&i, point) in part.iter().zip(found.track) {
             estimates[i] = point.map(|p: TrackPoint| Estimate {
                 position_m: p.position.to_array(),

@@ -69,8 +69,7 @@ pub fn physics_prediction(
         test,
         taking_part,
         (snapshot_fits, track),
-        priors.as_deref(),
-        &data.labels,
+        (priors.as_deref(), &data.labels),
         &ProgressBar::hidden(),
     )?;
     let fallback = data.labelled_mean();
@@ -119,8 +118,7 @@ pub fn localize_snapshots(
     snapshots: &[usize],
     taking_part: &[usize],
     (snapshot_fits, track): (bool, bool),
-    priors: Option<&[Option<PositionPrior>]>,
-    anchors: &[usize],
+    (priors, anchors): (Option<&[Option<PositionPrior>]>, &[usize]),
     progress: &ProgressBar,
 ) -> Result<Localization, RunError> {
     let (scene_path, scene) = physics_scene(config)?;
@@ -299,7 +297,7 @@ mod tests {
         let found = |runs| {
             let config = PhysicsConfig { runs, ..config.clone() };
             let bar = ProgressBar::hidden();
-            localize_snapshots(&config, &corpus, &asked, &everyone, (true, true), Some(&priors), &anchors, &bar)
+            localize_snapshots(&config, &corpus, &asked, &everyone, (true, true), (Some(&priors), &anchors), &bar)
                 .unwrap()
         };
         let (whole, split) = (found(TrackedRuns::Flights), found(TrackedRuns::Split));
