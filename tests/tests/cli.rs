@@ -352,3 +352,23 @@ fn bound_maps_the_flight_region_per_altitude_and_terms() {
         assert!(String::from_utf8_lossy(&out.stderr).contains(want), "{}", String::from_utf8_lossy(&out.stderr));
     }
 }
+
+/// A label curve retrains at other label fractions; a physics condition anchored at the run's
+/// own labels would give every fraction those labels, so the request is refused before the run
+/// folder is touched.
+#[test]
+fn a_label_curve_over_a_condition_anchored_at_the_labels_is_refused_before_anything_runs() {
+    let dir = tempdir();
+    synth_twin(dir.path(), "corpus", 1, 8);
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/ilmenau-twin.toml");
+    let run = format!(
+        "target = [\"corpus\"]\ncondition = [\"csi\", \"physics\"]\n[physics]\nscene = {:?}\nruns = \"anchored\"\n",
+        scene.display().to_string()
+    );
+    std::fs::write(dir.path().join("anchored.toml"), run).unwrap();
+    let args = ["sim2real", "--config", "anchored.toml", "--out", "run", "--label-curve", "0.5"];
+    let out = skysense().current_dir(dir.path()).args(args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("label curve") && stderr.contains("anchored"), "{stderr}");
+    assert!(!dir.path().join("run").exists(), "nothing was written");
+}
