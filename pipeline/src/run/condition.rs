@@ -28,7 +28,10 @@
 //! and split with every receiver: a source corpus' flights whole, a target flight's training
 //! middle and its two test ends each alone, so that no test snapshot's estimate draws on a
 //! training snapshot's echoes or the other way round (with `[physics] runs = "flights"`, every
-//! flight whole). No label is used. The estimate is made
+//! flight whole). No label is used, except with `runs = "anchored"`: each flight is then
+//! tracked outward from its labelled snapshots, the target's the run's labels, a source's as
+//! many drawn the same way (its every snapshot is labelled, but the condition must look alike
+//! in both). The estimate is made
 //! with every receiver, so a view of one receiver alone (the report's per-receiver rows, a
 //! receiver subset's estimates) still carries what the others measured. What the tracker gave a
 //! corpus is kept beside its features file (`<kind>-<i>.physics.json`), so that a run opened
