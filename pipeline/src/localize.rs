@@ -104,19 +104,28 @@ pub enum TrackedRuns {
 pub const ANCHOR_STD_M: f64 = 0.1;
 
 /// One tracker run of [`TrackedRuns::Anchored`] over a flight (flight-local snapshots): started
-/// at the labelled snapshot `anchor`, over `frames` (which begins or, `backward`, ends at the
-/// anchor), of which it gives the estimates of `kept`.
+/// at the labelled snapshot `anchor` and run away from it over `kept` and the anchor
+/// ([`AnchoredRun::frames`]), it gives the estimates of `kept`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct AnchoredRun {
     /// The labelled snapshot the tracker starts at.
     pub anchor: usize,
-    /// The snapshots tracked, in time order (`anchor` is the first or, backward, the last).
-    pub frames: Range<usize>,
-    /// Whether the tracker runs backward in time (from `frames.end - 1` down).
-    pub backward: bool,
-    /// The snapshots whose estimates it gives: those of `frames` nearer its anchor than any
-    /// other label (ties go to the earlier one).
+    /// The snapshots whose estimates it gives, beside the anchor (which they start at, or end
+    /// just before): those nearer its anchor than any other label (ties go to the earlier one).
     pub kept: Range<usize>,
+}
+
+impl AnchoredRun {
+    /// Whether the tracker runs backward in time (the kept snapshots precede the anchor).
+    pub fn backward(&self) -> bool {
+        self.anchor >= self.kept.end
+    }
+
+    /// The snapshots tracked, in time order: the kept ones and the anchor (the first or,
+    /// backward, the last).
+    pub fn frames(&self) -> Range<usize> {
+        self.kept.start.min(self.anchor)..self.kept.end.max(self.anchor + 1)
+    }
 }
 
 /// The runs of [`TrackedRuns::Anchored`] over a flight of `count` snapshots with the labelled
@@ -128,24 +137,14 @@ pub fn anchored_runs(labels: &[usize], count: usize) -> Vec<AnchoredRun> {
     let mut runs = Vec::new();
     let Some(&first) = labels.first() else { return runs };
     if first > 0 {
-        runs.push(AnchoredRun { anchor: first, frames: 0..first + 1, backward: true, kept: 0..first });
+        runs.push(AnchoredRun { anchor: first, kept: 0..first });
     }
     for (i, &label) in labels.iter().enumerate() {
-        match labels.get(i + 1) {
-            Some(&next) => {
-                // Forward keeps label..=middle, backward from `next` keeps the rest before it.
-                let middle = label + (next - label) / 2 + 1;
-                runs.push(AnchoredRun { anchor: label, frames: label..middle, backward: false, kept: label..middle });
-                if middle < next {
-                    runs.push(AnchoredRun {
-                        anchor: next,
-                        frames: middle..next + 1,
-                        backward: true,
-                        kept: middle..next,
-                    });
-                }
-            }
-            None => runs.push(AnchoredRun { anchor: label, frames: label..count, backward: false, kept: label..count }),
+        // Forward keeps label..=middle, backward from the next label keeps the rest before it.
+        let middle = labels.get(i + 1).map_or(count, |&next| label + (next - label) / 2 + 1);
+        runs.push(AnchoredRun { anchor: label, kept: label..middle });
+        if let Some(&next) = labels.get(i + 1).filter(|&&next| middle < next) {
+            runs.push(AnchoredRun { anchor: next, kept: middle..next });
         }
     }
     runs
@@ -347,8 +346,9 @@ mod tests {
             let runs = anchored_runs(&labels, count);
             let mut owner = vec![None; count];
             for run in &runs {
-                assert!(run.kept.start >= run.frames.start && run.kept.end <= run.frames.end);
-                let start = if run.backward { run.frames.end - 1 } else { run.frames.start };
+                let frames = run.frames();
+                assert!(run.kept.start >= frames.start && run.kept.end <= frames.end);
+                let start = if run.backward() { frames.end - 1 } else { frames.start };
                 assert_eq!(start, run.anchor, "{labels:?}: a run starts at its anchor");
                 for s in run.kept.clone() {
                     assert!(owner[s].is_none(), "{labels:?}: snapshot {s} kept twice");
@@ -360,13 +360,15 @@ mod tests {
                 assert_eq!(*anchor, Some(nearest), "{labels:?}: snapshot {s}");
             }
         }
+        let runs: Vec<_> =
+            anchored_runs(&[10, 20], 30).into_iter().map(|r| (r.anchor, r.frames(), r.backward(), r.kept)).collect();
         assert_eq!(
-            anchored_runs(&[10, 20], 30),
+            runs,
             vec![
-                AnchoredRun { anchor: 10, frames: 0..11, backward: true, kept: 0..10 },
-                AnchoredRun { anchor: 10, frames: 10..16, backward: false, kept: 10..16 },
-                AnchoredRun { anchor: 20, frames: 16..21, backward: true, kept: 16..20 },
-                AnchoredRun { anchor: 20, frames: 20..30, backward: false, kept: 20..30 },
+                (10, 0..11, true, 0..10),
+                (10, 10..16, false, 10..16),
+                (20, 16..21, true, 16..20),
+                (20, 20..30, false, 20..30)
             ]
         );
         assert!(anchored_runs(&[], 30).is_empty());

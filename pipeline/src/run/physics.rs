@@ -143,16 +143,16 @@ pub fn localize_snapshots(
         // The snapshot fits always over the asked runs; with whole flights the tracker apart.
         let whole = track && config.runs != TrackedRuns::Split;
         let anchored = config.runs == TrackedRuns::Anchored && !labels.is_empty() && !wanted.is_empty();
-        let passes = match (whole, anchored) {
-            (true, true) => {
-                let runs = anchored_runs(&labels, count).into_iter().map(|r| (r.frames.clone(), Some(r))).collect();
-                vec![(unanchored(tracked_runs(&wanted, count, false)), snapshot_fits, false), (runs, false, true)]
+        let asked_runs = unanchored(tracked_runs(&wanted, count, false));
+        let passes = match whole {
+            true => {
+                let tracker_runs = match anchored {
+                    true => anchored_runs(&labels, count).into_iter().map(|r| (r.frames(), Some(r))).collect(),
+                    false => unanchored(tracked_runs(&wanted, count, true)),
+                };
+                vec![(asked_runs, snapshot_fits, false), (tracker_runs, false, true)]
             }
-            (true, false) => vec![
-                (unanchored(tracked_runs(&wanted, count, false)), snapshot_fits, false),
-                (unanchored(tracked_runs(&wanted, count, true)), false, true),
-            ],
-            (false, _) => vec![(unanchored(tracked_runs(&wanted, count, false)), snapshot_fits, track)],
+            false => vec![(asked_runs, snapshot_fits, track)],
         };
         // A flight's estimates in flight order, gathered from its runs (an anchored run keeps
         // only its own part, so the runs' snapshots can overlap at the anchors).
@@ -168,7 +168,7 @@ pub fn localize_snapshots(
                     priors.map(|p| order.iter().map(|&local| asked(local).and_then(|j| p[first + j])).collect());
                 let mut kept = run.clone();
                 if let Some(anchor) = anchor {
-                    if anchor.backward {
+                    if anchor.backward() {
                         frames.reverse();
                         order.reverse();
                         run_priors.iter_mut().for_each(|p| p.reverse());

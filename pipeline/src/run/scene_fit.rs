@@ -150,19 +150,17 @@ fn best_top(tried: &[(f64, Vec<f64>)], counted: impl Fn(usize) -> bool) -> f64 {
 fn moved_scene(config: &PhysicsConfig, building: &str, top: f64) -> Result<Option<Scene>, RunError> {
     let mut moved = config.clone();
     moved.tops.insert(building.to_string(), top);
-    let invalid = |source: &SceneError, asked: fn(&Problem) -> bool| matches!(source, SceneError::Invalid { problem, .. } if asked(problem));
     match physics_scene(&moved) {
         Ok((_, scene)) => Ok(Some(scene)),
-        Err(RunError::PhysicsScene { source, .. })
-            if invalid(&source, |p| matches!(p, Problem::InsideSolid { .. } | Problem::FlightRegionInsideSolid)) =>
-        {
-            Ok(None)
-        }
-        Err(RunError::PhysicsScene { source, .. })
-            if invalid(&source, |p| matches!(p, Problem::MeshTop | Problem::UnknownBuilding { .. })) =>
-        {
-            Err(RunError::SceneFitBuilding { building: building.into() })
-        }
+        Err(RunError::PhysicsScene { scene, source }) => match *source {
+            SceneError::Invalid { problem: Problem::InsideSolid { .. } | Problem::FlightRegionInsideSolid, .. } => {
+                Ok(None)
+            }
+            SceneError::Invalid { problem: Problem::MeshTop | Problem::UnknownBuilding { .. }, .. } => {
+                Err(RunError::SceneFitBuilding { building: building.into() })
+            }
+            other => Err(RunError::PhysicsScene { scene, source: Box::new(other) }),
+        },
         Err(e) => Err(e),
     }
 }
