@@ -75,6 +75,10 @@ pub struct Hypothesis {
     pub explained: f64,
     /// Covariance of the fit (m^2), `None` where its normal matrix is singular.
     pub covariance_m2: Option<Matrix3<f64>>,
+    /// Per receiver (scene order), the echo gain `|alpha_m|` the fit needs: the data's echo
+    /// against the scene's model of it, 1 where the echo is as strong as the model predicts
+    /// (the UAV's RCS, the path gains); 0 where the receiver has no UAV path there.
+    pub gains: Vec<f64>,
 }
 
 /// One receiver's echo phase turn between two frames `dt` apart, against the motion a track
@@ -440,7 +444,7 @@ impl<'a> DirectLocalizer<'a> {
         }
         let residual_variance = (1.0 - fit.explained).max(0.0) * energy / (self.entries * echoes.len()).max(1) as f64;
         let covariance_m2 = fit.normal.and_then(|(h, _)| h.try_inverse()).map(|inv| inv * (residual_variance / 2.0));
-        Hypothesis { position: p, explained: fit.explained, covariance_m2 }
+        Hypothesis { position: p, explained: fit.explained, covariance_m2, gains: fit.gains }
     }
 
     /// The scene's model fitted at `p`: the explained share of the echoes' `energy` and the
@@ -450,6 +454,7 @@ impl<'a> DirectLocalizer<'a> {
     fn fit_at(&self, echoes: &[Vec<Complex64>], energy: f64, p: Vec3) -> Fit {
         let state = TargetState { position: p, velocity: Vec3::ZERO };
         let (mut h, mut b, mut explained) = (Matrix3::zeros(), Vector3::zeros(), 0.0);
+        let mut gains = vec![0.0; echoes.len()];
         for (rx, (paths, y)) in self.sim.target_paths_of_all(&state).iter().zip(echoes).enumerate() {
             let Some((g, derivative)) = echo_columns(self.sim, rx, &state, paths, EchoTerms::Scene) else { continue };
             // One model column g: the projection's coefficients are (g^H D) / |g|^2, and the
@@ -461,6 +466,7 @@ impl<'a> DirectLocalizer<'a> {
             }
             explained += dot.norm_sqr() / norm;
             let alpha = dot / norm;
+            gains[rx] = alpha.norm();
             // The derivative D (entries x 3) is stored column by column.
             let d: [&[Complex64]; 3] = std::array::from_fn(|a| &derivative.as_slice()[a * g.len()..(a + 1) * g.len()]);
             let coefficient: [Complex64; 3] =
@@ -477,7 +483,7 @@ impl<'a> DirectLocalizer<'a> {
                 }
             }
         }
-        Fit { explained: explained / energy, normal: (h != Matrix3::zeros()).then_some((h, b)) }
+        Fit { explained: explained / energy, normal: (h != Matrix3::zeros()).then_some((h, b)), gains }
     }
 }
 
@@ -487,6 +493,8 @@ struct Fit {
     explained: f64,
     /// `Re(J^H J)` and `Re(J^H r)`.
     normal: Option<(Matrix3<f64>, Vector3<f64>)>,
+    /// Per receiver, `|alpha_m|`.
+    gains: Vec<f64>,
 }
 
 /// A CFR's projection on a model column ([`projection`]).

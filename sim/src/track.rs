@@ -40,6 +40,13 @@
 //! the frame's worst ratio). With a `posterior_temperature` the smoothed point's covariance is
 //! that of a posterior over the tracks alive at the frame, each weighted by its smoothed score:
 //! it spreads over the heights the echoes leave open instead of the chosen fit's centimetres.
+//!
+//! Moving clutter (a car, walkers) echoes far more than a small UAV, and a fit onto its echo
+//! explains more of a frame's energy than the UAV's own, so it would lead. With a `gain_limit`
+//! a fit whose echo gain ([`Hypothesis::gains`], 1 where the echo is as strong as the scene's
+//! model of the UAV's) exceeds the limit at any receiver is not the UAV: it is not offered as
+//! a new track (a prior's own fit excepted), and a track whose refit needs it coasts through
+//! the frame on its prediction.
 
 use nalgebra::{Matrix3, Matrix3x6, Matrix6, Vector3, Vector6};
 use num_complex::Complex64;
@@ -101,12 +108,27 @@ pub struct TrackerConfig {
     /// covariance alone. Measured in BENCHMARKS.md: at 100 the NLL falls by orders of
     /// magnitude, and the CRPS can grow where far tracks keep a few percent of the weight.
     pub posterior_temperature: f64,
+    /// Largest echo gain a fit may need at any receiver and still be the UAV's
+    /// ([`Hypothesis::gains`]: 1 where the echo is as strong as the scene's model of it, the
+    /// UAV's RCS included; 0, the default: no limit). A car or a walker echoes tens to a
+    /// thousand times the power of a small UAV, and a fit onto its echo explains more energy
+    /// than the UAV's own, so it would lead the tracks: with a limit such fits are not
+    /// offered as new tracks, and a track whose refit needs more coasts through the frame on
+    /// its prediction. It takes CFRs on the scene's scale (a synthetic corpus of the scene, or
+    /// a calibrated recording); measured in BENCHMARKS.md.
+    pub gain_limit: f64,
 }
 
 impl TrackerConfig {
     /// The process noise's standard deviation per axis (m/s^2).
     fn acceleration(&self) -> Vector3<f64> {
         Vector3::new(self.acceleration_mps2, self.acceleration_mps2, self.vertical_acceleration_mps2)
+    }
+
+    /// Whether a fit's echo gains ([`Hypothesis::gains`]) are within `gain_limit` at every
+    /// receiver (always, without a limit).
+    fn plausible(&self, gains: &[f64]) -> bool {
+        self.gain_limit <= 0.0 || gains.iter().all(|&gain| gain <= self.gain_limit)
     }
 }
 
@@ -129,6 +151,7 @@ impl Default for TrackerConfig {
             ring_starts: 6,
             ring_tracks: 8,
             posterior_temperature: 0.0,
+            gain_limit: 0.0,
         }
     }
 }
@@ -258,18 +281,18 @@ impl<'a> Tracker<'a> {
                 refitted.iter().all(|t| (t.point.position - h.position).length() >= config.separation_m)
             };
             let mut hypotheses = self.localizer.locate(echoes).unwrap_or_default();
+            hypotheses.retain(|h| config.plausible(&h.gains));
             if let Some(prior) = prior {
                 hypotheses.push(self.localizer.refine_from(echoes, prior.mean(), REFINE_FROM_PRIOR));
             }
             let ringed = if config.ring_span_m > 0.0 { config.ring_tracks } else { 0 };
             let starts: Vec<Vec3> = refitted.iter().take(ringed).map(|t| t.point.position).collect();
-            hypotheses.extend(self.localizer.along_rings(
-                echoes,
-                &starts,
-                config.ring_span_m,
-                config.ring_step_m,
-                config.ring_starts,
-            ));
+            hypotheses.extend(
+                self.localizer
+                    .along_rings(echoes, &starts, config.ring_span_m, config.ring_step_m, config.ring_starts)
+                    .into_iter()
+                    .filter(|h| config.plausible(&h.gains)),
+            );
             let mut spawned: Vec<Hypothesis> = Vec::new();
             for hypothesis in hypotheses.into_iter().filter(far) {
                 if spawned.iter().all(|h| (h.position - hypothesis.position).length() >= config.separation_m) {
@@ -415,6 +438,12 @@ impl<'a> Tracker<'a> {
     fn filtered(&self, track: &Track, dt_s: f64, echoes: &[Vec<Complex64>]) -> Track {
         let (mut x, mut state) = track.predicted(dt_s, self.config.acceleration());
         let fit = self.localizer.refine_from(echoes, position_of(&x), self.config.refits);
+        if !self.config.plausible(&fit.gains) {
+            // Another echo than the UAV's took the fit: the track coasts through the frame,
+            // scored where it predicts the UAV.
+            let at_prediction = self.localizer.refine_from(echoes, position_of(&x), 0);
+            return Track { id: track.id, point: self.point(&x, &at_prediction), state, score: track.score };
+        }
         if let Some((updated, covariance)) =
             fit.covariance_m2.and_then(|r| update(&x, &state, &position_at(0.0), fit.position, &r))
         {

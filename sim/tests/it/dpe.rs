@@ -1,6 +1,7 @@
 //! Direct position estimation (`skysense_sim::dpe`) on ilmenau-twin CFRs: the refinement from
 //! within an interference fringe, the global fit on noiseless echoes, and bad input.
 
+use num_complex::Complex64;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use skysense_sim::{DirectLocalizer, DpeConfig, DpeError, Simulator, TargetState, Vec3};
@@ -26,6 +27,29 @@ fn refinement_converges_from_within_a_fringe() {
         assert!((fit.position - truth).length() < 1e-3, "{truth}: {fit:?}");
         assert!(fit.explained > 0.999_999 && fit.explained <= 1.0 + 1e-9, "{}", fit.explained);
     }
+}
+
+#[test]
+fn a_fit_reports_each_receivers_echo_gain_against_the_scenes_model() {
+    // The noiseless echo of each receiver scaled by a known complex amplitude (an RCS and a
+    // receiver gain the scene does not know): fitted at the truth, the gains are those
+    // amplitudes' magnitudes; far outside the scene they stay finite.
+    let sim = Simulator::new(&shipped("ilmenau-twin"));
+    let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
+    let truth = Vec3::new(30.0, 60.0, 30.0);
+    let amplitudes =
+        [Complex64::from_polar(0.5, 1.0), Complex64::from_polar(3.0, -2.0), Complex64::from_polar(1.0, 0.3)];
+    let mut scaled = echoes(&sim, &localizer, truth);
+    for (y, a) in scaled.iter_mut().zip(amplitudes) {
+        y.iter_mut().for_each(|v| *v *= a);
+    }
+    let fit = localizer.refine_from(&scaled, truth, 0);
+    assert_eq!(fit.gains.len(), amplitudes.len());
+    for (gain, a) in fit.gains.iter().zip(amplitudes) {
+        assert!((gain - a.norm()).abs() < 1e-4 * a.norm(), "{:?} against {amplitudes:?}", fit.gains);
+    }
+    let far = localizer.refine_from(&scaled, Vec3::new(-500.0, -500.0, 30.0), 0);
+    assert!(far.gains.iter().all(|g| g.is_finite() && *g >= 0.0), "{far:?}");
 }
 
 #[test]

@@ -6,6 +6,8 @@ use skysense_sim::{
     DirectLocalizer, DpeConfig, DpeError, PositionPrior, Simulator, TargetState, Tracker, TrackerConfig, Vec3,
 };
 
+use skysense_sim::clutter::{draw_movers, ClutterConfig, Mover};
+
 use crate::util::shipped;
 
 /// The static-free echoes of every receiver for the UAV at `state`, thermal noise drawn with `seed`.
@@ -140,4 +142,71 @@ fn a_prior_needs_a_positive_definite_covariance() {
     // (2, 1, 3) m off along the axes of standard deviations (2, 1, 3) m: one sigma each.
     assert!((prior.distance_squared(Vec3::new(3.0, 3.0, 6.0)) - 3.0).abs() < 1e-12);
     assert_eq!(prior.mean(), mean);
+}
+
+/// Every receiver's echo of the UAV at `state` (as [`echoes`]) with the echoes of `movers` at
+/// `t_s` (s) added: point scatterers seen directly, as the synthetic corpora's moving clutter.
+fn echoes_with_movers(
+    sim: &Simulator,
+    localizer: &DirectLocalizer,
+    state: &TargetState,
+    seed: u64,
+    movers: &[Mover],
+    t_s: f64,
+) -> Vec<Vec<Complex64>> {
+    let mut frame = echoes(sim, localizer, state, seed);
+    for (rx, y) in frame.iter_mut().enumerate() {
+        for mover in movers {
+            let paths = sim.scatterer_paths(rx, &mover.state_at(t_s), mover.scatterer(), 0);
+            for (v, m) in y.iter_mut().zip(&sim.cfr_of_paths(rx, &paths).data) {
+                *v += Complex64::new(m.re.into(), m.im.into());
+            }
+        }
+    }
+    frame
+}
+
+#[test]
+fn a_gain_limit_keeps_a_track_started_at_a_label_off_a_cars_echo() {
+    // The leg of the first test, its first frame labelled (a 0.1 m prior at the truth, as an
+    // anchored run starts), and a 10 m^2 car of the corpora's moving clutter in view of the
+    // receivers: its echo carries 5-23 times the UAV's energy. Where a fit onto the car's
+    // echo outscores the UAV's (car 17), the track goes 48 m off without a limit and stays
+    // within 6-9 m with `gain_limit` = 2; where the car's echo overlaps the UAV's in delay
+    // (cars 10 and 31) the limit can cost up to 10 m instead. Over the six visible cars of
+    // draws 0..40 and noise seeds 3000, 9000, 15000 the summed error with the limit was
+    // 0.51, 0.58 and 0.38 of that without; two of those seeds run here.
+    let scene = shipped("ilmenau-twin");
+    let sim = Simulator::new(&scene);
+    let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
+    let (start, v, dt) = (Vec3::new(5.0, 50.0, 30.0), Vec3::new(8.0, 7.5, 0.0), 0.01);
+    let car = ClutterConfig { cars: 1, ..ClutterConfig::default() };
+    for noise in [3000_u64, 15000] {
+        let mut sums = [0.0; 2];
+        for draw in [7_u64, 10, 17, 20, 28, 31] {
+            let movers = draw_movers(&car, &scene, 1.0, draw);
+            for (sum, gain_limit) in sums.iter_mut().zip([0.0, 2.0]) {
+                let mut tracker = Tracker::new(&localizer, TrackerConfig { gain_limit, ..TrackerConfig::default() });
+                let mut truths = Vec::new();
+                for i in 0..40 {
+                    let t = i as f64 * dt;
+                    let state = TargetState { position: start + v * t, velocity: v };
+                    let frame = echoes_with_movers(&sim, &localizer, &state, noise + i as u64, &movers, t);
+                    let label = PositionPrior::new(state.position, Matrix3::identity() * 0.01).expect("SPD");
+                    tracker.update_with(dt, &frame, (i == 0).then_some(&label)).expect("a fix");
+                    truths.push(state.position);
+                }
+                let smoothed = tracker.smoothed();
+                let errors: Vec<f64> = smoothed
+                    .iter()
+                    .zip(&truths)
+                    .skip(10)
+                    .map(|(p, x)| (p.as_ref().expect("a track").position - *x).length())
+                    .collect();
+                *sum += errors.iter().sum::<f64>() / errors.len() as f64;
+            }
+        }
+        eprintln!("noise {noise}: summed error {:.2} m without a gain limit, {:.2} m with", sums[0], sums[1]);
+        assert!(sums[1] < 0.75 * sums[0], "noise {noise}: {sums:?}");
+    }
 }
