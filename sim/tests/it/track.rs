@@ -17,6 +17,19 @@ fn echoes(sim: &Simulator, localizer: &DirectLocalizer, state: &TargetState, see
         .collect()
 }
 
+/// The mean distance (m) of `tracker`'s smoothed estimates from `truths` (one per frame taken)
+/// after the first 10 frames; every one of those frames must have an estimate.
+fn smoothed_mean_error(tracker: &Tracker, truths: &[Vec3]) -> f64 {
+    let errors: Vec<f64> = tracker
+        .smoothed()
+        .iter()
+        .zip(truths)
+        .skip(10)
+        .map(|(p, x)| (p.as_ref().expect("a track").position - *x).length())
+        .collect();
+    errors.iter().sum::<f64>() / errors.len() as f64
+}
+
 #[test]
 fn the_tracker_follows_a_straight_flight_better_than_snapshot_fixes() {
     // An 11 m/s leg at 30 m through ilmenau-twin, a frame every 10 ms with the scene's thermal
@@ -40,15 +53,8 @@ fn the_tracker_follows_a_straight_flight_better_than_snapshot_fixes() {
             }
             truths.push(state.position);
         }
-        let smoothed: Vec<f64> = tracker
-            .smoothed()
-            .iter()
-            .zip(&truths)
-            .skip(10)
-            .map(|(p, truth)| (p.as_ref().expect("every frame has data").position - *truth).length())
-            .collect();
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-        let (snapshot, causal, smoothed) = (mean(&snapshot), mean(&causal), mean(&smoothed));
+        let (snapshot, causal, smoothed) = (mean(&snapshot), mean(&causal), smoothed_mean_error(&tracker, &truths));
         eprintln!("noise {noise}: snapshot {snapshot:.2} m, tracker {causal:.2} m, smoother {smoothed:.2} m");
         assert!(causal < snapshot && smoothed < snapshot, "noise {noise}: {snapshot} {causal} {smoothed}");
     }
@@ -112,16 +118,7 @@ fn a_prior_brings_the_tracker_to_the_place_the_fits_alone_miss() {
                 guided.update_with(dt, &frame, Some(&prior)).expect("a fix");
                 truths.push(state.position);
             }
-            let mean_error = |t: &Tracker| {
-                let smoothed = t.smoothed();
-                let e: Vec<f64> = smoothed
-                    .iter()
-                    .zip(&truths)
-                    .skip(10)
-                    .map(|(p, x)| (p.as_ref().expect("a track").position - *x).length())
-                    .collect();
-                e.iter().sum::<f64>() / e.len() as f64
-            };
+            let mean_error = |t: &Tracker| smoothed_mean_error(t, &truths);
             let (plain, guided) = (mean_error(&plain), mean_error(&guided));
             eprintln!("noise {noise}, leg {leg}: tracker alone {plain:.2} m, with the prior {guided:.2} m");
             assert!(guided <= plain.max(offset.length()) + 0.5, "noise {noise}, leg {leg}: {plain} {guided}");
@@ -196,14 +193,7 @@ fn a_gain_limit_keeps_a_track_started_at_a_label_off_a_cars_echo() {
                     tracker.update_with(dt, &frame, (i == 0).then_some(&label)).expect("a fix");
                     truths.push(state.position);
                 }
-                let smoothed = tracker.smoothed();
-                let errors: Vec<f64> = smoothed
-                    .iter()
-                    .zip(&truths)
-                    .skip(10)
-                    .map(|(p, x)| (p.as_ref().expect("a track").position - *x).length())
-                    .collect();
-                *sum += errors.iter().sum::<f64>() / errors.len() as f64;
+                *sum += smoothed_mean_error(&tracker, &truths);
             }
         }
         eprintln!("noise {noise}: summed error {:.2} m without a gain limit, {:.2} m with", sums[0], sums[1]);
