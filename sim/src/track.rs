@@ -434,7 +434,7 @@ impl<'a> Tracker<'a> {
     /// `track` predicted `dt_s` on, refitted to `echoes` from the prediction and updated with the
     /// fit (where its covariance is regular; else the prediction stands) and with the phase
     /// turns since the frame before ([`Tracker::turned`]); the velocity bounded by the largest
-    /// speed.
+    /// speed. A refit beyond the gain limit leaves the prediction alone, scored by the fit there.
     fn filtered(&self, track: &Track, dt_s: f64, echoes: &[Vec<Complex64>]) -> Track {
         let (mut x, mut state) = track.predicted(dt_s, self.config.acceleration());
         let fit = self.localizer.refine_from(echoes, position_of(&x), self.config.refits);
