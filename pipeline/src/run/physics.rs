@@ -144,15 +144,15 @@ pub fn localize_snapshots(
         let whole = track && config.runs != TrackedRuns::Split;
         let anchored = config.runs == TrackedRuns::Anchored && !labels.is_empty() && !wanted.is_empty();
         let asked_runs = unanchored(tracked_runs(&wanted, count, false));
-        let passes = match whole {
-            true => {
-                let tracker_runs = match anchored {
-                    true => anchored_runs(&labels, count).into_iter().map(|r| (r.frames(), Some(r))).collect(),
-                    false => unanchored(tracked_runs(&wanted, count, true)),
-                };
-                vec![(asked_runs, snapshot_fits, false), (tracker_runs, false, true)]
-            }
-            false => vec![(asked_runs, snapshot_fits, track)],
+        let passes = if whole {
+            let tracker_runs = if anchored {
+                anchored_runs(&labels, count).into_iter().map(|r| (r.frames(), Some(r))).collect()
+            } else {
+                unanchored(tracked_runs(&wanted, count, true))
+            };
+            vec![(asked_runs, snapshot_fits, false), (tracker_runs, false, true)]
+        } else {
+            vec![(asked_runs, snapshot_fits, track)]
         };
         // A flight's estimates in flight order, gathered from its runs (an anchored run keeps
         // only its own part, so the runs' snapshots can overlap at the anchors).

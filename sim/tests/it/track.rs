@@ -2,6 +2,8 @@
 
 use nalgebra::Matrix3;
 use num_complex::Complex64;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use skysense_sim::{
     DirectLocalizer, DpeConfig, DpeError, PositionPrior, Simulator, TargetState, Tracker, TrackerConfig, Vec3,
 };
@@ -141,8 +143,8 @@ fn a_prior_needs_a_positive_definite_covariance() {
     assert_eq!(prior.mean(), mean);
 }
 
-/// Every receiver's echo of the UAV at `state` (as [`echoes`]) with the echoes of `movers` at
-/// `t_s` (s) added: point scatterers seen directly, as the synthetic corpora's moving clutter.
+/// [`echoes`] with `movers` at `t_s` (s) in the scene: their paths (point scatterers seen
+/// directly) synthesized with the UAV's and the same noise drawn, as the corpora's moving clutter.
 fn echoes_with_movers(
     sim: &Simulator,
     localizer: &DirectLocalizer,
@@ -151,16 +153,15 @@ fn echoes_with_movers(
     movers: &[Mover],
     t_s: f64,
 ) -> Vec<Vec<Complex64>> {
-    let mut frame = echoes(sim, localizer, state, seed);
-    for (rx, y) in frame.iter_mut().enumerate() {
-        for mover in movers {
-            let paths = sim.scatterer_paths(rx, &mover.state_at(t_s), mover.scatterer(), 0);
-            for (v, m) in y.iter_mut().zip(&sim.cfr_of_paths(rx, &paths).data) {
-                *v += Complex64::new(m.re.into(), m.im.into());
-            }
-        }
-    }
-    frame
+    (0..sim.receivers().len())
+        .map(|rx| {
+            let mut paths = sim.target_paths(rx, state);
+            paths.extend(movers.iter().flat_map(|m| sim.scatterer_paths(rx, &m.state_at(t_s), m.scatterer(), 0)));
+            let mut cfr = sim.cfr_with_target_paths(rx, &paths);
+            sim.add_noise(&mut cfr, &mut ChaCha8Rng::seed_from_u64(seed * 8 + rx as u64));
+            localizer.without_static(rx, &cfr.data)
+        })
+        .collect()
 }
 
 #[test]
@@ -172,7 +173,7 @@ fn a_gain_limit_keeps_a_track_started_at_a_label_off_a_cars_echo() {
     // within 6-9 m with `gain_limit` = 2; where the car's echo overlaps the UAV's in delay
     // (cars 10 and 31) the limit can cost up to 10 m instead. Over the six visible cars of
     // draws 0..40 and noise seeds 3000, 9000, 15000 the summed error with the limit was
-    // 0.51, 0.58 and 0.38 of that without; two of those seeds run here.
+    // 0.51, 0.59 and 0.37 of that without; two of those seeds run here.
     let scene = shipped("ilmenau-twin");
     let sim = Simulator::new(&scene);
     let localizer = DirectLocalizer::new(&sim, DpeConfig::default());
