@@ -13,12 +13,13 @@ use std::collections::BTreeMap;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use num_complex::Complex64;
+use num_complex::{Complex32, Complex64};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use skysense_dsp::frontend::{AlignKind, Aligner, ClutterFilter, ClutterKind};
 use skysense_sim::{
-    DirectLocalizer, DpeConfig, DpeError, Hypothesis, PositionPrior, Scene, SceneError, Simulator, TrackPoint, Tracker,
-    TrackerConfig,
+    CancelConfig, DirectLocalizer, DpeConfig, DpeError, Hypothesis, MoverCanceller, PositionPrior, Scene, SceneError,
+    Simulator, TrackPoint, Tracker, TrackerConfig,
 };
 
 use crate::dataset::{ChannelFile, DatasetError};
@@ -35,6 +36,9 @@ pub struct PhysicsConfig {
     pub align: AlignKind,
     /// Snapshots of the centred moving mean removed from each CFR (slow-time clutter removal).
     pub clutter_window: usize,
+    /// Moving clutter cancelled from the echoes before any fit ([`MoverCanceller`]; off by
+    /// default).
+    pub movers: CancelConfig,
     /// The direct localizer.
     pub localizer: DpeConfig,
     /// The tracker.
@@ -156,6 +160,7 @@ impl Default for PhysicsConfig {
             scene: None,
             align: AlignKind::None,
             clutter_window: 64,
+            movers: CancelConfig::default(),
             localizer: DpeConfig::default(),
             tracker: TrackerConfig::default(),
             runs: TrackedRuns::default(),
@@ -256,7 +261,7 @@ pub fn localize(
     snapshot_fits: bool,
     tracker: Option<TrackerConfig>,
     interval_s: f64,
-    frames: &[Vec<Vec<Complex64>>],
+    frames: &[Frame],
     priors: Option<&[Option<PositionPrior>]>,
 ) -> Result<Localization, DpeError> {
     let mut run = RunLocalizer::new(localizer, snapshot_fits, tracker, interval_s);
@@ -266,22 +271,29 @@ pub fn localize(
     Ok(run.finish())
 }
 
+/// One snapshot's echo CFRs, one per receiver (each port pairs x subcarriers).
+pub type Frame = Vec<Vec<Complex64>>;
+
 /// The frames of a [`RunLocalizer`] for the snapshots `range` (flight-local) of one flight's channel
 /// files `channels` (the corpus' receiver order), aligned by `config.align` and clutter removed
 /// over `config.clutter_window` snapshots: the corpus receiver i goes to the scene receiver
 /// `slots[i]`; a corpus receiver not `taking_part` (indices into `channels`), and a scene
-/// receiver the corpus lacks, send zeros (they add nothing to the fits).
+/// receiver the corpus lacks, send zeros (they add nothing to the fits). With a `canceller`
+/// the movers it finds in each frame are removed as well, and taken out of the slow-time
+/// filter's means: the filter is linear, so its output minus the filtered estimate is the
+/// filtered echo without them.
 pub fn scene_frames(
     localizer: &DirectLocalizer,
+    canceller: Option<&MoverCanceller>,
     slots: &[usize],
     channels: &[ChannelFile],
     taking_part: &[usize],
     config: &PhysicsConfig,
     range: Range<usize>,
-) -> Result<Vec<Vec<Vec<Complex64>>>, DatasetError> {
-    let echoes = slow_time_echoes(channels, taking_part, config, range)?;
+) -> Result<Vec<Frame>, DatasetError> {
+    let (first, echoes) = slow_time_echoes(channels, taking_part, config, range.clone())?;
     let receivers = localizer.simulator().receivers().len();
-    Ok(echoes
+    let mut frames: Vec<Frame> = echoes
         .into_iter()
         .map(|per_receiver| {
             let mut frame: Vec<Vec<Complex64>> =
@@ -291,10 +303,28 @@ pub fn scene_frames(
             }
             frame
         })
-        .collect())
+        .collect();
+    if let Some(canceller) = canceller {
+        let movers: Vec<Frame> = frames.par_iter().map(|frame| canceller.movers(frame)).collect();
+        for rx in 0..receivers {
+            let width = localizer.entries(rx);
+            let mut filter = ClutterFilter::new(ClutterKind::Centred, config.clutter_window, width);
+            let estimate: Vec<Complex32> = movers
+                .iter()
+                .flat_map(|frame| frame[rx].iter().map(|v| Complex32::new(v.re as f32, v.im as f32)))
+                .collect();
+            let mut filtered = filter.push(estimate);
+            filtered.extend(filter.finish());
+            for (frame, removed) in frames.iter_mut().zip(filtered.chunks(width)) {
+                frame[rx].iter_mut().zip(removed).for_each(|(y, r)| *y -= Complex64::new(r.re.into(), r.im.into()));
+            }
+        }
+    }
+    Ok(frames.drain(range.start - first..range.end - first).collect())
 }
 
-/// Per snapshot of `range` (flight-local), the echo CFR of every receiver of `channels` taking
+/// From the first snapshot read (flight-local), per snapshot of `range` and half a clutter
+/// window either side (within the flight), the echo CFR of every receiver of `channels` taking
 /// part (empty for the others): the CFR aligned on the flight's first ([`AlignKind`]), minus
 /// its centred moving mean over `config.clutter_window` snapshots of the flight
 /// ([`ClutterKind::Centred`], fewer at the flight's ends).
@@ -303,14 +333,14 @@ fn slow_time_echoes(
     taking_part: &[usize],
     config: &PhysicsConfig,
     range: Range<usize>,
-) -> Result<Vec<Vec<Vec<Complex64>>>, DatasetError> {
+) -> Result<(usize, Vec<Frame>), DatasetError> {
     let snapshots = channels[0].shape().snapshots;
     let window = config.clutter_window;
     let half = window.max(1) / 2;
     // Reading half a window either side of `range` gives its snapshots the windows they have
     // in the whole flight.
     let (lo, hi) = (range.start.saturating_sub(half), (range.end + half).min(snapshots));
-    let mut out = vec![vec![Vec::new(); channels.len()]; range.len()];
+    let mut out = vec![vec![Vec::new(); channels.len()]; hi - lo];
     for (m, channel) in channels.iter().enumerate() {
         if !taking_part.contains(&m) {
             continue;
@@ -326,12 +356,11 @@ fn slow_time_echoes(
         let mut filter = ClutterFilter::new(ClutterKind::Centred, window, width);
         let mut echoes = filter.push(cfr);
         echoes.extend(filter.finish());
-        for (i, t) in range.clone().enumerate() {
-            let row = &echoes[(t - lo) * width..(t - lo + 1) * width];
-            out[i][m] = row.iter().map(|v| Complex64::new(v.re.into(), v.im.into())).collect();
+        for (frame, row) in out.iter_mut().zip(echoes.chunks(width)) {
+            frame[m] = row.iter().map(|v| Complex64::new(v.re.into(), v.im.into())).collect();
         }
     }
-    Ok(out)
+    Ok((lo, out))
 }
 
 #[cfg(test)]
@@ -372,5 +401,88 @@ mod tests {
             ]
         );
         assert!(anchored_runs(&[], 30).is_empty());
+    }
+
+    /// The summed energy of the entry-wise differences of two runs of frames.
+    fn distance(a: &[Frame], b: &[Frame]) -> f64 {
+        let entries = |f: &Frame| f.iter().flatten().copied().collect::<Vec<_>>();
+        a.iter()
+            .zip(b)
+            .map(|(a, b)| entries(a).iter().zip(entries(b)).map(|(a, b)| (a - b).norm_sqr()).sum::<f64>())
+            .sum()
+    }
+
+    #[test]
+    fn cancelled_frames_of_a_flight_past_a_car_are_those_without_it() {
+        use crate::dataset::{scan_scenarios, Scenario};
+        use crate::synth::{synthesize, SynthSettings};
+        use indicatif::ProgressBar;
+        use skysense_sim::clutter::ClutterConfig;
+        use skysense_sim::Realism;
+
+        // One flight synthesized twice, with the corpora's car (10 m^2) and without: the same
+        // trajectory and noise, the car's echo apart. Cancelled, the frames with the car must be
+        // those without it. Corpus seeds whose car is in view for part of the flight: 2, 7, 8
+        // (its echo 2.5, 1.6 and 22 times the UAV's energy); measured, 5.5e-3, 2.6e-3 and 7.0e-5
+        // of the car's energy left, against 3.2e-3, 6.2e-3 and 2.4e-4 where each frame's
+        // estimate is removed from it alone and not from the slow-time filter's means.
+        let dir = tempfile::tempdir().unwrap();
+        let twin = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes/ilmenau-twin.toml");
+        let config = PhysicsConfig {
+            scene: Some(twin.clone()),
+            movers: CancelConfig { gain_limit: 2.0, ..CancelConfig::default() },
+            ..PhysicsConfig::default()
+        };
+        let sim = Simulator::new(&Scene::from_file(&twin).unwrap());
+        let localizer = DirectLocalizer::new(&sim, config.localizer);
+        let canceller = MoverCanceller::new(&sim, config.movers);
+        let frames = |scenario: &Scenario, canceller: Option<&MoverCanceller>| {
+            let channels = scenario.open_channels().unwrap();
+            let slots = receiver_slots(&sim, &scenario.receiver_names()).unwrap();
+            let everyone: Vec<usize> = (0..channels.len()).collect();
+            let n = channels[0].shape().snapshots;
+            scene_frames(&localizer, canceller, &slots, &channels, &everyone, &config, 0..n).unwrap()
+        };
+        let (mut shares, mut shares_alone) = (Vec::new(), Vec::new());
+        for seed in [2, 7, 8] {
+            let corpus = |name: String, cars: usize| {
+                let realism =
+                    Realism { clutter: ClutterConfig { cars, ..ClutterConfig::default() }, ..Realism::ideal() };
+                let synth = SynthSettings {
+                    flights: 1,
+                    seed,
+                    realism,
+                    decimate: 64,
+                    max_snapshots: Some(160),
+                    ..SynthSettings::new(&twin, dir.path().join(name))
+                };
+                synthesize(&synth, &ProgressBar::hidden()).unwrap();
+                scan_scenarios(&synth.out).unwrap().remove(0)
+            };
+            let (with, without) = (corpus(format!("car{seed}"), 1), corpus(format!("none{seed}"), 0));
+            let clean = frames(&without, None);
+            let (raw, cancelled) = (frames(&with, None), frames(&with, Some(&canceller)));
+            // Each frame's movers removed from it alone, the filter's means left as they were.
+            let alone: Vec<Frame> = raw
+                .iter()
+                .map(|f| {
+                    let movers = canceller.movers(f);
+                    f.iter().zip(movers).map(|(y, m)| y.iter().zip(m).map(|(y, m)| y - m).collect()).collect()
+                })
+                .collect();
+            let echo: f64 = clean.iter().flatten().flatten().map(|v| v.norm_sqr()).sum();
+            let car = distance(&raw, &clean);
+            let (left, left_alone) = (distance(&cancelled, &clean) / car, distance(&alone, &clean) / car);
+            eprintln!(
+                "seed {seed}: car {:.1} times the UAV's echo energy; left {left:.2e} of it, {left_alone:.2e} frame by frame",
+                car / echo
+            );
+            assert!(car > echo, "seed {seed}: the car must be in view, {car} against {echo}");
+            assert!(left < 0.01, "seed {seed}: {left} of the car's energy left");
+            shares.push(left);
+            shares_alone.push(left_alone);
+        }
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        assert!(mean(&shares) < mean(&shares_alone), "{shares:?} against {shares_alone:?}");
     }
 }

@@ -37,6 +37,7 @@ use rustfft::{Fft, FftPlanner};
 use crate::bound::multipath::echo_columns;
 use crate::bound::EchoTerms;
 use crate::math::{Vec3, SPEED_OF_LIGHT};
+use crate::ofdm::delay_power;
 use crate::paths::target::{length_gradient, TargetState};
 use crate::paths::Path;
 use crate::simulator::Simulator;
@@ -266,16 +267,7 @@ impl<'a> DirectLocalizer<'a> {
 
     /// Power of the zero-padded IFFT of `y`, summed over port pairs, normalized to a peak of 1.
     fn delay_spectrum(&self, y: &[Complex64]) -> Vec<f64> {
-        let k = self.sim.radio().num_subcarriers;
-        let n = self.fft.len();
-        let mut power = vec![0.0; n];
-        let mut buffer = vec![Complex64::new(0.0, 0.0); n];
-        for pair in y.chunks(k) {
-            buffer.iter_mut().for_each(|b| *b = Complex64::new(0.0, 0.0));
-            buffer[..k].copy_from_slice(pair);
-            self.fft.process(&mut buffer);
-            power.iter_mut().zip(&buffer).for_each(|(p, b)| *p += b.norm_sqr());
-        }
+        let mut power = delay_power(self.fft.as_ref(), self.sim.radio().num_subcarriers, y);
         let peak = power.iter().copied().fold(0.0, f64::max);
         if peak > 0.0 {
             power.iter_mut().for_each(|p| *p /= peak);

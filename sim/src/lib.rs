@@ -11,7 +11,8 @@
 //! complex Gaussian noise from seeded generators.
 //!
 //! With the simulator as the model, [`bound`] bounds the UAV's position (from the direct echoes
-//! alone or from its whole echo, [`bound::multipath`]), [`dpe`] fits it to observed CFRs and
+//! alone or from its whole echo, [`bound::multipath`]), [`dpe`] fits it to observed CFRs,
+//! [`cancel`] removes from them the echoes of moving clutter too strong to be the UAV's, and
 //! [`track`] follows it over a flight.
 //!
 //! Units are SI (m, s, Hz, rad); the frame is local ENU (x East, y North, z Up).
@@ -75,6 +76,7 @@
 
 pub mod antenna;
 pub mod bound;
+pub mod cancel;
 pub mod clutter;
 pub mod dpe;
 pub mod flight;
@@ -97,6 +99,7 @@ pub use bound::{
     echo_crb, position_crb, simulator_crb, window_crb, Axes, BoundError, BoundReceiver, CrbOutcome, EchoTerms, Motion,
     PositionBound, Window,
 };
+pub use cancel::{CancelConfig, MoverCanceller};
 pub use dpe::{DirectLocalizer, DpeConfig, DpeError, Hypothesis, PhaseTurn};
 pub use flight::{Flight, FlightError, FlightPlan, Kinematics, PlannedFlight, Sampling};
 pub use material::Material;

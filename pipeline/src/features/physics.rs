@@ -28,7 +28,7 @@ use std::path::Path;
 use ndarray::{Array2, Array3};
 use num_complex::Complex64;
 use skysense_dsp::Named;
-use skysense_sim::{DirectLocalizer, Simulator, TargetState, Vec3};
+use skysense_sim::{DirectLocalizer, MoverCanceller, Simulator, TargetState, Vec3};
 
 use super::FeaturesError;
 use crate::dataset::{write_text_attr, ChannelFile, DatasetError, InFile};
@@ -84,11 +84,12 @@ pub(super) fn write_physics(
     let slots = receiver_slots(&sim, receivers)
         .map_err(|source| FeaturesError::PhysicsReceiver { scene: scene_path.to_path_buf(), source })?;
     let localizer = DirectLocalizer::new(&sim, config.localizer);
+    let canceller = config.movers.enabled().then(|| MoverCanceller::new(&sim, config.movers));
     let total: usize = channels.iter().map(|f| f[0].shape().snapshots).sum();
     let bar = super::progress_bar(total as u64);
     let mut flights = Vec::with_capacity(channels.len());
     for files in channels {
-        flights.push(localize_flight(&localizer, &slots, files, config, scene_path, &bar)?);
+        flights.push(localize_flight((&localizer, canceller.as_ref()), &slots, files, config, scene_path, &bar)?);
     }
     bar.finish_and_clear();
     let m = receivers.len();
@@ -149,7 +150,7 @@ pub(super) fn write_physics(
 /// One flight localized whole (its snapshots one run), with the delays at its fixes and the
 /// Doppler measured on its echoes.
 fn localize_flight(
-    localizer: &DirectLocalizer,
+    (localizer, canceller): (&DirectLocalizer, Option<&MoverCanceller>),
     slots: &[usize],
     files: &[ChannelFile],
     config: &PhysicsConfig,
@@ -163,7 +164,8 @@ fn localize_flight(
     let mut run = RunLocalizer::new(localizer, true, Some(config.tracker), interval_s);
     // First pass: the fits and the tracker.
     for start in (0..n).step_by(CHUNK) {
-        let frames = scene_frames(localizer, slots, files, &everyone, config, start..(start + CHUNK).min(n))?;
+        let frames =
+            scene_frames(localizer, canceller, slots, files, &everyone, config, start..(start + CHUNK).min(n))?;
         for frame in &frames {
             run.push(frame, None).map_err(fail)?;
             bar.inc(1);
@@ -195,7 +197,8 @@ fn localize_flight(
     let mut doppler = vec![f64::NAN; m * n];
     let mut previous: Option<Vec<Vec<Complex64>>> = None;
     for start in (0..n).step_by(CHUNK) {
-        let frames = scene_frames(localizer, slots, files, &everyone, config, start..(start + CHUNK).min(n))?;
+        let frames =
+            scene_frames(localizer, canceller, slots, files, &everyone, config, start..(start + CHUNK).min(n))?;
         for (offset, frame) in frames.into_iter().enumerate() {
             let i = start + offset;
             if let (Some(before), Some((position, velocity))) = (&previous, estimate(i)) {

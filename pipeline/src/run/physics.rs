@@ -18,7 +18,7 @@ use std::path::Path;
 use indicatif::ProgressBar;
 use nalgebra::Matrix3;
 use skysense_learn::Spread;
-use skysense_sim::{DirectLocalizer, Hypothesis, PositionPrior, Scene, Simulator, TrackPoint, Vec3};
+use skysense_sim::{DirectLocalizer, Hypothesis, MoverCanceller, PositionPrior, Scene, Simulator, TrackPoint, Vec3};
 
 use super::predict::ViewPrediction;
 use super::{Corpus, RunData, RunError};
@@ -126,6 +126,7 @@ pub fn localize_snapshots(
     let slots = receiver_slots(&sim, &corpus.receivers)
         .map_err(|missing| RunError::PhysicsReceiver { scene: scene_path.to_path_buf(), receiver: missing.0 })?;
     let localizer = DirectLocalizer::new(&sim, config.localizer);
+    let canceller = config.movers.enabled().then(|| MoverCanceller::new(&sim, config.movers));
     let mut all = Localization { fixes: Vec::new(), track: Vec::new() };
     let (mut offset, mut next) = (0, 0);
     for scenario in scan_scenarios(&corpus.dir)? {
@@ -161,7 +162,8 @@ pub fn localize_snapshots(
         let asked = |local: usize| wanted.binary_search(&local).ok();
         for (runs, fits, tracks) in passes.into_iter().filter(|&(_, fits, tracks)| fits || tracks) {
             for (run, anchor) in runs {
-                let mut frames = scene_frames(&localizer, &slots, &channels, taking_part, config, run.clone())?;
+                let mut frames =
+                    scene_frames(&localizer, canceller.as_ref(), &slots, &channels, taking_part, config, run.clone())?;
                 // A snapshot the run holds but nobody asked for has no prior and is not returned.
                 let mut order: Vec<usize> = run.clone().collect();
                 let mut run_priors: Option<Vec<Option<PositionPrior>>> =
@@ -313,7 +315,7 @@ mod tests {
         let mut from_anchors = Vec::new();
         for (f, scenario) in scan_scenarios(&corpus.dir).unwrap().iter().enumerate() {
             let channels = corpus.channels(scenario).unwrap();
-            let frames = scene_frames(&localizer, &slots, &channels, &everyone, &config, 0..count).unwrap();
+            let frames = scene_frames(&localizer, None, &slots, &channels, &everyone, &config, 0..count).unwrap();
             let placed: Vec<Option<PositionPrior>> =
                 (0..count).map(|s| if local.binary_search(&s).is_ok() { prior(f * count + s) } else { None }).collect();
             let interval_s = channels[0].snapshot_interval_s();

@@ -14,16 +14,15 @@
 //! the target's physics (the tracker, the learned methods' physics condition, the physics
 //! methods) then believes it. Only the labels the learned methods fine-tune on are used.
 
-use num_complex::Complex64;
 use rayon::prelude::*;
 use serde::Serialize;
 use skysense_sim::scene::Problem;
-use skysense_sim::{DirectLocalizer, DpeConfig, Scene, SceneError, Simulator, Vec3};
+use skysense_sim::{DirectLocalizer, DpeConfig, MoverCanceller, Scene, SceneError, Simulator, Vec3};
 
 use super::physics::physics_scene;
 use super::{Corpus, RunError};
 use crate::dataset::scan_scenarios;
-use crate::localize::{receiver_slots, scene_frames, PhysicsConfig};
+use crate::localize::{receiver_slots, scene_frames, Frame, PhysicsConfig};
 
 /// The localizer's settings for scoring a position: its coarse grid is never searched here, so
 /// it is one cell.
@@ -32,7 +31,7 @@ const SCORING: DpeConfig =
 
 /// Per labelled snapshot, the echo CFR of every scene receiver (the tracker's frame), and the
 /// labelled positions (m).
-type LabelledEchoes = (Vec<Vec<Vec<Complex64>>>, Vec<Vec3>);
+type LabelledEchoes = (Vec<Frame>, Vec<Vec3>);
 
 /// What the fit found for one building.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -172,7 +171,7 @@ fn score_tops(
     config: &PhysicsConfig,
     building: &str,
     tops: impl Iterator<Item = f64>,
-    echoes: &[Vec<Vec<Complex64>>],
+    echoes: &[Frame],
     places: &[Vec3],
 ) -> Result<Vec<(f64, Vec<f64>)>, RunError> {
     let tops: Vec<f64> = tops.collect();
@@ -205,6 +204,7 @@ fn labelled_echoes(config: &PhysicsConfig, corpus: &Corpus, labels: &[usize]) ->
     let slots = receiver_slots(&sim, &corpus.receivers)
         .map_err(|missing| RunError::PhysicsReceiver { scene: scene_path.to_path_buf(), receiver: missing.0 })?;
     let localizer = DirectLocalizer::new(&sim, SCORING);
+    let canceller = config.movers.enabled().then(|| MoverCanceller::new(&sim, config.movers));
     let everyone: Vec<usize> = (0..corpus.receivers.len()).collect();
     let (mut echoes, mut offset) = (Vec::with_capacity(labels.len()), 0);
     for scenario in scan_scenarios(&corpus.dir)? {
@@ -212,7 +212,15 @@ fn labelled_echoes(config: &PhysicsConfig, corpus: &Corpus, labels: &[usize]) ->
         let count = channels[0].shape().snapshots;
         for &i in labels.iter().filter(|&&i| (offset..offset + count).contains(&i)) {
             let t = i - offset;
-            echoes.extend(scene_frames(&localizer, &slots, &channels, &everyone, config, t..t + 1)?);
+            echoes.extend(scene_frames(
+                &localizer,
+                canceller.as_ref(),
+                &slots,
+                &channels,
+                &everyone,
+                config,
+                t..t + 1,
+            )?);
         }
         offset += count;
     }

@@ -6,12 +6,30 @@
 
 pub mod cfr;
 
-use num_complex::Complex32;
+use num_complex::{Complex32, Complex64};
+use rustfft::Fft;
 
 /// Baseband offsets `f_k = (k - K/2) * spacing_hz` (Hz) of `num_subcarriers` subcarriers.
 pub fn subcarrier_frequencies(spacing_hz: f64, num_subcarriers: usize) -> Vec<f64> {
     let half = (num_subcarriers / 2) as f64;
     (0..num_subcarriers).map(|k| (k as f64 - half) * spacing_hz).collect()
+}
+
+/// The delay-domain power of `cfr` (port pairs of `k` subcarriers each, in ascending
+/// frequency), summed over port pairs: bin n of the `fft` (an inverse FFT of at least `k`
+/// points, zero-padded) is `sum_pairs |sum_k H_k exp(j 2 pi f_k tau_n)|^2` at the delay
+/// `tau_n = n / (fft.len() spacing)`.
+pub fn delay_power(fft: &dyn Fft<f64>, k: usize, cfr: &[Complex64]) -> Vec<f64> {
+    let n = fft.len();
+    let mut power = vec![0.0; n];
+    let mut buffer = vec![Complex64::new(0.0, 0.0); n];
+    for pair in cfr.chunks(k) {
+        buffer.iter_mut().for_each(|b| *b = Complex64::new(0.0, 0.0));
+        buffer[..k].copy_from_slice(pair);
+        fft.process(&mut buffer);
+        power.iter_mut().zip(&buffer).for_each(|(p, b)| *p += b.norm_sqr());
+    }
+    power
 }
 
 /// One channel frequency response: `H[tx_port][rx_port][k]` flattened in that order.

@@ -3,6 +3,7 @@
 mod antenna;
 mod bad_scenes;
 mod bound;
+mod cancel;
 mod cfr;
 mod determinism;
 mod diffuse;
