@@ -281,7 +281,8 @@ pub type Frame = Vec<Vec<Complex64>>;
 /// receiver the corpus lacks, send zeros (they add nothing to the fits). With a `canceller`
 /// the movers it finds in each frame are removed as well, and taken out of the slow-time
 /// filter's means: the filter is linear, so its output minus the filtered estimate is the
-/// filtered echo without them.
+/// filtered echo without them (the estimates of half a window either side of `range` count,
+/// so those frames are made too, with the windows they have in the whole flight).
 pub fn scene_frames(
     localizer: &DirectLocalizer,
     canceller: Option<&MoverCanceller>,
@@ -291,12 +292,15 @@ pub fn scene_frames(
     config: &PhysicsConfig,
     range: Range<usize>,
 ) -> Result<Vec<Frame>, DatasetError> {
-    let (first, echoes) = slow_time_echoes(channels, taking_part, config, range.clone())?;
+    let margin = if canceller.is_some() { config.clutter_window.max(1) / 2 } else { 0 };
+    let snapshots = channels[0].shape().snapshots;
+    let read = range.start.saturating_sub(margin)..(range.end + margin).min(snapshots);
+    let echoes = slow_time_echoes(channels, taking_part, config, read.clone())?;
     let receivers = localizer.simulator().receivers().len();
     let mut frames: Vec<Frame> = echoes
         .into_iter()
         .map(|per_receiver| {
-            let mut frame: Vec<Vec<Complex64>> =
+            let mut frame: Frame =
                 (0..receivers).map(|rx| vec![Complex64::new(0.0, 0.0); localizer.entries(rx)]).collect();
             for (slot, y) in slots.iter().zip(per_receiver).filter(|(_, y)| !y.is_empty()) {
                 frame[*slot] = y;
@@ -320,11 +324,10 @@ pub fn scene_frames(
             }
         }
     }
-    Ok(frames.drain(range.start - first..range.end - first).collect())
+    Ok(frames.drain(range.start - read.start..range.end - read.start).collect())
 }
 
-/// From the first snapshot read (flight-local), per snapshot of `range` and half a clutter
-/// window either side (within the flight), the echo CFR of every receiver of `channels` taking
+/// Per snapshot of `range` (flight-local), the echo CFR of every receiver of `channels` taking
 /// part (empty for the others): the CFR aligned on the flight's first ([`AlignKind`]), minus
 /// its centred moving mean over `config.clutter_window` snapshots of the flight
 /// ([`ClutterKind::Centred`], fewer at the flight's ends).
@@ -333,14 +336,14 @@ fn slow_time_echoes(
     taking_part: &[usize],
     config: &PhysicsConfig,
     range: Range<usize>,
-) -> Result<(usize, Vec<Frame>), DatasetError> {
+) -> Result<Vec<Frame>, DatasetError> {
     let snapshots = channels[0].shape().snapshots;
     let window = config.clutter_window;
     let half = window.max(1) / 2;
     // Reading half a window either side of `range` gives its snapshots the windows they have
     // in the whole flight.
     let (lo, hi) = (range.start.saturating_sub(half), (range.end + half).min(snapshots));
-    let mut out = vec![vec![Vec::new(); channels.len()]; hi - lo];
+    let mut out = vec![vec![Vec::new(); channels.len()]; range.len()];
     for (m, channel) in channels.iter().enumerate() {
         if !taking_part.contains(&m) {
             continue;
@@ -356,11 +359,12 @@ fn slow_time_echoes(
         let mut filter = ClutterFilter::new(ClutterKind::Centred, window, width);
         let mut echoes = filter.push(cfr);
         echoes.extend(filter.finish());
-        for (frame, row) in out.iter_mut().zip(echoes.chunks(width)) {
-            frame[m] = row.iter().map(|v| Complex64::new(v.re.into(), v.im.into())).collect();
+        for (i, t) in range.clone().enumerate() {
+            let row = &echoes[(t - lo) * width..(t - lo + 1) * width];
+            out[i][m] = row.iter().map(|v| Complex64::new(v.re.into(), v.im.into())).collect();
         }
     }
-    Ok((lo, out))
+    Ok(out)
 }
 
 #[cfg(test)]

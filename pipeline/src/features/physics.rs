@@ -21,7 +21,7 @@
 //! reaches about 300 Hz at 3.75 GHz; 10 ms snapshots leave +-50 Hz).
 //!
 //! Attributes of `Physics`: `scene` (the scene file the localizer believed), `align`, `clutter_window`,
-//! `paths` (P).
+//! `movers_gain_limit` (the mover cancellation's limit, 0 where none was cancelled), `paths` (P).
 
 use std::path::Path;
 
@@ -133,7 +133,12 @@ pub(super) fn write_physics(
     let group = file.create_group("Physics").in_file(at)?;
     write_text_attr(&group, "scene", &scene_path.display().to_string()).in_file(at)?;
     write_text_attr(&group, "align", config.align.name()).in_file(at)?;
-    for (name, value) in [("clutter_window", config.clutter_window as f64), ("paths", PHYSICS_PATHS as f64)] {
+    let attributes = [
+        ("clutter_window", config.clutter_window as f64),
+        ("movers_gain_limit", if config.movers.enabled() { config.movers.gain_limit } else { 0.0 }),
+        ("paths", PHYSICS_PATHS as f64),
+    ];
+    for (name, value) in attributes {
         group.new_attr::<f64>().create(name).and_then(|a| a.write_scalar(&value)).in_file(at)?;
     }
     group.new_dataset_builder().with_data(&fix).create("Fix").in_file(at)?;
