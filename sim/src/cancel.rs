@@ -82,23 +82,7 @@ impl MoverCanceller {
         let radio = sim.radio();
         let k = radio.num_subcarriers;
         let fft = FftPlanner::new().plan_fft_inverse(k * PADDING);
-        let region = sim.flight_region();
-        let step = config.grid_step_m.max(0.1);
-        let axis = |lo: f64, hi: f64| {
-            let n = ((hi - lo) / step).ceil().max(1.0) as usize;
-            (0..=n).map(move |i| lo + (hi - lo) * i as f64 / n as f64)
-        };
-        let mut positions = Vec::new();
-        for z in axis(region.min.z, region.max.z) {
-            for y in axis(region.min.y, region.max.y) {
-                for x in axis(region.min.x, region.max.x) {
-                    let p = Vec3::new(x, y, z);
-                    if sim.scene().world.solid_containing(p).is_none() {
-                        positions.push(p);
-                    }
-                }
-            }
-        }
+        let positions = sim.flight_cells(config.grid_step_m.max(0.1));
         let receivers = sim.receivers().len();
         let empty = || vec![vec![0.0_f64; k * PADDING]; receivers];
         let bounds = positions

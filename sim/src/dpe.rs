@@ -142,22 +142,7 @@ pub struct DirectLocalizer<'a> {
 impl<'a> DirectLocalizer<'a> {
     /// A localizer over `sim`'s flight region, with `config`.
     pub fn new(sim: &'a Simulator, config: DpeConfig) -> Self {
-        let region = sim.flight_region();
-        let axis = |lo: f64, hi: f64| {
-            let n = ((hi - lo) / config.grid_step_m).ceil().max(1.0) as usize;
-            (0..n).map(move |i| lo + (hi - lo) * (i as f64 + 0.5) / n as f64)
-        };
-        let mut cells = Vec::new();
-        for z in axis(region.min.z, region.max.z) {
-            for y in axis(region.min.y, region.max.y) {
-                for x in axis(region.min.x, region.max.x) {
-                    let p = Vec3::new(x, y, z);
-                    if sim.scene().world.solid_containing(p).is_none() {
-                        cells.push(p);
-                    }
-                }
-            }
-        }
+        let cells = sim.flight_cells(config.grid_step_m);
         let radio = sim.radio();
         let k = radio.num_subcarriers;
         let bins_per_s = (k * config.padding.max(1)) as f64 * radio.subcarrier_spacing_hz;

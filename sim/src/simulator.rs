@@ -6,6 +6,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::material::fresnel::Reflector;
+use crate::math::Vec3;
 use crate::noise::add_complex_gaussian;
 use crate::ofdm::{cfr::add_paths, Cfr};
 use crate::paths::diffuse::{self, ScatterPoint};
@@ -91,6 +92,28 @@ impl Simulator {
     /// The flight region.
     pub fn flight_region(&self) -> &FlightRegion {
         &self.scene.flight
+    }
+
+    /// The centres of a grid of cells about `step_m` (m) wide over the flight region, those
+    /// outside the buildings, x fastest, then y, then z.
+    pub fn flight_cells(&self, step_m: f64) -> Vec<Vec3> {
+        let region = self.flight_region();
+        let axis = |lo: f64, hi: f64| {
+            let n = ((hi - lo) / step_m).ceil().max(1.0) as usize;
+            (0..n).map(move |i| lo + (hi - lo) * (i as f64 + 0.5) / n as f64)
+        };
+        let mut cells = Vec::new();
+        for z in axis(region.min.z, region.max.z) {
+            for y in axis(region.min.y, region.max.y) {
+                for x in axis(region.min.x, region.max.x) {
+                    let p = Vec3::new(x, y, z);
+                    if self.scene.world.solid_containing(p).is_none() {
+                        cells.push(p);
+                    }
+                }
+            }
+        }
+        cells
     }
 
     /// The facet sequences the UAV's legs can bounce along: the Tx's, and each receiver's in
