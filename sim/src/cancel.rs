@@ -11,7 +11,8 @@
 //! amplitude exceeds `gain_limit` times the bound at its delay and stands `floor` above the
 //! spectrum's median, is refined in delay (parabolic steps on the exact periodogram), fitted
 //! per port pair (least squares, one complex amplitude) and removed; then the next, up to
-//! `components`. A mover echoes along one path per leg (no bounces), so one component takes it.
+//! `components`. The simulator's movers echo along one path per leg (no bounces), so one
+//! component takes each.
 //!
 //! [`MoverCanceller::movers`] returns what it removed, so that a caller can remove it before
 //! its own slow-time filter too (the filter is linear: filtering the estimate and subtracting it
@@ -112,11 +113,6 @@ impl MoverCanceller {
             });
         let frequencies = subcarrier_frequencies(radio.subcarrier_spacing_hz, k);
         MoverCanceller { config, frequencies, spacing_hz: radio.subcarrier_spacing_hz, fft, bounds }
-    }
-
-    /// The settings.
-    pub fn config(&self) -> &CancelConfig {
-        &self.config
     }
 
     /// The movers' echo CFRs estimated in `echoes` (one per receiver, scene order, each port
