@@ -16,7 +16,8 @@ use std::path::{Path, PathBuf};
 use num_complex::{Complex32, Complex64};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use skysense_dsp::frontend::{AlignKind, Aligner, ClutterFilter, ClutterKind};
+use skysense_dsp::frontend::{advance, local_lines, AlignKind, Aligner, ClockEstimator, ClutterFilter, ClutterKind};
+use skysense_dsp::Named;
 use skysense_sim::{
     CancelConfig, DirectLocalizer, DpeConfig, DpeError, Hypothesis, MoverCanceller, PositionPrior, Scene, SceneError,
     Simulator, TrackPoint, Tracker, TrackerConfig,
@@ -31,6 +32,9 @@ pub struct PhysicsConfig {
     /// The scene file the localizer believes (in a run file, resolved against its folder);
     /// nothing physical is computed without it.
     pub scene: Option<PathBuf>,
+    /// Removal of each receiver's clock delay, measured on the static echo against the scene's
+    /// model of it, before the alignment and the clutter removal ([`TimingConfig`]).
+    pub timing: TimingConfig,
     /// Alignment of each CFR on the static echo, before the clutter removal (against the
     /// flight's first snapshot; [`AlignKind`]).
     pub align: AlignKind,
@@ -73,6 +77,61 @@ pub struct SceneFitConfig {
 impl Default for SceneFitConfig {
     fn default() -> Self {
         Self { buildings: Vec::new(), span_m: 1.5, step_m: 0.05, fine_step_m: 0.01 }
+    }
+}
+
+/// How each receiver's clock delay is measured and removed (`[physics.timing]`): a delay of the
+/// whole CFR ([`ClockEstimator`]: the receiver's sampling clock offset from the transmitter's,
+/// and its drift) moves every echo's bistatic range, 0.3 m per ns, and the UAV's height by
+/// metres. Each snapshot's delay is measured on its static echo against a reference
+/// ([`ClockReference`]), smoothed over slow time by a line through the `window` snapshots about
+/// it ([`local_lines`]), and removed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimingConfig {
+    /// What the delay is measured against (`none`, the default: it is not removed).
+    pub reference: ClockReference,
+    /// Snapshots of slow time over which a delay's line is fitted, centred (fewer at the
+    /// flight's ends; 1: each snapshot's own measurement; 0: one line over the whole flight,
+    /// an offset and a drift).
+    pub window: usize,
+}
+
+impl Default for TimingConfig {
+    fn default() -> Self {
+        Self { reference: ClockReference::None, window: 0 }
+    }
+}
+
+/// The static echo a receiver's clock delay is measured against ([`TimingConfig`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockReference {
+    /// Not measured: the CFRs keep their delay.
+    #[default]
+    None,
+    /// The flight's first snapshot: the drift since it is removed, its offset stays. Nothing of
+    /// the scene model enters.
+    Flight,
+    /// The scene's static CFR: the delay is absolute, so the echoes' delays are referred to
+    /// the modelled static paths, as a bistatic radar refers them to the direct path (a fixed
+    /// delay of the receiver's cables and filters goes with it). The scene's strongest static
+    /// paths must be where the model puts them: on the demo's perturbed target, whose east wing
+    /// stands 1.5 m from the twin's, the twin puts them 10 ns off (BENCHMARKS.md).
+    Scene,
+}
+
+impl Named for ClockReference {
+    const WHAT: &'static str = "clock reference";
+    const ALL: &'static [Self] = &[ClockReference::None, ClockReference::Flight, ClockReference::Scene];
+
+    /// The lowercase name used in run files and file attributes.
+    fn name(self) -> &'static str {
+        match self {
+            ClockReference::None => "none",
+            ClockReference::Flight => "flight",
+            ClockReference::Scene => "scene",
+        }
     }
 }
 
@@ -158,6 +217,7 @@ impl Default for PhysicsConfig {
     fn default() -> Self {
         Self {
             scene: None,
+            timing: TimingConfig::default(),
             align: AlignKind::None,
             clutter_window: 64,
             movers: CancelConfig::default(),
@@ -275,8 +335,9 @@ pub fn localize(
 pub type Frame = Vec<Vec<Complex64>>;
 
 /// The frames of a [`RunLocalizer`] for the snapshots `range` (flight-local) of one flight's channel
-/// files `channels` (the corpus' receiver order), aligned by `config.align` and clutter removed
-/// over `config.clutter_window` snapshots: the corpus receiver i goes to the scene receiver
+/// files `channels` (the corpus' receiver order), each receiver's clock delay removed by
+/// `config.timing`, aligned by `config.align` and clutter removed over `config.clutter_window`
+/// snapshots: the corpus receiver i goes to the scene receiver
 /// `slots[i]`; a corpus receiver not `taking_part` (indices into `channels`), and a scene
 /// receiver the corpus lacks, send zeros (they add nothing to the fits). With a `canceller`
 /// the movers it finds in each frame are removed as well, and taken out of the slow-time
@@ -295,7 +356,7 @@ pub fn scene_frames(
     let margin = if canceller.is_some() { config.clutter_window.max(1) / 2 } else { 0 };
     let snapshots = channels[0].shape().snapshots;
     let read = range.start.saturating_sub(margin)..(range.end + margin).min(snapshots);
-    let echoes = slow_time_echoes(channels, taking_part, config, read.clone())?;
+    let echoes = slow_time_echoes(localizer, slots, channels, taking_part, config, read.clone())?;
     let receivers = localizer.simulator().receivers().len();
     let mut frames: Vec<Frame> = echoes
         .into_iter()
@@ -328,10 +389,13 @@ pub fn scene_frames(
 }
 
 /// Per snapshot of `range` (flight-local), the echo CFR of every receiver of `channels` taking
-/// part (empty for the others): the CFR aligned on the flight's first ([`AlignKind`]), minus
-/// its centred moving mean over `config.clutter_window` snapshots of the flight
+/// part (empty for the others): the CFR without its clock delay ([`TimingConfig`]; the scene's
+/// static CFR is its scene receiver's, `slots[i]`), aligned on the flight's first ([`AlignKind`]),
+/// minus its centred moving mean over `config.clutter_window` snapshots of the flight
 /// ([`ClutterKind::Centred`], fewer at the flight's ends).
 fn slow_time_echoes(
+    localizer: &DirectLocalizer,
+    slots: &[usize],
     channels: &[ChannelFile],
     taking_part: &[usize],
     config: &PhysicsConfig,
@@ -350,11 +414,24 @@ fn slow_time_echoes(
         }
         let (shape, width) = (channel.shape(), channel.shape().per_snapshot());
         let (ports, subcarriers) = (shape.tx_ports * shape.rx_ports, shape.subcarriers);
+        let spacing_hz = localizer.simulator().radio().subcarrier_spacing_hz;
+        let clock = match config.timing.reference {
+            ClockReference::None => None,
+            ClockReference::Flight => Some(channel.read_cfr(0..1)?),
+            ClockReference::Scene => Some(localizer.background(slots[m]).to_vec()),
+        }
+        .map(|reference| (ClockEstimator::new(&reference, subcarriers, spacing_hz), spacing_hz));
+        let read = |range: Range<usize>| match &clock {
+            Some((estimator, spacing_hz)) => {
+                without_clock(channel, estimator, *spacing_hz, config.timing.window, range)
+            }
+            None => channel.read_cfr(range),
+        };
         let mut aligner = match config.align {
             AlignKind::None => Aligner::new(AlignKind::None, ports, subcarriers),
-            kind => Aligner::with_reference(kind, ports, subcarriers, &channel.read_cfr(0..1)?),
+            kind => Aligner::with_reference(kind, ports, subcarriers, &read(0..1)?),
         };
-        let mut cfr = channel.read_cfr(lo..hi)?;
+        let mut cfr = read(lo..hi)?;
         aligner.align(&mut cfr);
         let mut filter = ClutterFilter::new(ClutterKind::Centred, window, width);
         let mut echoes = filter.push(cfr);
@@ -365,6 +442,33 @@ fn slow_time_echoes(
         }
     }
     Ok(out)
+}
+
+/// The CFRs `range` (flight-local) of `channel` with the receiver's clock delay removed: each
+/// snapshot's delay measured by `estimator` ([`ClockEstimator::delay_s`]) and smoothed by the
+/// line through the `window` snapshots about it ([`local_lines`]; those of the flight half a
+/// window either side of `range` are read for it), subcarriers `spacing_hz` apart.
+fn without_clock(
+    channel: &ChannelFile,
+    estimator: &ClockEstimator,
+    spacing_hz: f64,
+    window: usize,
+    range: Range<usize>,
+) -> Result<Vec<Complex32>, DatasetError> {
+    let shape = channel.shape();
+    let (width, subcarriers) = (shape.per_snapshot(), shape.subcarriers);
+    let window = if window == 0 { 2 * shape.snapshots + 1 } else { window };
+    let half = window / 2;
+    let (lo, hi) = (range.start.saturating_sub(half), (range.end + half).min(shape.snapshots));
+    let mut cfr = channel.read_cfr(lo..hi)?;
+    let delays: Vec<Option<f64>> = cfr.par_chunks_exact(width).map(|s| estimator.delay_s(s)).collect();
+    let lines = local_lines(&delays, window);
+    let mut kept = cfr.split_off((range.start - lo) * width);
+    kept.truncate(range.len() * width);
+    for (snapshot, &delay) in kept.chunks_exact_mut(width).zip(&lines[range.start - lo..]) {
+        advance(snapshot, subcarriers, spacing_hz, delay);
+    }
+    Ok(kept)
 }
 
 #[cfg(test)]
@@ -414,6 +518,93 @@ mod tests {
             .zip(b)
             .map(|(a, b)| entries(a).iter().zip(entries(b)).map(|(a, b)| (a - b).norm_sqr()).sum::<f64>())
             .sum()
+    }
+
+    #[test]
+    fn a_receivers_clock_delay_is_removed_on_the_static_echo() {
+        use crate::dataset::scan_scenarios;
+        use crate::synth::{synthesize, SynthSettings};
+        use indicatif::ProgressBar;
+        use skysense_sim::impairments::ImpairmentConfig;
+        use skysense_sim::{Realism, Vec3};
+
+        // One flight synthesized on ideal hardware and with a clock offset and drift per
+        // receiver, in the twin without receiver noise, so that nothing but the clock tells the
+        // two apart (the delay would turn the noise too). At every snapshot the scene's echo is
+        // fitted locally from the true position (Gauss-Newton). A clock delay moves the fit along
+        // the echo's ranges; with it removed, the fit must come back to the ideal flight's:
+        // against the scene's static CFR with an offset (3 ns std) and a drift (1 ns/s), against
+        // the flight's first snapshot with the drift alone. Measured at seeds 3, 5, 6 (one line
+        // over each flight): within 0.000 / 0.000 / 0.011 m and 0.000 / 0.000 / 0.024 m, against
+        // 0.30-0.89 m and 0.43-0.88 m as recorded (the third seed's UAV echo pulls the far
+        // receiver's measurement, whose static echo is weakest).
+        let dir = tempfile::tempdir().unwrap();
+        let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes");
+        let twin = scenes.join("ilmenau-twin.toml");
+        let quiet = dir.path().join("quiet-twin.toml");
+        let text = std::fs::read_to_string(&twin).unwrap();
+        let thermal = "model = \"thermal\"\nnoise_figure_db = 7.0";
+        assert!(text.contains(thermal), "the twin's noise, which the test takes out");
+        std::fs::write(&quiet, text.replace(thermal, "model = \"none\"")).unwrap();
+        std::fs::create_dir(dir.path().join("meshes")).unwrap();
+        std::fs::copy(scenes.join("meshes/tower.obj"), dir.path().join("meshes/tower.obj")).unwrap();
+        let sim = Simulator::new(&Scene::from_file(&twin).unwrap());
+        let off = PhysicsConfig { scene: Some(twin.clone()), ..PhysicsConfig::default() };
+        let localizer = DirectLocalizer::new(&sim, off.localizer);
+        for seed in [3, 5, 6] {
+            let corpus = |name: &str, impairments: ImpairmentConfig| {
+                let synth = SynthSettings {
+                    flights: 1,
+                    seed,
+                    realism: Realism { impairments, ..Realism::ideal() },
+                    decimate: 64,
+                    max_snapshots: Some(160),
+                    ..SynthSettings::new(&quiet, dir.path().join(format!("{name}{seed}")))
+                };
+                synthesize(&synth, &ProgressBar::hidden()).unwrap();
+                scan_scenarios(&synth.out).unwrap().remove(0)
+            };
+            let ideal = corpus("ideal", ImpairmentConfig::default());
+            let truth = ideal.read_trajectory().unwrap().positions;
+            // Per snapshot, the local fit from the true position (None without an echo).
+            let fits = |scenario: &crate::dataset::Scenario, reference: ClockReference| -> Vec<Option<Vec3>> {
+                let config = PhysicsConfig { timing: TimingConfig { reference, ..off.timing }, ..off.clone() };
+                let channels = scenario.open_channels().unwrap();
+                let slots = receiver_slots(&sim, &scenario.receiver_names()).unwrap();
+                let everyone: Vec<usize> = (0..channels.len()).collect();
+                let n = channels[0].shape().snapshots;
+                let frames = scene_frames(&localizer, None, &slots, &channels, &everyone, &config, 0..n).unwrap();
+                frames
+                    .iter()
+                    .zip(&truth)
+                    .map(|(frame, p)| {
+                        let p = Vec3::new(p[0], p[1], p[2]);
+                        localizer.check(frame).is_ok().then(|| localizer.refine_from(frame, p, 10).position)
+                    })
+                    .collect()
+            };
+            let reference = fits(&ideal, ClockReference::None);
+            // The mean distance (m) of fits from the ideal flight's, snapshot by snapshot.
+            let apart = |other: &[Option<Vec3>]| {
+                let d: Vec<f64> = reference
+                    .iter()
+                    .zip(other)
+                    .filter_map(|(a, b)| Some((a.as_ref()? - b.as_ref()?).length()))
+                    .collect();
+                d.iter().sum::<f64>() / d.len() as f64
+            };
+            let drift = ImpairmentConfig { timing_drift_std_s_per_s: 1e-9, ..ImpairmentConfig::default() };
+            let clocks = ImpairmentConfig { timing_offset_std_s: 3e-9, ..drift };
+            for (what, clock, impairments) in
+                [("scene", ClockReference::Scene, clocks), ("flight", ClockReference::Flight, drift)]
+            {
+                let delayed = corpus(what, impairments);
+                let (removed, recorded) = (apart(&fits(&delayed, clock)), apart(&fits(&delayed, ClockReference::None)));
+                eprintln!("seed {seed}, against the {what}: fits {removed:.3} m from the ideal flight's with the clock delay removed, {recorded:.3} m as recorded");
+                assert!(removed < 0.1, "seed {seed}, {what}: {removed} m with the clock delay removed");
+                assert!(recorded > removed * 4.0, "seed {seed}, {what}: {recorded} m as recorded against {removed} m");
+            }
+        }
     }
 
     #[test]

@@ -172,6 +172,12 @@ impl<'a> DirectLocalizer<'a> {
             .collect()
     }
 
+    /// The scene's static CFR of receiver `rx` (port pairs x subcarriers): its model of the
+    /// background, the echo of everything that stands still.
+    pub fn background(&self, rx: usize) -> &[Complex32] {
+        &self.backgrounds[rx]
+    }
+
     /// The simulator of the scene the localizer believes.
     pub fn simulator(&self) -> &'a Simulator {
         self.sim

@@ -11,9 +11,11 @@
 
 mod align;
 mod clutter;
+mod timing;
 
 pub use align::{AlignKind, Aligner};
 pub use clutter::{ClutterFilter, ClutterKind};
+pub use timing::{advance, local_lines, ClockEstimator};
 
 use std::sync::Arc;
 

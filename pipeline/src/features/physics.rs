@@ -21,7 +21,9 @@
 //! reaches about 300 Hz at 3.75 GHz; 10 ms snapshots leave +-50 Hz).
 //!
 //! Attributes of `Physics`: `scene` (the scene file the localizer believed), `align`, `clutter_window`,
-//! `movers_gain_limit` (the mover cancellation's limit, 0 where none was cancelled), `paths` (P).
+//! `timing` (text: the clock delay's reference, `none` where it was not removed), `timing_window`
+//! (its smoothing window in snapshots, 0: the whole flight), `movers_gain_limit` (the mover cancellation's limit, 0 where none was cancelled),
+//! `paths` (P).
 
 use std::path::Path;
 
@@ -133,8 +135,10 @@ pub(super) fn write_physics(
     let group = file.create_group("Physics").in_file(at)?;
     write_text_attr(&group, "scene", &scene_path.display().to_string()).in_file(at)?;
     write_text_attr(&group, "align", config.align.name()).in_file(at)?;
+    write_text_attr(&group, "timing", config.timing.reference.name()).in_file(at)?;
     let attributes = [
         ("clutter_window", config.clutter_window as f64),
+        ("timing_window", config.timing.window as f64),
         ("movers_gain_limit", if config.movers.enabled() { config.movers.gain_limit } else { 0.0 }),
         ("paths", PHYSICS_PATHS as f64),
     ];
