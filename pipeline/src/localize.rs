@@ -20,7 +20,7 @@ use skysense_dsp::frontend::{advance, local_lines, AlignKind, Aligner, ClockEsti
 use skysense_dsp::Named;
 use skysense_sim::{
     CancelConfig, DirectLocalizer, DpeConfig, DpeError, Hypothesis, MoverCanceller, PositionPrior, Scene, SceneError,
-    Simulator, TrackPoint, Tracker, TrackerConfig,
+    Simulator, TargetState, TrackPoint, Tracker, TrackerConfig, Vec3,
 };
 
 use crate::dataset::{ChannelFile, DatasetError};
@@ -86,7 +86,7 @@ impl Default for SceneFitConfig {
 /// metres. Each snapshot's delay is measured on its static echo against a reference
 /// ([`ClockReference`]), smoothed over slow time by a line through the `window` snapshots about
 /// it ([`local_lines`]), and removed.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TimingConfig {
     /// What the delay is measured against (`none`, the default: it is not removed).
@@ -95,11 +95,20 @@ pub struct TimingConfig {
     /// flight's ends; 1: each snapshot's own measurement; 0: one line over the whole flight,
     /// an offset and a drift).
     pub window: usize,
+    /// A fixed delay (s) removed from each named receiver's CFRs beside its measured one: a
+    /// survey's cable delay, or what a run's calibration found ([`echo_offsets`]).
+    pub offsets_s: BTreeMap<String, f64>,
+    /// Whether a run first fits `offsets_s` to its target's labelled snapshots
+    /// ([`echo_offsets`]: the echoes' delays left there against the scene's model of the UAV's
+    /// echo at the labelled places), so that a reference the scene puts off (`scene` where the
+    /// static echo's strongest paths are not where the model has them; `flight`, whose offset
+    /// stays) is corrected by the labels.
+    pub calibrate: bool,
 }
 
 impl Default for TimingConfig {
     fn default() -> Self {
-        Self { reference: ClockReference::None, window: 0 }
+        Self { reference: ClockReference::None, window: 0, offsets_s: BTreeMap::new(), calibrate: false }
     }
 }
 
@@ -415,17 +424,22 @@ fn slow_time_echoes(
         let (shape, width) = (channel.shape(), channel.shape().per_snapshot());
         let (ports, subcarriers) = (shape.tx_ports * shape.rx_ports, shape.subcarriers);
         let spacing_hz = localizer.simulator().radio().subcarrier_spacing_hz;
-        let clock = match config.timing.reference {
+        let estimator = match config.timing.reference {
             ClockReference::None => None,
             ClockReference::Flight => Some(channel.read_cfr(0..1)?),
             ClockReference::Scene => Some(localizer.background(slots[m]).to_vec()),
         }
-        .map(|reference| (ClockEstimator::new(&reference, subcarriers, spacing_hz), spacing_hz));
-        let read = |range: Range<usize>| match &clock {
-            Some((estimator, spacing_hz)) => {
-                without_clock(channel, estimator, *spacing_hz, config.timing.window, range)
-            }
-            None => channel.read_cfr(range),
+        .map(|reference| ClockEstimator::new(&reference, subcarriers, spacing_hz));
+        let name = &localizer.simulator().receivers()[slots[m]].name;
+        let clock = Clock {
+            estimator: estimator.as_ref(),
+            window: config.timing.window,
+            offset_s: config.timing.offsets_s.get(name).copied().unwrap_or(0.0),
+            spacing_hz,
+        };
+        let read = |range: Range<usize>| match clock.estimator.is_some() || clock.offset_s != 0.0 {
+            true => without_clock(channel, &clock, range),
+            false => channel.read_cfr(range),
         };
         let mut aligner = match config.align {
             AlignKind::None => Aligner::new(AlignKind::None, ports, subcarriers),
@@ -444,31 +458,82 @@ fn slow_time_echoes(
     Ok(out)
 }
 
-/// The CFRs `range` (flight-local) of `channel` with the receiver's clock delay removed: each
-/// snapshot's delay measured by `estimator` ([`ClockEstimator::delay_s`]) and smoothed by the
-/// line through the `window` snapshots about it ([`local_lines`]; those of the flight half a
-/// window either side of `range` are read for it), subcarriers `spacing_hz` apart.
-fn without_clock(
-    channel: &ChannelFile,
-    estimator: &ClockEstimator,
-    spacing_hz: f64,
+/// How one receiver's clock delay is removed ([`TimingConfig`]).
+struct Clock<'a> {
+    /// What measures each snapshot's delay (`None`: only `offset_s` is removed).
+    estimator: Option<&'a ClockEstimator>,
+    /// The smoothing window (snapshots; 0: the whole flight).
     window: usize,
-    range: Range<usize>,
-) -> Result<Vec<Complex32>, DatasetError> {
+    /// The fixed delay removed beside the measured one (s).
+    offset_s: f64,
+    /// Subcarrier spacing (Hz).
+    spacing_hz: f64,
+}
+
+/// The CFRs `range` (flight-local) of `channel` with the receiver's clock delay removed: each
+/// snapshot's delay measured by the clock's estimator ([`ClockEstimator::delay_s`]) and smoothed
+/// by the line through the `window` snapshots about it ([`local_lines`]; those of the flight
+/// half a window either side of `range` are read for it), plus the clock's fixed offset.
+fn without_clock(channel: &ChannelFile, clock: &Clock, range: Range<usize>) -> Result<Vec<Complex32>, DatasetError> {
     let shape = channel.shape();
     let (width, subcarriers) = (shape.per_snapshot(), shape.subcarriers);
-    let window = if window == 0 { 2 * shape.snapshots + 1 } else { window };
-    let half = window / 2;
+    let window = if clock.window == 0 { 2 * shape.snapshots + 1 } else { clock.window };
+    let half = if clock.estimator.is_some() { window / 2 } else { 0 };
     let (lo, hi) = (range.start.saturating_sub(half), (range.end + half).min(shape.snapshots));
     let mut cfr = channel.read_cfr(lo..hi)?;
-    let delays: Vec<Option<f64>> = cfr.par_chunks_exact(width).map(|s| estimator.delay_s(s)).collect();
-    let lines = local_lines(&delays, window);
+    let lines = match clock.estimator {
+        Some(estimator) => {
+            let delays: Vec<Option<f64>> = cfr.par_chunks_exact(width).map(|s| estimator.delay_s(s)).collect();
+            local_lines(&delays, window)
+        }
+        None => vec![0.0; hi - lo],
+    };
     let mut kept = cfr.split_off((range.start - lo) * width);
     kept.truncate(range.len() * width);
     for (snapshot, &delay) in kept.chunks_exact_mut(width).zip(&lines[range.start - lo..]) {
-        advance(snapshot, subcarriers, spacing_hz, delay);
+        advance(snapshot, subcarriers, clock.spacing_hz, delay + clock.offset_s);
     }
     Ok(kept)
+}
+
+/// The largest offset [`echo_offsets`] seeks (s): a clock or a static reference tens of
+/// nanoseconds off, short of what is left of the static echo, hundreds of nanoseconds before
+/// the UAV's.
+const ECHO_OFFSET_MAX_S: f64 = 25e-9;
+
+/// Per scene receiver, the delay (s) of the UAV's echo in the frames `frames` of labelled
+/// snapshots against the scene's model of it at their labelled positions `places` (m): what is
+/// left of the receiver's delay once the frames' clock delay is removed, the offset a
+/// [`TimingConfig`] with `calibrate` adds. Each labelled snapshot's delay is measured alone
+/// ([`ClockEstimator::delay_within_s`], within [`ECHO_OFFSET_MAX_S`]) and the median taken: at a
+/// few snapshots what is left of the static echo outweighs the UAV's. `None` where no labelled
+/// snapshot has an echo at the receiver, or its model none there.
+pub fn echo_offsets(localizer: &DirectLocalizer, frames: &[Frame], places: &[Vec3]) -> Vec<Option<f64>> {
+    let sim = localizer.simulator();
+    let (subcarriers, spacing_hz) = (sim.radio().num_subcarriers, sim.radio().subcarrier_spacing_hz);
+    let f32s = |v: &[Complex64]| v.iter().map(|v| Complex32::new(v.re as f32, v.im as f32)).collect::<Vec<_>>();
+    (0..sim.receivers().len())
+        .map(|rx| {
+            let mut delays: Vec<f64> = frames
+                .iter()
+                .zip(places)
+                .filter_map(|(frame, &p)| {
+                    let echo = &frame[rx];
+                    if echo.iter().all(|v| v.norm_sqr() == 0.0) {
+                        return None;
+                    }
+                    let state = TargetState { position: p, velocity: Vec3::ZERO };
+                    let model = sim.cfr_of_paths(rx, &sim.target_paths(rx, &state)).data;
+                    if model.len() != echo.len() || model.iter().all(|v| v.norm_sqr() == 0.0) {
+                        return None;
+                    }
+                    ClockEstimator::new(&model, subcarriers, spacing_hz).delay_within_s(&f32s(echo), ECHO_OFFSET_MAX_S)
+                })
+                .collect();
+            delays.sort_by(f64::total_cmp);
+            (!delays.is_empty()).then(|| delays[delays.len() / 2])
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -568,7 +633,7 @@ mod tests {
             let truth = ideal.read_trajectory().unwrap().positions;
             // Per snapshot, the local fit from the true position (None without an echo).
             let fits = |scenario: &crate::dataset::Scenario, reference: ClockReference| -> Vec<Option<Vec3>> {
-                let config = PhysicsConfig { timing: TimingConfig { reference, ..off.timing }, ..off.clone() };
+                let config = PhysicsConfig { timing: TimingConfig { reference, ..off.timing.clone() }, ..off.clone() };
                 let channels = scenario.open_channels().unwrap();
                 let slots = receiver_slots(&sim, &scenario.receiver_names()).unwrap();
                 let everyone: Vec<usize> = (0..channels.len()).collect();
@@ -603,6 +668,80 @@ mod tests {
                 eprintln!("seed {seed}, against the {what}: fits {removed:.3} m from the ideal flight's with the clock delay removed, {recorded:.3} m as recorded");
                 assert!(removed < 0.1, "seed {seed}, {what}: {removed} m with the clock delay removed");
                 assert!(recorded > removed * 4.0, "seed {seed}, {what}: {recorded} m as recorded against {removed} m");
+            }
+        }
+    }
+
+    #[test]
+    fn labelled_echoes_calibrate_a_static_reference_the_twin_puts_off() {
+        use crate::dataset::scan_scenarios;
+        use crate::synth::{synthesize, SynthSettings};
+        use indicatif::ProgressBar;
+        use skysense_sim::Realism;
+
+        // Two flights of the demo's perturbed site with `measured-like` clocks, localized in the
+        // twin: the twin's static echo is not the site's (its east wing stands 1.5 m off), so
+        // the delays measured against it are off by a fixed amount per receiver, which the
+        // site's own static CFR (an oracle no user has) shows. The echoes of every fourth
+        // snapshot, labelled, must find most of that amount. Measured at seeds 4, 9, 11, 13: the
+        // twin's references 9.5-10.8 ns off, the calibration's misses 0.06-1.56 ns, 0.4 ns
+        // typically (the twin's model of the UAV's echo has the roof 0.6 m low as well). Pooled
+        // over the labels instead of their median, one receiver's peak was what is left of the
+        // static echo, 13 ns from the truth.
+        let dir = tempfile::tempdir().unwrap();
+        let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes");
+        let (twin, site) = (scenes.join("ilmenau-twin.toml"), scenes.join("ilmenau-twin-perturbed.toml"));
+        let (twin_sim, site_sim) =
+            (Simulator::new(&Scene::from_file(&twin).unwrap()), Simulator::new(&Scene::from_file(&site).unwrap()));
+        let config = PhysicsConfig {
+            scene: Some(twin.clone()),
+            timing: TimingConfig { reference: ClockReference::Scene, ..TimingConfig::default() },
+            ..PhysicsConfig::default()
+        };
+        let localizer = DirectLocalizer::new(&twin_sim, config.localizer);
+        let spacing_hz = twin_sim.radio().subcarrier_spacing_hz;
+        for seed in [4, 9, 11, 13] {
+            let synth = SynthSettings {
+                flights: 2,
+                seed,
+                realism: Realism { impairments: Realism::measured_like().impairments, ..Realism::ideal() },
+                decimate: 64,
+                max_snapshots: Some(160),
+                ..SynthSettings::new(&site, dir.path().join(format!("site{seed}")))
+            };
+            synthesize(&synth, &ProgressBar::hidden()).unwrap();
+            let (mut frames, mut places, mut off_by) = (Vec::new(), Vec::new(), vec![Vec::new(); 3]);
+            for scenario in scan_scenarios(&synth.out).unwrap() {
+                let channels = scenario.open_channels().unwrap();
+                let slots = receiver_slots(&twin_sim, &scenario.receiver_names()).unwrap();
+                let everyone: Vec<usize> = (0..channels.len()).collect();
+                let n = channels[0].shape().snapshots;
+                let all = scene_frames(&localizer, None, &slots, &channels, &everyone, &config, 0..n).unwrap();
+                let truth = scenario.read_trajectory().unwrap().positions;
+                for t in (0..n).step_by(4) {
+                    frames.push(all[t].clone());
+                    places.push(Vec3::new(truth[t][0], truth[t][1], truth[t][2]));
+                }
+                // How far the twin's reference puts the first snapshot's delay from the site's.
+                for (m, channel) in channels.iter().enumerate() {
+                    let (first, k) = (channel.read_cfr(0..1).unwrap(), channel.shape().subcarriers);
+                    let against = |sim: &Simulator| {
+                        let background = sim.cfr_with_target_paths(slots[m], &[]).data;
+                        ClockEstimator::new(&background, k, spacing_hz).delay_s(&first).unwrap()
+                    };
+                    off_by[slots[m]].push(against(&twin_sim) - against(&site_sim));
+                }
+            }
+            for (rx, (offset, off_by)) in echo_offsets(&localizer, &frames, &places).iter().zip(&off_by).enumerate() {
+                let offset = offset.expect("every receiver has echoes");
+                eprintln!("seed {seed}, receiver {rx}: the twin's reference off by {off_by:?} s, the echoes {offset:e} s late");
+                for d in off_by {
+                    assert!(d.abs() > 5e-9, "seed {seed}, receiver {rx}: the twin's reference must be off: {d:e} s");
+                    assert!(
+                        (d + offset).abs() < 0.25 * d.abs(),
+                        "seed {seed}, receiver {rx}: {offset:e} s against {d:e} s"
+                    );
+                }
             }
         }
     }

@@ -56,6 +56,13 @@ impl ClockEstimator {
     /// `snapshot ~ a_p exp(-j 2 pi f_k d) R_p[k]` per port p. `None` where the two share no power
     /// (a snapshot or a reference of zeros) or the estimate is not finite.
     pub fn delay_s(&self, snapshot: &[Complex32]) -> Option<f64> {
+        self.delay_within_s(snapshot, f64::INFINITY)
+    }
+
+    /// [`ClockEstimator::delay_s`] with the peak sought within `max_s` (s) of zero: where the
+    /// reference is not what dominates the snapshot (a UAV's echo beside what is left of the
+    /// static one), the global peak may be another component's.
+    pub fn delay_within_s(&self, snapshot: &[Complex32], max_s: f64) -> Option<f64> {
         let k = self.subcarriers;
         let cross: Vec<Vec<Complex64>> = snapshot
             .chunks_exact(k)
@@ -71,11 +78,18 @@ impl ClockEstimator {
             self.fft.process(&mut padded);
             power.iter_mut().zip(&padded).for_each(|(p, v)| *p += v.norm_sqr());
         }
-        let (peak, &best) = power.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
+        // Bin n holds the delay n / (K P spacing), n above K P / 2 the negative ones.
+        let signed = |n: usize| if n > size / 2 { n as f64 - size as f64 } else { n as f64 };
+        let bins_per_s = size as f64 * self.spacing_hz;
+        let (bin, best) = power
+            .iter()
+            .enumerate()
+            .map(|(n, &p)| (signed(n), p))
+            .filter(|(bin, _)| bin.abs() <= max_s * bins_per_s + 1.0)
+            .max_by(|a, b| a.1.total_cmp(&b.1))?;
         if !(best > 0.0) {
             return None;
         }
-        let bin = if peak > size / 2 { peak as f64 - size as f64 } else { peak as f64 };
         let mut phase = 2.0 * PI * bin / size as f64;
         for _ in 0..NEWTON_STEPS {
             let (slope, curvature) = self.derivatives(&cross, phase);
@@ -229,6 +243,22 @@ mod tests {
         let slope = -lag.arg() / (2.0 * PI * SPACING_HZ);
         assert!(peak.abs() < 20e-12, "peak {peak:e} s");
         assert!(slope.abs() > 10.0 * peak.abs().max(1e-12), "the phase slope: {slope:e} s");
+    }
+
+    #[test]
+    fn a_search_near_zero_skips_a_stronger_component_elsewhere() {
+        // The reference is weak in the snapshot, 3 ns late; a component ten times stronger
+        // stands 300 ns after it (what is left of a static echo beside a UAV's), 24 resolution
+        // cells at the twin's 80 MHz.
+        let k = 1280;
+        let one = [Complex64::new(1.0, 0.0)];
+        let reference = cfr(&[(100e-9, Complex64::new(1.0, 0.0))], k, &one, 0.0);
+        let snapshot = cfr(&[(103e-9, Complex64::new(0.1, 0.0)), (400e-9, Complex64::new(0.0, 1.0))], k, &one, 0.0);
+        let estimator = ClockEstimator::new(&reference, k, SPACING_HZ);
+        let global = estimator.delay_s(&snapshot).unwrap();
+        let near = estimator.delay_within_s(&snapshot, 50e-9).unwrap();
+        assert!((global - 300e-9).abs() < 1e-9, "the global peak is the strong component's: {global:e} s");
+        assert!((near - 3e-9).abs() < 0.05e-9, "near zero, the reference's: {near:e} s");
     }
 
     #[test]

@@ -92,6 +92,10 @@ pub enum RunError {
     /// `[physics.scene_fit]` asks for a fit, and the target has no labelled snapshot.
     #[error("[physics.scene_fit] fits building tops to the target's labelled snapshots, and it has none: raise label_fraction or empty scene_fit.buildings")]
     SceneFitWithoutLabels,
+    /// `[physics.timing] calibrate` asks for the receivers' offsets, and the target has no
+    /// labelled snapshot.
+    #[error("[physics.timing] calibrate fits the receivers' echo delays to the target's labelled snapshots, and it has none: raise label_fraction or set calibrate = false")]
+    ClockCalibrationWithoutLabels,
     /// A label curve asked of a run whose physics condition starts its tracker from the run's
     /// labels (`[physics] runs = "anchored"`): every fraction would see the run's own labels.
     #[error("the label curve retrains at other label fractions, and the physics condition of this run was anchored at its own labels ([physics] runs = \"anchored\"): run the curve with runs = \"flights\", or one run per label_fraction")]

@@ -103,7 +103,8 @@ impl RunData {
         )?;
         let labels =
             labels::select_labels(&target.frames.flights, &target.frames.train, config.label_fraction, config.seed);
-        let (target_physics, tops) = scene_fit::fit_tops(&config.physics, &target, &labels)?;
+        let (calibrated, _) = scene_fit::fit_clock_offsets(&config.physics, &target, &labels)?;
+        let (target_physics, tops) = scene_fit::fit_tops(&calibrated, &target, &labels)?;
         if !tops.is_empty() {
             let text = serde_json::to_vec_pretty(&tops).expect("plain numbers and strings");
             skysense_learn::atomic::write_bytes(&out.join("scene_fit.json"), &text)?;

@@ -13,6 +13,13 @@
 //! kept where the even and the odd flights' labels, each alone, agree on it ([`fit_tops`]);
 //! the target's physics (the tracker, the learned methods' physics condition, the physics
 //! methods) then believes it. Only the labels the learned methods fine-tune on are used.
+//!
+//! With `[physics.timing] calibrate` each receiver's echo delay is fitted first
+//! ([`fit_clock_offsets`]): what is left of it at the labelled snapshots, once the clock delay
+//! is removed, becomes the receiver's fixed offset, so that the tops are then scored on echoes
+//! whose ranges are right.
+
+use std::collections::BTreeMap;
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -22,7 +29,7 @@ use skysense_sim::{DirectLocalizer, DpeConfig, MoverCanceller, Scene, SceneError
 use super::physics::physics_scene;
 use super::{Corpus, RunError};
 use crate::dataset::scan_scenarios;
-use crate::localize::{receiver_slots, scene_frames, Frame, PhysicsConfig};
+use crate::localize::{echo_offsets, receiver_slots, scene_frames, Frame, PhysicsConfig, TimingConfig};
 
 /// The localizer's settings for scoring a position: its coarse grid is never searched here, so
 /// it is one cell.
@@ -127,6 +134,45 @@ pub fn fit_tops(
             kept,
             log_likelihood,
         });
+    }
+    Ok((fitted, found))
+}
+
+/// `config` with each receiver's fixed delay (`timing.offsets_s`) fitted to the labelled
+/// snapshots `labels` (indices into `corpus`, the target) where it asks for it
+/// (`timing.calibrate`), and no calibration left to do; the fitted offsets (s) by receiver. The
+/// offset found is added to what the configuration already removes, so that a second
+/// calibration finds nothing left. `config` itself where it asks for none.
+pub fn fit_clock_offsets(
+    config: &PhysicsConfig,
+    corpus: &Corpus,
+    labels: &[usize],
+) -> Result<(PhysicsConfig, BTreeMap<String, f64>), RunError> {
+    let timing = TimingConfig { calibrate: false, ..config.timing.clone() };
+    let mut fitted = PhysicsConfig { timing, ..config.clone() };
+    if !config.timing.calibrate {
+        return Ok((fitted, BTreeMap::new()));
+    }
+    if labels.is_empty() {
+        return Err(RunError::ClockCalibrationWithoutLabels);
+    }
+    let (echoes, places) = labelled_echoes(&fitted, corpus, labels)?;
+    let (_, scene) = physics_scene(&fitted)?;
+    let sim = Simulator::new(&scene);
+    let localizer = DirectLocalizer::new(&sim, SCORING);
+    let mut found = BTreeMap::new();
+    for (receiver, offset) in sim.receivers().iter().zip(echo_offsets(&localizer, &echoes, &places)) {
+        let Some(offset) = offset else { continue };
+        let total = fitted.timing.offsets_s.get(&receiver.name).copied().unwrap_or(0.0) + offset;
+        eprintln!(
+            "[run] clock calibration: {} echoes {:.2} ns late over {} labelled snapshots; its offset is now {:.2} ns",
+            receiver.name,
+            offset * 1e9,
+            labels.len(),
+            total * 1e9
+        );
+        fitted.timing.offsets_s.insert(receiver.name.clone(), total);
+        found.insert(receiver.name.clone(), total);
     }
     Ok((fitted, found))
 }
@@ -277,6 +323,33 @@ mod tests {
     /// `flights` (of 240 snapshots each).
     fn labels(flights: std::ops::Range<usize>) -> Vec<usize> {
         flights.flat_map(|f| (24..216).step_by(12).map(move |s| f * 240 + s)).collect()
+    }
+
+    #[test]
+    fn the_clock_calibration_undoes_a_wrong_offset_and_leaves_the_others() {
+        // The twin's own flights on ideal hardware, with a 2 ns offset for VGH1 that is wrong:
+        // the labelled echoes must take it back (a total near 0), and find nothing at the others.
+        let dir = tempfile::tempdir().unwrap();
+        let (corpus, config) = corpus_with_main_top(dir.path(), 13.5, 3);
+        let timing = TimingConfig {
+            offsets_s: [("VGH1".to_string(), 2e-9)].into_iter().collect(),
+            calibrate: true,
+            ..TimingConfig::default()
+        };
+        let config = PhysicsConfig { timing, scene_fit: Default::default(), ..config };
+        let (fitted, found) = fit_clock_offsets(&config, &corpus, &labels(0..8)).unwrap();
+        assert!(!fitted.timing.calibrate, "nothing is left to calibrate");
+        assert_eq!(found.keys().collect::<Vec<_>>(), ["VGH0", "VGH1", "VGH2"]);
+        for (receiver, total) in &found {
+            assert!(total.abs() < 0.3e-9, "{receiver}: {total:e} s left");
+            assert_eq!(fitted.timing.offsets_s[receiver], *total);
+        }
+        let asked = PhysicsConfig { timing: TimingConfig { calibrate: false, ..config.timing.clone() }, ..config };
+        let (same, none) = fit_clock_offsets(&asked, &corpus, &labels(0..8)).unwrap();
+        assert_eq!((&same, none.len()), (&asked, 0), "no calibration asked, none made");
+        let unlabelled = PhysicsConfig { timing: TimingConfig { calibrate: true, ..TimingConfig::default() }, ..asked };
+        let err = fit_clock_offsets(&unlabelled, &corpus, &[]).unwrap_err();
+        assert!(matches!(err, RunError::ClockCalibrationWithoutLabels), "{err}");
     }
 
     #[test]
