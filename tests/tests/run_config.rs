@@ -37,6 +37,10 @@ fn bad_run_files_name_their_problem() {
     assert!(err.contains("eval.steps"), "{err}");
     let err = config_error(dir.path(), "target = [\"real\"]\n[train]\ntarget_mix = 1.0\n");
     assert!(err.contains("train.target_mix") && err.contains("[0, 1)"), "{err}");
+    let err = config_error(dir.path(), "target = [\"real\"]\n[physics.timing]\noffsets_s = { VGH0 = 1.0 }\n");
+    assert!(err.contains("physics.timing.offsets_s") && err.contains("VGH0 = 1"), "{err}");
+    let err = config_error(dir.path(), "target = [\"real\"]\n[physics.timing]\nreference = \"sundial\"\n");
+    assert!(err.contains("sundial"), "{err}");
     let err = config_error(dir.path(), "target = [\"real\"]\n[train]\nmembers = 0\n");
     assert!(err.contains("train.members") && err.contains("at least 1"), "{err}");
     let err = config_error(dir.path(), "target = [\"real\"]\n[frontend]\nalign = \"sideways\"\n");

@@ -436,6 +436,13 @@ impl RunConfig {
                 "at least 2 for `physics-guided`'s prior",
             );
         }
+        if let Some((name, offset)) = self.physics.timing.offsets_s.iter().find(|(_, o)| !(o.abs() < 1e-6)) {
+            return value(
+                "physics.timing.offsets_s",
+                format!("{name} = {offset}"),
+                "finite delays under 1 microsecond (s)",
+            );
+        }
         if let Err(e) = self.model.validate() {
             return Err(RunConfigError::Parse { path: path.into(), message: format!("[model]: {e}") });
         }

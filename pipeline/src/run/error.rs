@@ -122,6 +122,14 @@ pub enum RunError {
         /// The receiver's name.
         receiver: String,
     },
+    /// `[physics.timing] offsets_s` names a receiver the physics scene lacks.
+    #[error("[physics.timing] offsets_s names {receiver}, and scene {scene} has no such receiver")]
+    ClockOffsetReceiver {
+        /// The scene file.
+        scene: PathBuf,
+        /// The receiver's name.
+        receiver: String,
+    },
     /// The physics localizer does not fit the target's CFRs.
     #[error("{corpus}: physics localizer: {source}")]
     Physics {

@@ -350,6 +350,10 @@ mod tests {
         let unlabelled = PhysicsConfig { timing: TimingConfig { calibrate: true, ..TimingConfig::default() }, ..asked };
         let err = fit_clock_offsets(&unlabelled, &corpus, &[]).unwrap_err();
         assert!(matches!(err, RunError::ClockCalibrationWithoutLabels), "{err}");
+        let offsets_s = [("VGH9".to_string(), 1e-9)].into_iter().collect();
+        let typo = PhysicsConfig { timing: TimingConfig { offsets_s, ..TimingConfig::default() }, ..unlabelled };
+        let err = physics_scene(&typo).unwrap_err();
+        assert!(matches!(&err, RunError::ClockOffsetReceiver { receiver, .. } if receiver == "VGH9"), "{err}");
     }
 
     #[test]
