@@ -96,7 +96,8 @@ pub struct TimingConfig {
     /// an offset and a drift).
     pub window: usize,
     /// A fixed delay (s) removed from each named receiver's CFRs beside its measured one: a
-    /// survey's cable delay, or what a run's calibration found ([`echo_offsets`]).
+    /// survey's cable delay, or what a run's calibration found ([`echo_offsets`]). In a run they
+    /// are the target's: its simulated sources keep none.
     pub offsets_s: BTreeMap<String, f64>,
     /// Whether a run first fits `offsets_s` to its target's labelled snapshots
     /// ([`echo_offsets`]: the echoes' delays left there against the scene's model of the UAV's

@@ -43,7 +43,7 @@ mod table;
 
 use std::path::{Path, PathBuf};
 
-use crate::localize::PhysicsConfig;
+use crate::localize::{PhysicsConfig, TimingConfig};
 use skysense_learn::{Ensemble, Fusion, Method, SkySenseConfig, SslModel, Trained};
 
 pub use classical::ClassicalRunConfig;
@@ -114,8 +114,10 @@ impl RunData {
             let cache = tracked_estimates_file(out, "target", 0);
             target = condition::with_physics_condition(&target_physics, target, &labels, &cache)?;
         }
-        // The sources are the simulator's own scene: their tracker believes the survey.
-        let source_physics = PhysicsConfig { scene_fit: Default::default(), ..config.physics.clone() };
+        // The sources are the simulator's own scene: their tracker believes the survey, and the
+        // target's receiver offsets (its cables, or what its labels found) are not theirs.
+        let timing = TimingConfig { offsets_s: Default::default(), calibrate: false, ..config.physics.timing.clone() };
+        let source_physics = PhysicsConfig { scene_fit: Default::default(), timing, ..config.physics.clone() };
         let mut sources = Vec::new();
         if use_sources {
             for (i, dir) in config.source.iter().enumerate() {
