@@ -8,6 +8,7 @@
 //! | phase noise (Wiener) | 0 | 0.01 rad/sqrt(s) |
 //! | gain drift (Wiener) | 0 | 0.05 dB/sqrt(s) |
 //! | frequency ripple | 0 | 0.5 dB, 0.05 rad, ~3 periods |
+//! | receiver's fixed gain | 0 | 0 (a realism file sets it: a recording's units are its own) |
 //! | quantization | off | 12 bits |
 //! | moving clutter | none | 3 pedestrians (0.5 m^2, 1.4 m/s), 1 car (10 m^2, 8 m/s) |
 //! | RTK label noise | 0 | 1 cm horizontal, 2 cm vertical, tau = 1 s |
@@ -64,6 +65,9 @@ impl Realism {
                 ripple_db: 0.5,
                 ripple_rad: 0.05,
                 ripple_cycles: 3.0,
+                // A recording's units are its own; the preset keeps the scene's, so that its
+                // figures stay comparable (a realism file sets a spread).
+                gain_offset_std_db: 0.0,
                 quantization_bits: 12,
             },
             clutter: ClutterConfig { pedestrians: 3, cars: 1, ..ClutterConfig::default() },

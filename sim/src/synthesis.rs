@@ -4,7 +4,8 @@
 //! For kept snapshot j and receiver rx: the UAV's target paths at its true state, plus the
 //! moving clutter's echoes, are added to the cached static CFR; the impairments of
 //! [`crate::impairments`] are applied; complex Gaussian noise of the scene's variance
-//! (computed from the noiseless, unimpaired CFR) is added; the result is quantized. The
+//! (computed from the noiseless, unimpaired CFR) is added; the receiver's fixed gain scales
+//! signal and noise alike; the result is quantized. The
 //! generator of (j, rx) is ChaCha8 seeded with [`snapshot_seed`]`(flight seed, j, rx)`, first
 //! drawing the common phase offset, then the noise, so the bytes do not depend on scheduling.
 
@@ -140,6 +141,7 @@ impl<'a> FlightSynthesis<'a> {
         let impairments = &self.receivers[rx];
         impairments.apply_channel(j, &mut cfr, &mut rng);
         add_complex_gaussian(&mut cfr.data, variance, &mut rng);
+        impairments.apply_scale(&mut cfr);
         impairments.quantize(&mut cfr);
         let echo =
             bistatic_echo(sim.transmitter().position, sim.receivers()[rx].position, &state, radio.wavelength_m());

@@ -14,6 +14,10 @@
 //! - `w_j`: Wiener phase noise, `phase_noise_rad_per_sqrt_s` per square root of a second;
 //! - `d_0 ~ N(0, timing_offset_std_s^2)`, `d_1 ~ N(0, timing_drift_std_s_per_s^2)`: timing
 //!   offset and its drift, a phase ramp over the subcarriers `f_k = (k - K/2) * spacing`;
+//! - `a = 10^(A / 20)`, `A ~ N(0, gain_offset_std_db^2)`: the receiver chain's fixed gain
+//!   against the scene's units (cables, amplifiers, the ADC's scale), fixed per receiver for the
+//!   whole corpus like the ripple; it scales the noise with the signal (after the noise is
+//!   added), so the SNR stays the scene's;
 //! - quantization of real and imaginary parts to `quantization_bits` (sign included) against
 //!   the snapshot's largest component (an ideal AGC); 0 disables it.
 //!
@@ -54,6 +58,9 @@ pub struct ImpairmentConfig {
     pub ripple_rad: f64,
     /// Typical number of ripple periods across the band. Default 3.
     pub ripple_cycles: f64,
+    /// The receiver's fixed gain against the scene's units, standard deviation (dB), fixed per
+    /// receiver for the whole corpus. Default 0.
+    pub gain_offset_std_db: f64,
     /// Bits per real component, sign included; 0 = no quantization. Default 0.
     pub quantization_bits: u32,
 }
@@ -70,6 +77,7 @@ impl Default for ImpairmentConfig {
             ripple_db: 0.0,
             ripple_rad: 0.0,
             ripple_cycles: 3.0,
+            gain_offset_std_db: 0.0,
             quantization_bits: 0,
         }
     }
@@ -88,6 +96,7 @@ impl ImpairmentConfig {
             ("ripple_db", self.ripple_db),
             ("ripple_rad", self.ripple_rad),
             ("ripple_cycles", self.ripple_cycles),
+            ("gain_offset_std_db", self.gain_offset_std_db),
         ]
         .into_iter()
         .find(|(_, v)| !(v.is_finite() && *v >= 0.0))
@@ -132,6 +141,8 @@ pub struct ReceiverImpairments {
     phase_noise: Vec<f64>,
     /// `G_j` (dB) per kept snapshot.
     gain_db: Vec<f64>,
+    /// `a`, the receiver's fixed gain (1 without an offset).
+    scale: f32,
     interval_s: f64,
     spacing_hz: f64,
 }
@@ -139,7 +150,7 @@ pub struct ReceiverImpairments {
 impl ReceiverImpairments {
     /// Draws the slowly varying terms for `snapshots` kept snapshots `interval_s` (s) apart,
     /// K = `num_subcarriers` at `spacing_hz`; `ripple_seed` fixes the receiver's ripple,
-    /// `flight_seed` its per-flight terms.
+    /// and its fixed gain (on a stream of its own), `flight_seed` its per-flight terms.
     pub fn new(
         config: &ImpairmentConfig,
         num_subcarriers: usize,
@@ -163,6 +174,13 @@ impl ReceiverImpairments {
         } else {
             Vec::new()
         };
+        let scale = if config.gain_offset_std_db > 0.0 {
+            let mut rng = ChaCha8Rng::seed_from_u64(ripple_seed);
+            rng.set_stream(1);
+            10f64.powf(config.gain_offset_std_db * normal(&mut rng) / 20.0) as f32
+        } else {
+            1.0
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(flight_seed);
         let timing =
             (config.timing_offset_std_s * normal(&mut rng), config.timing_drift_std_s_per_s * normal(&mut rng));
@@ -180,7 +198,29 @@ impl ReceiverImpairments {
         };
         let phase_noise = walk(config.phase_noise_rad_per_sqrt_s);
         let gain_db = walk(config.gain_drift_db_per_sqrt_s);
-        ReceiverImpairments { config: *config, ripple, timing, cfo_hz, phase_noise, gain_db, interval_s, spacing_hz }
+        ReceiverImpairments {
+            config: *config,
+            ripple,
+            timing,
+            cfo_hz,
+            phase_noise,
+            gain_db,
+            scale,
+            interval_s,
+            spacing_hz,
+        }
+    }
+
+    /// The receiver's fixed gain `a` (1 without `gain_offset_std_db`).
+    pub fn scale(&self) -> f32 {
+        self.scale
+    }
+
+    /// Scales a noisy `cfr` by the receiver's fixed gain `a` (signal and noise alike).
+    pub fn apply_scale(&self, cfr: &mut Cfr) {
+        if self.scale != 1.0 {
+            cfr.data.iter_mut().for_each(|h| *h *= self.scale);
+        }
     }
 
     /// Applies ripple, gain, common phase and timing ramp of kept snapshot `j` to a noiseless
@@ -292,5 +332,29 @@ mod tests {
             assert!((a.re - b.re).abs() <= 0.5 * step * 1.0001 && (a.im - b.im).abs() <= 0.5 * step * 1.0001);
             assert!(((b.re / step).round() - b.re / step).abs() < 1e-3);
         }
+    }
+
+    /// The fixed gain is the receiver's, not the flight's: the same for every flight seed,
+    /// another receiver's otherwise, log-normal with the configured spread, and it leaves the
+    /// ripple as it was.
+    #[test]
+    fn the_fixed_gain_is_the_receivers_and_spreads_as_configured() {
+        let config = ImpairmentConfig { gain_offset_std_db: 20.0, ripple_db: 1.0, ..Default::default() };
+        let of =
+            |ripple_seed, flight_seed| ReceiverImpairments::new(&config, 64, 62.5e3, 2, 1e-3, ripple_seed, flight_seed);
+        assert_eq!(of(3, 1).scale(), of(3, 9).scale());
+        assert_ne!(of(3, 1).scale(), of(4, 1).scale());
+        let without = ImpairmentConfig { gain_offset_std_db: 0.0, ..config };
+        let plain = ReceiverImpairments::new(&without, 64, 62.5e3, 2, 1e-3, 3, 1);
+        assert_eq!((plain.scale(), &plain.ripple), (1.0, &of(3, 1).ripple));
+        let db: Vec<f64> = (0..400).map(|seed| 20.0 * f64::from(of(seed, 0).scale()).log10()).collect();
+        let mean = db.iter().sum::<f64>() / db.len() as f64;
+        let std = (db.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (db.len() - 1) as f64).sqrt();
+        // 400 draws: the mean's standard error is 1 dB, the spread's 0.7 dB.
+        assert!(mean.abs() < 3.5 && (std - 20.0).abs() < 2.5, "mean {mean:.2} dB, spread {std:.2} dB");
+        let mut cfr = cfr_of(vec![Complex32::new(1.0, -2.0); 64]);
+        let imp = of(7, 0);
+        imp.apply_scale(&mut cfr);
+        assert!(cfr.data.iter().all(|h| *h == Complex32::new(1.0, -2.0) * imp.scale()));
     }
 }
