@@ -35,6 +35,9 @@ pub struct PhysicsConfig {
     /// Removal of each receiver's clock delay, measured on the static echo against the scene's
     /// model of it, before the alignment and the clutter removal ([`TimingConfig`]).
     pub timing: TimingConfig,
+    /// Each receiver's echoes put on the scene's scale ([`GainConfig`]), which the gain limits
+    /// of `movers` and `tracker` compare against.
+    pub gains: GainConfig,
     /// Alignment of each CFR on the static echo, before the clutter removal (against the
     /// flight's first snapshot; [`AlignKind`]).
     pub align: AlignKind,
@@ -111,6 +114,23 @@ impl Default for TimingConfig {
     fn default() -> Self {
         Self { reference: ClockReference::None, window: 0, offsets_s: BTreeMap::new(), calibrate: false }
     }
+}
+
+/// How each receiver's echoes are put on the scene's scale (`[physics.gains]`): a recording's
+/// CFRs are in its own units (the receiver chain's gain, the ADC's scale), while the tracker's
+/// and the mover cancellation's gain limits compare an echo with the scene's model of the UAV's.
+/// Each named receiver's echoes are divided by its scale after the clutter removal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct GainConfig {
+    /// Each named receiver's echo amplitude over the scene's model of the UAV's echo (a ratio;
+    /// 1 for a receiver not named): a survey's gain, or what a run's calibration found
+    /// ([`echo_gains`]). In a run they are the target's: its simulated sources keep none.
+    pub scales: BTreeMap<String, f64>,
+    /// Whether a run first fits `scales` to its target's labelled snapshots ([`echo_gains`]:
+    /// the median over them of the amplitude of the scene's model of the UAV's echo fitted at the
+    /// labelled place), after the clock and before any gain limit applies.
+    pub calibrate: bool,
 }
 
 /// The static echo a receiver's clock delay is measured against ([`TimingConfig`]).
@@ -228,6 +248,7 @@ impl Default for PhysicsConfig {
         Self {
             scene: None,
             timing: TimingConfig::default(),
+            gains: GainConfig::default(),
             align: AlignKind::None,
             clutter_window: 64,
             movers: CancelConfig::default(),
@@ -402,7 +423,7 @@ pub fn scene_frames(
 /// part (empty for the others): the CFR without its clock delay ([`TimingConfig`]; the scene's
 /// static CFR is its scene receiver's, `slots[i]`), aligned on the flight's first ([`AlignKind`]),
 /// minus its centred moving mean over `config.clutter_window` snapshots of the flight
-/// ([`ClutterKind::Centred`], fewer at the flight's ends).
+/// ([`ClutterKind::Centred`], fewer at the flight's ends), over its scale ([`GainConfig`]).
 fn slow_time_echoes(
     localizer: &DirectLocalizer,
     slots: &[usize],
@@ -451,9 +472,10 @@ fn slow_time_echoes(
         let mut filter = ClutterFilter::new(ClutterKind::Centred, window, width);
         let mut echoes = filter.push(cfr);
         echoes.extend(filter.finish());
+        let inverse = 1.0 / config.gains.scales.get(name).copied().unwrap_or(1.0);
         for (i, t) in range.clone().enumerate() {
             let row = &echoes[(t - lo) * width..(t - lo + 1) * width];
-            out[i][m] = row.iter().map(|v| Complex64::new(v.re.into(), v.im.into())).collect();
+            out[i][m] = row.iter().map(|v| Complex64::new(v.re.into(), v.im.into()) * inverse).collect();
         }
     }
     Ok(out)
@@ -533,6 +555,24 @@ pub fn echo_offsets(localizer: &DirectLocalizer, frames: &[Frame], places: &[Vec
                 .collect();
             delays.sort_by(f64::total_cmp);
             (!delays.is_empty()).then(|| delays[delays.len() / 2])
+        })
+        .collect()
+}
+
+/// Per scene receiver, the amplitude of the UAV's echo in the frames `frames` of labelled
+/// snapshots over the scene's model of it at their labelled positions `places` (m): the scale a
+/// [`GainConfig`] with `calibrate` finds, the median over the labelled snapshots of the fitted
+/// amplitude `|alpha_m|` ([`Hypothesis::gains`] at the label; at a few snapshots a mover or what
+/// is left of the static echo inflates it). `None` where no labelled snapshot has an echo at the
+/// receiver and its model one there.
+pub fn echo_gains(localizer: &DirectLocalizer, frames: &[Frame], places: &[Vec3]) -> Vec<Option<f64>> {
+    let fitted: Vec<Vec<f64>> =
+        frames.par_iter().zip(places).map(|(frame, &p)| localizer.refine_from(frame, p, 0).gains).collect();
+    (0..localizer.simulator().receivers().len())
+        .map(|rx| {
+            let mut gains: Vec<f64> = fitted.iter().map(|g| g[rx]).filter(|&g| g > 0.0).collect();
+            gains.sort_by(f64::total_cmp);
+            (!gains.is_empty()).then(|| gains[gains.len() / 2])
         })
         .collect()
 }

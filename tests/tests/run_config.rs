@@ -39,6 +39,11 @@ fn bad_run_files_name_their_problem() {
     assert!(err.contains("train.target_mix") && err.contains("[0, 1)"), "{err}");
     let err = config_error(dir.path(), "target = [\"real\"]\n[physics.timing]\noffsets_s = { VGH0 = 1.0 }\n");
     assert!(err.contains("physics.timing.offsets_s") && err.contains("VGH0 = 1"), "{err}");
+    for bad in ["0.0", "-2.0", "nan"] {
+        let err =
+            config_error(dir.path(), &format!("target = [\"real\"]\n[physics.gains]\nscales = {{ VGH1 = {bad} }}\n"));
+        assert!(err.contains("physics.gains.scales") && err.contains("VGH1 = "), "{bad}: {err}");
+    }
     let err = config_error(dir.path(), "target = [\"real\"]\n[physics.timing]\nreference = \"sundial\"\n");
     assert!(err.contains("sundial"), "{err}");
     let err = config_error(dir.path(), "target = [\"real\"]\n[train]\nmembers = 0\n");

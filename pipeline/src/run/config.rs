@@ -443,6 +443,9 @@ impl RunConfig {
                 "finite delays under 1 microsecond (s)",
             );
         }
+        if let Some((name, scale)) = self.physics.gains.scales.iter().find(|(_, s)| !(s.is_finite() && **s > 0.0)) {
+            return value("physics.gains.scales", format!("{name} = {scale}"), "finite positive ratios");
+        }
         if let Err(e) = self.model.validate() {
             return Err(RunConfigError::Parse { path: path.into(), message: format!("[model]: {e}") });
         }

@@ -92,10 +92,13 @@ pub enum RunError {
     /// `[physics.scene_fit]` asks for a fit, and the target has no labelled snapshot.
     #[error("[physics.scene_fit] fits building tops to the target's labelled snapshots, and it has none: raise label_fraction or empty scene_fit.buildings")]
     SceneFitWithoutLabels,
-    /// `[physics.timing] calibrate` asks for the receivers' offsets, and the target has no
-    /// labelled snapshot.
-    #[error("[physics.timing] calibrate fits the receivers' echo delays to the target's labelled snapshots, and it has none: raise label_fraction or set calibrate = false")]
-    ClockCalibrationWithoutLabels,
+    /// `[physics.timing]` or `[physics.gains]` `calibrate` asks for the receivers' offsets or
+    /// scales, and the target has no labelled snapshot.
+    #[error("[physics.{setting}] calibrate fits each receiver's echoes to the target's labelled snapshots, and it has none: raise label_fraction or set calibrate = false")]
+    CalibrationWithoutLabels {
+        /// The table asking: `timing` or `gains`.
+        setting: &'static str,
+    },
     /// A label curve asked of a run whose physics condition starts its tracker from the run's
     /// labels (`[physics] runs = "anchored"`): every fraction would see the run's own labels.
     #[error("the label curve retrains at other label fractions, and the physics condition of this run was anchored at its own labels ([physics] runs = \"anchored\"): run the curve with runs = \"flights\", or one run per label_fraction")]
@@ -122,9 +125,12 @@ pub enum RunError {
         /// The receiver's name.
         receiver: String,
     },
-    /// `[physics.timing] offsets_s` names a receiver the physics scene lacks.
-    #[error("[physics.timing] offsets_s names {receiver}, and scene {scene} has no such receiver")]
-    ClockOffsetReceiver {
+    /// `[physics.timing] offsets_s` or `[physics.gains] scales` names a receiver the physics
+    /// scene lacks.
+    #[error("[physics.{setting}] names {receiver}, and scene {scene} has no such receiver")]
+    UnknownReceiver {
+        /// The setting naming it: `timing.offsets_s` or `gains.scales`.
+        setting: &'static str,
         /// The scene file.
         scene: PathBuf,
         /// The receiver's name.

@@ -103,7 +103,8 @@ impl RunData {
         )?;
         let labels =
             labels::select_labels(&target.frames.flights, &target.frames.train, config.label_fraction, config.seed);
-        let (calibrated, _) = scene_fit::fit_clock_offsets(&config.physics, &target, &labels)?;
+        let (timed, _) = scene_fit::fit_clock_offsets(&config.physics, &target, &labels)?;
+        let (calibrated, _) = scene_fit::fit_gain_scales(&timed, &target, &labels)?;
         let (target_physics, tops) = scene_fit::fit_tops(&calibrated, &target, &labels)?;
         if !tops.is_empty() {
             let text = serde_json::to_vec_pretty(&tops).expect("plain numbers and strings");
@@ -115,9 +116,15 @@ impl RunData {
             target = condition::with_physics_condition(&target_physics, target, &labels, &cache)?;
         }
         // The sources are the simulator's own scene: their tracker believes the survey, and the
-        // target's receiver offsets (its cables, or what its labels found) are not theirs.
+        // target's receiver offsets and scales (its cables, or what its labels found) are not
+        // theirs.
         let timing = TimingConfig { offsets_s: Default::default(), calibrate: false, ..config.physics.timing.clone() };
-        let source_physics = PhysicsConfig { scene_fit: Default::default(), timing, ..config.physics.clone() };
+        let source_physics = PhysicsConfig {
+            scene_fit: Default::default(),
+            timing,
+            gains: Default::default(),
+            ..config.physics.clone()
+        };
         let mut sources = Vec::new();
         if use_sources {
             for (i, dir) in config.source.iter().enumerate() {

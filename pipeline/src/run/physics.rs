@@ -242,10 +242,11 @@ pub fn physics_scene(config: &PhysicsConfig) -> Result<(&Path, Scene), RunError>
     let (path, scene) = config.scene_model().ok_or(RunError::NoPhysicsScene)?;
     let scene =
         scene.map_err(|source| RunError::PhysicsScene { scene: path.to_path_buf(), source: Box::new(source) })?;
-    if let Some(receiver) =
-        config.timing.offsets_s.keys().find(|name| !scene.receivers.iter().any(|r| &r.name == *name))
-    {
-        return Err(RunError::ClockOffsetReceiver { scene: path.to_path_buf(), receiver: receiver.clone() });
+    let named = [("timing.offsets_s", config.timing.offsets_s.keys()), ("gains.scales", config.gains.scales.keys())];
+    for (setting, mut names) in named {
+        if let Some(receiver) = names.find(|name| !scene.receivers.iter().any(|r| &r.name == *name)) {
+            return Err(RunError::UnknownReceiver { setting, scene: path.to_path_buf(), receiver: receiver.clone() });
+        }
     }
     Ok((path, scene))
 }

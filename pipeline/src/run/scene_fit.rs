@@ -17,19 +17,23 @@
 //! With `[physics.timing] calibrate` each receiver's echo delay is fitted first
 //! ([`fit_clock_offsets`]): what is left of it at the labelled snapshots, once the clock delay
 //! is removed, becomes the receiver's fixed offset, so that the tops are then scored on echoes
-//! whose ranges are right.
+//! whose ranges are right. With `[physics.gains] calibrate` each receiver's scale is fitted
+//! next ([`fit_gain_scales`]): the amplitude of the UAV's echo at the labelled snapshots over
+//! the scene's model of it, so that the gain limits compare echoes on the scene's scale.
 
 use std::collections::BTreeMap;
 
 use rayon::prelude::*;
 use serde::Serialize;
 use skysense_sim::scene::Problem;
-use skysense_sim::{DirectLocalizer, DpeConfig, MoverCanceller, Scene, SceneError, Simulator, Vec3};
+use skysense_sim::{CancelConfig, DirectLocalizer, DpeConfig, MoverCanceller, Scene, SceneError, Simulator, Vec3};
 
 use super::physics::physics_scene;
 use super::{Corpus, RunError};
 use crate::dataset::scan_scenarios;
-use crate::localize::{echo_offsets, receiver_slots, scene_frames, Frame, PhysicsConfig, TimingConfig};
+use crate::localize::{
+    echo_gains, echo_offsets, receiver_slots, scene_frames, Frame, GainConfig, PhysicsConfig, TimingConfig,
+};
 
 /// The localizer's settings for scoring a position: its coarse grid is never searched here, so
 /// it is one cell.
@@ -153,28 +157,78 @@ pub fn fit_clock_offsets(
     if !config.timing.calibrate {
         return Ok((fitted, BTreeMap::new()));
     }
-    if labels.is_empty() {
-        return Err(RunError::ClockCalibrationWithoutLabels);
-    }
-    let (echoes, places) = labelled_echoes(&fitted, corpus, labels)?;
-    let (_, scene) = physics_scene(&fitted)?;
-    let sim = Simulator::new(&scene);
-    let localizer = DirectLocalizer::new(&sim, SCORING);
     let mut found = BTreeMap::new();
-    for (receiver, offset) in sim.receivers().iter().zip(echo_offsets(&localizer, &echoes, &places)) {
-        let Some(offset) = offset else { continue };
-        let total = fitted.timing.offsets_s.get(&receiver.name).copied().unwrap_or(0.0) + offset;
+    for (receiver, offset) in per_receiver_fit(&fitted, corpus, labels, "timing", echo_offsets)? {
+        let total = fitted.timing.offsets_s.get(&receiver).copied().unwrap_or(0.0) + offset;
         eprintln!(
-            "[run] clock calibration: {} echoes {:.2} ns late over {} labelled snapshots; its offset is now {:.2} ns",
-            receiver.name,
+            "[run] clock calibration: {receiver} echoes {:.2} ns late over {} labelled snapshots; its offset is now {:.2} ns",
             offset * 1e9,
             labels.len(),
             total * 1e9
         );
-        fitted.timing.offsets_s.insert(receiver.name.clone(), total);
-        found.insert(receiver.name.clone(), total);
+        fitted.timing.offsets_s.insert(receiver.clone(), total);
+        found.insert(receiver, total);
     }
     Ok((fitted, found))
+}
+
+/// `config` with each receiver's scale (`gains.scales`) fitted to the labelled snapshots
+/// `labels` (indices into `corpus`, the target) where it asks for it (`gains.calibrate`), and no
+/// calibration left to do; the fitted scales by receiver. The echoes are fitted without the
+/// mover cancellation, whose gain limit is on the scale being found; the scale found multiplies
+/// the configured one, so that a second calibration finds 1. `config` itself where it asks for
+/// none.
+pub fn fit_gain_scales(
+    config: &PhysicsConfig,
+    corpus: &Corpus,
+    labels: &[usize],
+) -> Result<(PhysicsConfig, BTreeMap<String, f64>), RunError> {
+    let gains = GainConfig { calibrate: false, ..config.gains.clone() };
+    let mut fitted = PhysicsConfig { gains, ..config.clone() };
+    if !config.gains.calibrate {
+        return Ok((fitted, BTreeMap::new()));
+    }
+    let uncancelled = PhysicsConfig { movers: CancelConfig { gain_limit: 0.0, ..fitted.movers }, ..fitted.clone() };
+    let mut found = BTreeMap::new();
+    for (receiver, scale) in per_receiver_fit(&uncancelled, corpus, labels, "gains", echo_gains)? {
+        let total = fitted.gains.scales.get(&receiver).copied().unwrap_or(1.0) * scale;
+        eprintln!(
+            "[run] gain calibration: {receiver} echoes {:.2} dB over the scene's model over {} labelled snapshots; its scale is now {:.2} dB",
+            20.0 * scale.log10(),
+            labels.len(),
+            20.0 * total.log10()
+        );
+        fitted.gains.scales.insert(receiver.clone(), total);
+        found.insert(receiver, total);
+    }
+    Ok((fitted, found))
+}
+
+/// What `measure` ([`echo_offsets`], [`echo_gains`]) finds per receiver of `config`'s scene in
+/// the echoes of the labelled snapshots `labels` (indices into `corpus`), by receiver name, the
+/// receivers it finds nothing for left out; [`RunError::CalibrationWithoutLabels`] (naming the
+/// `[physics.{setting}]` table) where there are no labels.
+fn per_receiver_fit(
+    config: &PhysicsConfig,
+    corpus: &Corpus,
+    labels: &[usize],
+    setting: &'static str,
+    measure: fn(&DirectLocalizer, &[Frame], &[Vec3]) -> Vec<Option<f64>>,
+) -> Result<Vec<(String, f64)>, RunError> {
+    if labels.is_empty() {
+        return Err(RunError::CalibrationWithoutLabels { setting });
+    }
+    let (echoes, places) = labelled_echoes(config, corpus, labels)?;
+    let (_, scene) = physics_scene(config)?;
+    let sim = Simulator::new(&scene);
+    let localizer = DirectLocalizer::new(&sim, SCORING);
+    let found = measure(&localizer, &echoes, &places);
+    Ok(sim
+        .receivers()
+        .iter()
+        .zip(found)
+        .filter_map(|(receiver, value)| Some((receiver.name.clone(), value?)))
+        .collect())
 }
 
 /// The top of the highest log-likelihood, summed over the labelled snapshots j with `counted(j)`,
@@ -287,9 +341,14 @@ mod tests {
     use crate::synth::{synthesize, SynthSettings};
 
     /// A corpus of 8 flights x 240 snapshots (about 5 s each) of the twin with its main roof's
-    /// top at `top` (m), seed `seed`, and the physics settings that fit that top believing the
-    /// twin's survey (13.5 m).
+    /// top at `top` (m), seed `seed`, on ideal hardware, and the physics settings that fit that
+    /// top believing the twin's survey (13.5 m).
     fn corpus_with_main_top(dir: &Path, top: f64, seed: u64) -> (Corpus, PhysicsConfig) {
+        corpus_of(dir, top, seed, Realism::ideal())
+    }
+
+    /// [`corpus_with_main_top`] with the hardware of `realism`.
+    fn corpus_of(dir: &Path, top: f64, seed: u64, realism: Realism) -> (Corpus, PhysicsConfig) {
         let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenes");
         let twin = scenes.join("ilmenau-twin.toml");
         let text = std::fs::read_to_string(&twin).unwrap();
@@ -301,7 +360,7 @@ mod tests {
         let synth = SynthSettings {
             flights: 8,
             seed,
-            realism: Realism::ideal(),
+            realism,
             decimate: 64,
             max_snapshots: Some(240),
             ..SynthSettings::new(dir.join("site.toml"), dir.join("corpus"))
@@ -349,11 +408,50 @@ mod tests {
         assert_eq!((&same, none.len()), (&asked, 0), "no calibration asked, none made");
         let unlabelled = PhysicsConfig { timing: TimingConfig { calibrate: true, ..TimingConfig::default() }, ..asked };
         let err = fit_clock_offsets(&unlabelled, &corpus, &[]).unwrap_err();
-        assert!(matches!(err, RunError::ClockCalibrationWithoutLabels), "{err}");
+        assert!(matches!(err, RunError::CalibrationWithoutLabels { setting: "timing" }), "{err}");
         let offsets_s = [("VGH9".to_string(), 1e-9)].into_iter().collect();
         let typo = PhysicsConfig { timing: TimingConfig { offsets_s, ..TimingConfig::default() }, ..unlabelled };
         let err = physics_scene(&typo).unwrap_err();
-        assert!(matches!(&err, RunError::ClockOffsetReceiver { receiver, .. } if receiver == "VGH9"), "{err}");
+        assert!(matches!(&err, RunError::UnknownReceiver { receiver, .. } if receiver == "VGH9"), "{err}");
+    }
+
+    #[test]
+    fn the_gain_calibration_finds_each_receivers_fixed_gain() {
+        // The same flights (seed 3) with and without receivers' fixed gains of 20 dB spread: the
+        // raw CFRs' ratio is each receiver's gain, and the scales found must differ by it; on
+        // the twin's own flights without it they must be near 1, the echo as the scene models it.
+        let dir = tempfile::tempdir().unwrap();
+        let (plain, config) = corpus_with_main_top(&dir.path().join("plain"), 13.5, 3);
+        let mut realism = Realism::ideal();
+        realism.impairments.gain_offset_std_db = 20.0;
+        let (scaled, _) = corpus_of(&dir.path().join("scaled"), 13.5, 3, realism);
+        let config = PhysicsConfig {
+            gains: GainConfig { calibrate: true, ..GainConfig::default() },
+            scene_fit: Default::default(),
+            ..config
+        };
+        let (_, found_plain) = fit_gain_scales(&config, &plain, &labels(0..8)).unwrap();
+        let (fitted, found) = fit_gain_scales(&config, &scaled, &labels(0..8)).unwrap();
+        assert!(!fitted.gains.calibrate, "nothing is left to calibrate");
+        assert_eq!(found.keys().collect::<Vec<_>>(), ["VGH0", "VGH1", "VGH2"]);
+        let first = |corpus: &Corpus| -> Vec<f64> {
+            let channels = corpus.channels(&scan_scenarios(&corpus.dir).unwrap()[0]).unwrap();
+            channels.iter().map(|c| c.read_cfr(0..1).unwrap().iter().map(|v| f64::from(v.norm_sqr())).sum()).collect()
+        };
+        let gains: Vec<f64> = first(&scaled).iter().zip(first(&plain)).map(|(a, b)| (a / b).sqrt()).collect();
+        for ((receiver, scale), gain) in found.iter().zip(&gains) {
+            let unscaled = found_plain[receiver];
+            assert!((20.0 * unscaled.log10()).abs() < 1.5, "{receiver}: the twin's own echo {unscaled} of the model's");
+            let ratio = scale / unscaled;
+            assert!((ratio / gain - 1.0).abs() < 1e-3, "{receiver}: found {ratio}, the receiver's gain {gain}");
+        }
+        assert!(gains.iter().any(|g| (20.0 * g.log10()).abs() > 3.0), "the draw has a gain to find: {gains:?}");
+        let unlabelled = fit_gain_scales(&config, &scaled, &[]).unwrap_err();
+        assert!(matches!(unlabelled, RunError::CalibrationWithoutLabels { setting: "gains" }), "{unlabelled}");
+        let scales = [("VGH7".to_string(), 2.0)].into_iter().collect();
+        let typo = PhysicsConfig { gains: GainConfig { scales, calibrate: false }, ..config };
+        let err = physics_scene(&typo).unwrap_err();
+        assert!(matches!(&err, RunError::UnknownReceiver { setting: "gains.scales", .. }), "{err}");
     }
 
     #[test]
