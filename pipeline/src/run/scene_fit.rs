@@ -204,6 +204,10 @@ pub fn fit_gain_scales(
     Ok((fitted, found))
 }
 
+/// What a calibration measures per receiver of the localizer's scene in the frames of labelled
+/// snapshots at their labelled places (m): [`echo_offsets`] (s), [`echo_gains`] (a ratio).
+type PerReceiverMeasure = fn(&DirectLocalizer, &[Frame], &[Vec3]) -> Vec<Option<f64>>;
+
 /// What `measure` ([`echo_offsets`], [`echo_gains`]) finds per receiver of `config`'s scene in
 /// the echoes of the labelled snapshots `labels` (indices into `corpus`), by receiver name, the
 /// receivers it finds nothing for left out; [`RunError::CalibrationWithoutLabels`] (naming the
@@ -213,7 +217,7 @@ fn per_receiver_fit(
     corpus: &Corpus,
     labels: &[usize],
     setting: &'static str,
-    measure: fn(&DirectLocalizer, &[Frame], &[Vec3]) -> Vec<Option<f64>>,
+    measure: PerReceiverMeasure,
 ) -> Result<Vec<(String, f64)>, RunError> {
     if labels.is_empty() {
         return Err(RunError::CalibrationWithoutLabels { setting });
