@@ -537,7 +537,7 @@ pub fn echo_offsets(localizer: &DirectLocalizer, frames: &[Frame], places: &[Vec
     let f32s = |v: &[Complex64]| v.iter().map(|v| Complex32::new(v.re as f32, v.im as f32)).collect::<Vec<_>>();
     (0..sim.receivers().len())
         .map(|rx| {
-            let mut delays: Vec<f64> = frames
+            let delays: Vec<f64> = frames
                 .iter()
                 .zip(places)
                 .filter_map(|(frame, &p)| {
@@ -553,8 +553,7 @@ pub fn echo_offsets(localizer: &DirectLocalizer, frames: &[Frame], places: &[Vec
                     ClockEstimator::new(&model, subcarriers, spacing_hz).delay_within_s(&f32s(echo), ECHO_OFFSET_MAX_S)
                 })
                 .collect();
-            delays.sort_by(f64::total_cmp);
-            (!delays.is_empty()).then(|| delays[delays.len() / 2])
+            median(delays)
         })
         .collect()
 }
@@ -569,12 +568,14 @@ pub fn echo_gains(localizer: &DirectLocalizer, frames: &[Frame], places: &[Vec3]
     let fitted: Vec<Vec<f64>> =
         frames.par_iter().zip(places).map(|(frame, &p)| localizer.refine_from(frame, p, 0).gains).collect();
     (0..localizer.simulator().receivers().len())
-        .map(|rx| {
-            let mut gains: Vec<f64> = fitted.iter().map(|g| g[rx]).filter(|&g| g > 0.0).collect();
-            gains.sort_by(f64::total_cmp);
-            (!gains.is_empty()).then(|| gains[gains.len() / 2])
-        })
+        .map(|rx| median(fitted.iter().map(|g| g[rx]).filter(|&g| g > 0.0).collect()))
         .collect()
+}
+
+/// The upper median of `values` (the middle one of an odd count); `None` where there are none.
+fn median(mut values: Vec<f64>) -> Option<f64> {
+    values.sort_by(f64::total_cmp);
+    (!values.is_empty()).then(|| values[values.len() / 2])
 }
 
 #[cfg(test)]

@@ -211,11 +211,6 @@ impl ReceiverImpairments {
         }
     }
 
-    /// The receiver's fixed gain `a` (1 without `gain_offset_std_db`).
-    pub fn scale(&self) -> f32 {
-        self.scale
-    }
-
     /// Scales a noisy `cfr` by the receiver's fixed gain `a` (signal and noise alike).
     pub fn apply_scale(&self, cfr: &mut Cfr) {
         if self.scale != 1.0 {
@@ -342,12 +337,12 @@ mod tests {
         let config = ImpairmentConfig { gain_offset_std_db: 20.0, ripple_db: 1.0, ..Default::default() };
         let of =
             |ripple_seed, flight_seed| ReceiverImpairments::new(&config, 64, 62.5e3, 2, 1e-3, ripple_seed, flight_seed);
-        assert_eq!(of(3, 1).scale(), of(3, 9).scale());
-        assert_ne!(of(3, 1).scale(), of(4, 1).scale());
+        assert_eq!(of(3, 1).scale, of(3, 9).scale);
+        assert_ne!(of(3, 1).scale, of(4, 1).scale);
         let without = ImpairmentConfig { gain_offset_std_db: 0.0, ..config };
         let plain = ReceiverImpairments::new(&without, 64, 62.5e3, 2, 1e-3, 3, 1);
-        assert_eq!((plain.scale(), &plain.ripple), (1.0, &of(3, 1).ripple));
-        let db: Vec<f64> = (0..400).map(|seed| 20.0 * f64::from(of(seed, 0).scale()).log10()).collect();
+        assert_eq!((plain.scale, &plain.ripple), (1.0, &of(3, 1).ripple));
+        let db: Vec<f64> = (0..400).map(|seed| 20.0 * f64::from(of(seed, 0).scale).log10()).collect();
         let mean = db.iter().sum::<f64>() / db.len() as f64;
         let std = (db.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (db.len() - 1) as f64).sqrt();
         // 400 draws: the mean's standard error is 1 dB, the spread's 0.7 dB.
@@ -355,6 +350,6 @@ mod tests {
         let mut cfr = cfr_of(vec![Complex32::new(1.0, -2.0); 64]);
         let imp = of(7, 0);
         imp.apply_scale(&mut cfr);
-        assert!(cfr.data.iter().all(|h| *h == Complex32::new(1.0, -2.0) * imp.scale()));
+        assert!(cfr.data.iter().all(|h| *h == Complex32::new(1.0, -2.0) * imp.scale));
     }
 }
